@@ -1,5 +1,35 @@
 //! `nodus`: the Nodus service and command-line tool.
 //!
+//! The science lives in `nodus-recon`; this crate wires it to files, HTTP and storage.
+//!
 //! # Layout
-//! - `cli`: the `nodus` command line; one module per subcommand that is more than a few lines.
+//! - `cli`: the `nodus` command line (`serve` by default), one module per larger subcommand.
+//! - `config`: flags and `NODUS_*` environment variables of `nodus serve`.
+//! - `http`: the axum application: routers (one module per resource), extractors, DTOs,
+//!   problem details, the OpenAPI description.
+//! - `store`: the SQLite database; all SQL, one module per table.
+//! - `accounts`: user and token operations shared by the API and the CLI.
+//! - `auth`: roles, token and session secrets, password hashing.
+
+pub mod accounts;
+pub mod auth;
 pub mod cli;
+pub mod config;
+pub mod http;
+pub mod store;
+
+use std::future::Future;
+
+use tokio::net::TcpListener;
+
+/// Serves the application on `listener` until `shutdown` completes, then finishes the
+/// requests in flight.
+pub async fn run(
+    listener: TcpListener,
+    state: http::AppState,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    axum::serve(listener, http::app(state))
+        .with_graceful_shutdown(shutdown)
+        .await
+}

@@ -1,4 +1,10 @@
 //! The `nodus` command line. `serve` is the default subcommand.
+//!
+//! Everything the server does to data is also a subcommand here, running the same library
+//! code, so that a scientist can script it without a server.
+
+mod admin;
+mod serve;
 
 use std::process::ExitCode;
 
@@ -8,7 +14,9 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "nodus",
     version,
-    about = "Nodus: wing surfaces, twist and camber from high-speed footage"
+    about = "Nodus: 3D wing surfaces, twist and camber from high-speed footage of flying insects",
+    long_about = "Nodus: 3D wing surfaces, twist and camber from high-speed footage of flying \
+                  insects.\n\nWithout a subcommand, `nodus` runs `nodus serve`."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -17,14 +25,48 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run the HTTP service (the default).
-    Serve,
+    /// Run the HTTP service (the default): API, docs and browser app.
+    Serve(serve::Args),
+    /// Create or upgrade the database in the data directory, then exit.
+    Migrate(admin::DataDir),
+    /// Manage user accounts.
+    #[command(subcommand)]
+    User(admin::UserCommand),
+    /// Manage API tokens.
+    #[command(subcommand)]
+    Token(admin::TokenCommand),
+    /// Print the OpenAPI description of the HTTP API.
+    Openapi,
 }
 
 /// Parses the arguments, runs the subcommand and turns its outcome into an exit code.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command.unwrap_or(Command::Serve) {
-        Command::Serve => ExitCode::SUCCESS,
+    let command = cli
+        .command
+        .unwrap_or_else(|| Command::Serve(serve::Args::parse_default()));
+    let result = match command {
+        Command::Serve(args) => serve::run(args),
+        Command::Migrate(args) => admin::migrate(args),
+        Command::User(cmd) => admin::user(cmd),
+        Command::Token(cmd) => admin::token(cmd),
+        Command::Openapi => {
+            print!("{}", crate::http::openapi::spec_json());
+            Ok(())
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("nodus: {e:#}");
+            ExitCode::FAILURE
+        }
     }
+}
+
+/// A tokio runtime for subcommands that touch the database.
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?)
 }

@@ -1,0 +1,54 @@
+//! Runtime configuration of `nodus serve`, from flags or `NODUS_*` environment variables.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Where Nodus keeps its data and how it listens.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Config {
+    /// The data directory: the SQLite database (`nodus.db`) and blobs. Created if missing.
+    #[arg(long, env = "NODUS_DATA_DIR", default_value = "./nodus-data")]
+    pub data_dir: PathBuf,
+
+    /// The address to listen on. Loopback by default: put a TLS proxy in front to serve a lab.
+    #[arg(long, env = "NODUS_HOST", default_value_t = IpAddr::V4(Ipv4Addr::LOCALHOST))]
+    pub host: IpAddr,
+
+    /// The TCP port to listen on (0 picks a free one and prints it).
+    #[arg(long, env = "NODUS_PORT", default_value_t = 8080)]
+    pub port: u16,
+
+    /// Largest request body accepted on ordinary routes, in bytes.
+    #[arg(long, env = "NODUS_BODY_LIMIT", default_value_t = 1024 * 1024)]
+    pub body_limit: usize,
+
+    /// Seconds a request may take before it is answered 408.
+    #[arg(long, env = "NODUS_REQUEST_TIMEOUT", default_value_t = 30)]
+    pub request_timeout_s: u64,
+
+    /// Mark the session cookie `Secure` (set this when Nodus is served over HTTPS).
+    #[arg(long, env = "NODUS_SECURE_COOKIES")]
+    pub secure_cookies: bool,
+
+    /// How long a browser login lasts, in hours.
+    #[arg(long, env = "NODUS_SESSION_HOURS", default_value_t = 12)]
+    pub session_hours: u64,
+}
+
+impl Config {
+    /// The socket address to bind.
+    pub fn addr(&self) -> SocketAddr {
+        SocketAddr::new(self.host, self.port)
+    }
+
+    /// The SQLite database file.
+    pub fn db_path(&self) -> PathBuf {
+        self.data_dir.join("nodus.db")
+    }
+
+    /// The request timeout.
+    pub fn request_timeout(&self) -> Duration {
+        Duration::from_secs(self.request_timeout_s)
+    }
+}

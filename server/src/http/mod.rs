@@ -1,0 +1,112 @@
+//! The HTTP API: routers, the layers every request passes, and small response helpers.
+//!
+//! # Layers (outermost first)
+//! 1. sensitive headers: `Authorization`, `Cookie` and `Set-Cookie` never reach the logs;
+//! 2. request id: a UUID in `x-request-id` (kept if the client sent one), echoed in the
+//!    response, recorded in the request's tracing span and in every problem body;
+//! 3. tracing: one span per request with method, path and request id;
+//! 4. compression (gzip) of responses;
+//! 5. problem bodies ([`error::finish_problems`]): every error response leaves as
+//!    `application/problem+json`;
+//! 6. timeout (408) and panic catching (500), inside 5 so that they get problem bodies too;
+//! 7. the body limit, small by default (`--body-limit`) and raised only on upload routes.
+
+pub mod cameras;
+pub mod dto;
+pub mod error;
+pub mod extract;
+pub mod health;
+pub mod openapi;
+pub mod session;
+pub mod studies;
+pub mod tokens;
+pub mod trials;
+pub mod users;
+
+use std::sync::Arc;
+
+use axum::Router;
+use axum::extract::{DefaultBodyLimit, Request};
+use axum::http::{HeaderName, HeaderValue, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use tower::ServiceBuilder;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::compression::CompressionLayer;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::sensitive_headers::SetSensitiveHeadersLayer;
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+use utoipa_swagger_ui::{Config as SwaggerConfig, SwaggerUi};
+
+use crate::config::Config;
+use crate::store::Db;
+
+/// What every handler can reach.
+#[derive(Clone)]
+pub struct AppState {
+    pub db: Db,
+    pub config: Arc<Config>,
+}
+
+/// The complete application: API, spec, docs and layers, ready to serve.
+pub fn app(state: AppState) -> Router {
+    let (api, spec) = openapi::api_router();
+    let x_request_id = HeaderName::from_static("x-request-id");
+    let layers = ServiceBuilder::new()
+        .layer(SetSensitiveHeadersLayer::new([
+            header::AUTHORIZATION,
+            header::COOKIE,
+            header::SET_COOKIE,
+        ]))
+        .layer(SetRequestIdLayer::new(x_request_id.clone(), MakeRequestUuid))
+        .layer(TraceLayer::new_for_http().make_span_with(|req: &Request| {
+            let id = req
+                .headers()
+                .get("x-request-id")
+                .and_then(|v| v.to_str().ok())
+                .unwrap_or_default();
+            tracing::info_span!("request", method = %req.method(), path = %req.uri().path(), request_id = %id)
+        }))
+        .layer(PropagateRequestIdLayer::new(x_request_id))
+        .layer(CompressionLayer::new())
+        .layer(axum::middleware::from_fn(error::finish_problems))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            state.config.request_timeout(),
+        ))
+        .layer(CatchPanicLayer::new())
+        .layer(DefaultBodyLimit::max(state.config.body_limit));
+    let docs = SwaggerUi::new("/docs")
+        .url("/api/openapi.json", spec)
+        .config(SwaggerConfig::default().validator_url("none"));
+    api.merge(docs)
+        .fallback(|| async { StatusCode::NOT_FOUND })
+        .layer(layers)
+        .with_state(state)
+}
+
+/// A `201 Created` with `Location`, and `ETag` for versioned resources.
+pub(crate) fn created<T: Serialize>(location: String, version: Option<i64>, body: T) -> Response {
+    let mut res = (StatusCode::CREATED, axum::Json(body)).into_response();
+    if let Ok(v) = HeaderValue::from_str(&location) {
+        res.headers_mut().insert(header::LOCATION, v);
+    }
+    if let Some(version) = version {
+        set_etag(&mut res, version);
+    }
+    res
+}
+
+/// A `200 OK` JSON body with the resource's `ETag`.
+pub(crate) fn with_etag<T: Serialize>(version: i64, body: T) -> Response {
+    let mut res = axum::Json(body).into_response();
+    set_etag(&mut res, version);
+    res
+}
+
+fn set_etag(res: &mut Response, version: i64) {
+    if let Ok(v) = HeaderValue::from_str(&extract::etag(version)) {
+        res.headers_mut().insert(header::ETAG, v);
+    }
+}
