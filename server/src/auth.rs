@@ -1,6 +1,6 @@
 //! Credentials: roles, API tokens, browser-session secrets and passwords.
 //!
-//! - **API tokens** look like `nodus_<prefix>_<secret>`: 8 random base64url characters of public
+//! - **API tokens** look like `nodus_<prefix>_<secret>`: 8 random alphanumeric characters of public
 //!   prefix (the token's id in listings and URLs) and 32 random bytes of secret (256 bits,
 //!   43 base64url characters). The database keeps SHA-256 of the whole token. Lookup is by that
 //!   hash through a UNIQUE index, so no secret-dependent comparison happens in this process.
@@ -14,7 +14,7 @@ use argon2::password_hash::phc::PasswordHash;
 use argon2::password_hash::{PasswordHasher, PasswordVerifier};
 use base64::Engine;
 use base64::engine::general_purpose::URL_SAFE_NO_PAD;
-use rand::RngCore;
+use rand::{Rng, RngCore};
 use sha2::{Digest, Sha256};
 
 /// What a user may do. Ordered: every role may do what the roles below it may.
@@ -52,7 +52,7 @@ impl Role {
 /// The prefix every API token starts with, so that leaked tokens are easy to scan for.
 pub const TOKEN_SCHEME: &str = "nodus_";
 
-/// Length of a token's public prefix, in base64url characters (48 random bits).
+/// Length of a token's public prefix, in characters of `A–Z a–z 0–9` (47 random bits).
 const PREFIX_CHARS: usize = 8;
 
 /// A freshly made API token: the secret to show once, and what to store.
@@ -67,8 +67,12 @@ pub struct NewToken {
 
 /// Makes a new random API token.
 pub fn new_api_token() -> NewToken {
-    let prefix = random_b64(6);
-    debug_assert_eq!(prefix.len(), PREFIX_CHARS);
+    // Alphanumeric only, so that the prefix never contains the `_` that separates it.
+    let prefix: String = rand::rng()
+        .sample_iter(rand::distr::Alphanumeric)
+        .take(PREFIX_CHARS)
+        .map(char::from)
+        .collect();
     let token = format!("{TOKEN_SCHEME}{prefix}_{}", random_b64(32));
     let sha256 = sha256(&token);
     NewToken {
@@ -135,6 +139,8 @@ mod tests {
         let t = new_api_token();
         assert!(t.token.starts_with("nodus_"));
         assert_eq!(t.prefix.len(), PREFIX_CHARS);
+        assert!(t.prefix.chars().all(|c| c.is_ascii_alphanumeric()));
+        assert_eq!(t.token.split('_').nth(1), Some(t.prefix.as_str()));
         assert_eq!(t.token.len(), "nodus_".len() + 8 + 1 + 43);
         assert_eq!(sha256(&t.token), t.sha256);
         assert_ne!(new_api_token().token, t.token);

@@ -1,1 +1,9 @@
-//! Black-box tests of the `nodus` binary.
+//! Black-box tests of the `nodus` binary: each test starts the real server on 127.0.0.1 with
+//! a fresh data directory (a real SQLite file) and talks HTTP to it.
+
+mod auth;
+mod cli;
+mod crud;
+mod health;
+mod problems;
+mod support;

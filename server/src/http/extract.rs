@@ -64,13 +64,30 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
             let path = e.path().to_string();
             let inner = e.into_inner();
             match inner.classify() {
-                serde_json::error::Category::Data => Err(ApiError::Validation(vec![FieldError {
-                    field: if path == "." { "body".into() } else { path },
-                    reason: strip_position(&inner.to_string()),
-                }])),
+                serde_json::error::Category::Data => {
+                    let reason = strip_position(&inner.to_string());
+                    Err(ApiError::Validation(vec![FieldError {
+                        field: field_of(&path, &reason),
+                        reason,
+                    }]))
+                }
                 _ => Err(ApiError::BadRequest(format!("malformed JSON: {inner}"))),
             }
         }
+    }
+}
+
+/// The offending field: the path serde reached, plus the field a "missing field `x`" error
+/// names (serde reports those at the enclosing object).
+fn field_of(path: &str, reason: &str) -> String {
+    let missing = reason
+        .strip_prefix("missing field `")
+        .and_then(|rest| rest.split('`').next());
+    match (path, missing) {
+        (".", Some(f)) => f.to_string(),
+        (".", None) => "body".to_string(),
+        (p, Some(f)) => format!("{p}.{f}"),
+        (p, None) => p.to_string(),
     }
 }
 
