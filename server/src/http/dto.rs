@@ -213,12 +213,15 @@ impl TryFrom<store::users::User> for UserDto {
 #[serde(deny_unknown_fields)]
 pub struct UserCreate {
     /// 1–64 characters of letters, digits, `.`, `_` and `-`; unique ignoring case.
+    #[schema(pattern = "^[A-Za-z0-9._-]{1,64}$")]
     pub username: String,
     #[serde(default)]
+    #[schema(max_length = 200)]
     pub display_name: String,
     pub role: RoleDto,
     /// At least 10 characters; omit for a token-only account.
     #[serde(default)]
+    #[schema(min_length = 10, max_length = 1024)]
     pub password: Option<String>,
 }
 
@@ -226,12 +229,14 @@ pub struct UserCreate {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UserPatch {
+    #[schema(max_length = 200)]
     pub display_name: Option<String>,
     /// Admins only.
     pub role: Option<RoleDto>,
     /// Admins only.
     pub disabled: Option<bool>,
     /// At least 10 characters.
+    #[schema(min_length = 10, max_length = 1024)]
     pub password: Option<String>,
 }
 
@@ -267,6 +272,7 @@ impl From<store::tokens::Token> for TokenDto {
 #[serde(deny_unknown_fields)]
 pub struct TokenCreate {
     /// What the token is for, e.g. `analysis laptop`.
+    #[schema(min_length = 1, max_length = 100)]
     pub name: String,
     /// Days until it expires (1–3650); omit for a token that does not expire.
     #[schema(minimum = 1, maximum = 3650)]
@@ -343,8 +349,10 @@ impl From<store::studies::Study> for StudyDto {
 #[serde(deny_unknown_fields)]
 pub struct StudyCreate {
     /// 1–200 characters, unique.
+    #[schema(min_length = 1, max_length = 200)]
     pub name: String,
     #[serde(default)]
+    #[schema(max_length = 10000)]
     pub description: String,
 }
 
@@ -352,7 +360,9 @@ pub struct StudyCreate {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct StudyPatch {
+    #[schema(min_length = 1, max_length = 200)]
     pub name: Option<String>,
+    #[schema(max_length = 10000)]
     pub description: Option<String>,
 }
 
@@ -488,8 +498,10 @@ impl TryFrom<store::trials::Trial> for TrialDto {
 pub struct TrialCreate {
     pub study_id: i64,
     /// 1–200 characters, unique within the study.
+    #[schema(min_length = 1, max_length = 200)]
     pub name: String,
     #[serde(default)]
+    #[schema(max_length = 200)]
     pub species: String,
     /// Frames per second, > 0.
     #[schema(exclusive_minimum = 0.0)]
@@ -503,6 +515,7 @@ pub struct TrialCreate {
     /// Default `+Z`.
     pub up_axis: Option<UpAxis>,
     #[serde(default)]
+    #[schema(max_length = 10000)]
     pub notes: String,
 }
 
@@ -510,7 +523,9 @@ pub struct TrialCreate {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TrialPatch {
+    #[schema(min_length = 1, max_length = 200)]
     pub name: Option<String>,
+    #[schema(max_length = 200)]
     pub species: Option<String>,
     #[schema(exclusive_minimum = 0.0)]
     pub frame_rate_hz: Option<f64>,
@@ -518,6 +533,7 @@ pub struct TrialPatch {
     pub frame_count: Option<i64>,
     pub image_convention: Option<ImageConvention>,
     pub up_axis: Option<UpAxis>,
+    #[schema(max_length = 10000)]
     pub notes: Option<String>,
 }
 
@@ -567,6 +583,7 @@ pub const MAX_IMAGE_SIDE: i64 = 65_535;
 #[serde(deny_unknown_fields)]
 pub struct CameraCreate {
     /// 1–100 characters, unique within the trial.
+    #[schema(min_length = 1, max_length = 100)]
     pub name: String,
     #[schema(minimum = 1, maximum = 65535)]
     pub width_px: i64,
@@ -578,6 +595,7 @@ pub struct CameraCreate {
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CameraPatch {
+    #[schema(min_length = 1, max_length = 100)]
     pub name: Option<String>,
     #[schema(minimum = 1, maximum = 65535)]
     pub width_px: Option<i64>,

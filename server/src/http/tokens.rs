@@ -104,7 +104,8 @@ struct TokenPath {
 
 /// One token (yours, or anyone's for admins).
 #[utoipa::path(get, path = "/tokens/{token_id}", tag = "auth",
-    params(("token_id" = String, Path, description = "The token's public prefix")),
+    params(("token_id" = String, Path, description = "The token's public prefix",
+            pattern = "^[A-Za-z0-9]{8}$")),
     responses(
         (status = 200, description = "The token", body = TokenDto),
         (status = 404, description = "No such token of yours", body = super::error::Problem),
@@ -120,7 +121,8 @@ async fn tokens_get(
 
 /// Revokes a token: it stops working at once. Revoking twice is harmless.
 #[utoipa::path(delete, path = "/tokens/{token_id}", tag = "auth",
-    params(("token_id" = String, Path, description = "The token's public prefix")),
+    params(("token_id" = String, Path, description = "The token's public prefix",
+            pattern = "^[A-Za-z0-9]{8}$")),
     responses(
         (status = 204, description = "Revoked"),
         (status = 404, description = "No such token of yours", body = super::error::Problem),
