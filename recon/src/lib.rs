@@ -18,3 +18,4 @@
 //! and subdivision, metrics); each opens with the model, formula, frames and units it uses.
 
 pub mod camera;
+pub mod subdiv;
