@@ -27,6 +27,9 @@ const LEVELS: usize = 3;
 const TOLERANCE: f64 = 1e-6;
 const HEADER: &str = "/usr/include/opensubdiv/far/topologyRefiner.h";
 
+/// Points and faces (0-based vertex lists).
+type Mesh = (Vec<[f64; 3]>, Vec<Vec<usize>>);
+
 /// The compiled harness, or why there is none.
 fn harness() -> &'static Result<PathBuf, String> {
     static HARNESS: OnceLock<Result<PathBuf, String>> = OnceLock::new();
@@ -72,12 +75,12 @@ fn harness_or_skip() -> Option<&'static Path> {
 
 /// What the harness printed.
 struct OsdOutput {
-    levels: Vec<(Vec<[f64; 3]>, Vec<Vec<usize>>)>,
+    levels: Vec<Mesh>,
     limit: Vec<[[f64; 3]; 3]>,
 }
 
 fn parse_output(text: &str) -> OsdOutput {
-    let mut levels: Vec<(Vec<[f64; 3]>, Vec<Vec<usize>>)> = Vec::new();
+    let mut levels: Vec<Mesh> = Vec::new();
     let mut limit = Vec::new();
     let nums = |w: &[&str]| -> Vec<f64> { w.iter().map(|x| x.parse().unwrap()).collect() };
     for line in text.lines() {
@@ -169,7 +172,7 @@ fn compare(exe: &Path, name: &str, obj: &str) -> String {
 
 // ---- Our own shapes (analogues of the OpenSubdiv regression shapes) --------------------
 
-fn grid(nx: usize, ny: usize, z: impl Fn(usize, usize) -> f64) -> (Vec<[f64; 3]>, Vec<Vec<usize>>) {
+fn grid(nx: usize, ny: usize, z: impl Fn(usize, usize) -> f64) -> Mesh {
     let mut p = Vec::new();
     for j in 0..ny {
         for i in 0..nx {
@@ -187,7 +190,7 @@ fn grid(nx: usize, ny: usize, z: impl Fn(usize, usize) -> f64) -> (Vec<[f64; 3]>
 }
 
 /// Appends mesh `b` to `a` (as a separate component), shifted by `dx`.
-fn append(a: &mut (Vec<[f64; 3]>, Vec<Vec<usize>>), b: (Vec<[f64; 3]>, Vec<Vec<usize>>), dx: f64) {
+fn append(a: &mut Mesh, b: Mesh, dx: f64) {
     let n = a.0.len();
     a.0.extend(b.0.into_iter().map(|p| [p[0] + dx, p[1], p[2]]));
     a.1.extend(
@@ -197,7 +200,7 @@ fn append(a: &mut (Vec<[f64; 3]>, Vec<Vec<usize>>), b: (Vec<[f64; 3]>, Vec<Vec<u
 }
 
 /// Half a disc of `k` quads around boundary vertex 0 (valence k + 1 edges).
-fn half_fan(k: usize) -> (Vec<[f64; 3]>, Vec<Vec<usize>>) {
+fn half_fan(k: usize) -> Mesh {
     let mut p = vec![[0.0, 0.0, 0.0]];
     let pi = std::f64::consts::PI;
     for i in 0..=k {
@@ -212,7 +215,7 @@ fn half_fan(k: usize) -> (Vec<[f64; 3]>, Vec<Vec<usize>>) {
     (p, f)
 }
 
-fn obj(mesh: &(Vec<[f64; 3]>, Vec<Vec<usize>>), tags: &[&str]) -> String {
+fn obj(mesh: &Mesh, tags: &[&str]) -> String {
     let mut text = write_obj(&[], &mesh.0, None, &mesh.1);
     for t in tags {
         text += "t ";
