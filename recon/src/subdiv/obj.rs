@@ -208,14 +208,15 @@ pub fn write_obj<F: AsRef<[usize]>>(
     for h in header {
         let _ = writeln!(out, "# {h}");
     }
-    // `{:?}` on f64 prints the shortest text that reads back to the same value.
+    // `{:?}` on f64 prints the shortest text that reads back to the same value; adding 0.0
+    // turns −0.0 into 0.0.
     for p in positions {
-        let _ = writeln!(out, "v {:?} {:?} {:?}", p[0], p[1], p[2]);
+        let _ = writeln!(out, "v {:?} {:?} {:?}", p[0] + 0.0, p[1] + 0.0, p[2] + 0.0);
     }
     if let Some(normals) = normals {
         assert_eq!(normals.len(), positions.len(), "one normal per vertex");
         for n in normals {
-            let _ = writeln!(out, "vn {:?} {:?} {:?}", n[0], n[1], n[2]);
+            let _ = writeln!(out, "vn {:?} {:?} {:?}", n[0] + 0.0, n[1] + 0.0, n[2] + 0.0);
         }
     }
     for f in faces {

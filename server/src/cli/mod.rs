@@ -4,6 +4,7 @@
 //! code, so that a scientist can script it without a server.
 
 mod admin;
+mod mesh;
 mod serve;
 
 use std::process::ExitCode;
@@ -37,6 +38,8 @@ pub enum Command {
     Token(admin::TokenCommand),
     /// Print the OpenAPI description of the HTTP API.
     Openapi,
+    /// Catmull-Clark subdivision or limit surface of an OBJ mesh.
+    Mesh(mesh::Args),
 }
 
 /// Parses the arguments, runs the subcommand and turns its outcome into an exit code.
@@ -50,6 +53,7 @@ pub fn main() -> ExitCode {
         Command::Migrate(args) => admin::migrate(args),
         Command::User(cmd) => admin::user(cmd),
         Command::Token(cmd) => admin::token(cmd),
+        Command::Mesh(args) => mesh::run(args),
         Command::Openapi => {
             print!("{}", crate::http::openapi::spec_json());
             Ok(())
