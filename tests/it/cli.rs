@@ -37,7 +37,9 @@ async fn admin_commands_share_the_servers_database() {
         );
         String::from_utf8(out.stdout).unwrap()
     };
-    assert!(run(&["migrate"]).contains("schema version 2"));
+    let ready = crate::support::json(app.anon(Method::GET, "/readyz").send().await.unwrap()).await;
+    let version = ready["schema_version"].as_i64().unwrap();
+    assert!(run(&["migrate"]).contains(&format!("schema version {version}")));
     run(&["user", "create", "--username", "ana", "--role", "viewer"]);
     let token = run(&["token", "create", "--username", "ana", "--name", "laptop"]);
     let token = token.trim();

@@ -19,8 +19,11 @@
 //! The files in the top-level `migrations/` are embedded in the binary ([`MIGRATOR`]) and run on
 //! every start (and by `nodus migrate`); `/readyz` reports whether the database is current.
 
+pub mod calibrations;
 pub mod cameras;
+pub mod digitizations;
 pub mod health;
+pub mod markers;
 pub mod sessions;
 pub mod studies;
 pub mod tokens;

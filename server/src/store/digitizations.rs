@@ -1,0 +1,183 @@
+//! The `digitization` and `point2d` tables.
+
+use sqlx::{SqliteConnection, SqlitePool};
+
+use super::{Window, now_ms};
+
+/// A row of `digitization`, with its number of clicks.
+#[derive(Debug, Clone)]
+pub struct Digitization {
+    pub digitization_id: i64,
+    pub trial_id: i64,
+    pub operator_id: i64,
+    pub state: String,
+    pub blind: bool,
+    pub source: String,
+    pub version: i64,
+    pub created_at: i64,
+    pub updated_at: i64,
+    pub points: i64,
+}
+
+/// A click, with the marker's name.
+#[derive(Debug, Clone)]
+pub struct Point {
+    pub marker_id: i64,
+    pub marker: String,
+    pub camera_id: i64,
+    pub frame: i64,
+    pub u: f64,
+    pub v: f64,
+}
+
+/// Inserts an empty digitization and returns its id.
+pub async fn insert(
+    tx: &mut SqliteConnection,
+    trial_id: i64,
+    operator_id: i64,
+    state: &str,
+    source: &str,
+) -> Result<i64, sqlx::Error> {
+    let now = now_ms();
+    sqlx::query_scalar!(
+        r#"INSERT INTO digitization (trial_id, operator_id, state, source, created_at, updated_at)
+           VALUES ($1, $2, $3, $4, $5, $5) RETURNING digitization_id AS "id!: i64""#,
+        trial_id,
+        operator_id,
+        state,
+        source,
+        now
+    )
+    .fetch_one(tx)
+    .await
+}
+
+/// Inserts or replaces one click.
+pub async fn upsert_point(
+    tx: &mut SqliteConnection,
+    digitization_id: i64,
+    marker_id: i64,
+    camera_id: i64,
+    frame: i64,
+    u: f64,
+    v: f64,
+) -> Result<(), sqlx::Error> {
+    sqlx::query!(
+        "INSERT INTO point2d (digitization_id, marker_id, camera_id, frame, u, v)
+         VALUES ($1, $2, $3, $4, $5, $6)
+         ON CONFLICT (digitization_id, frame, marker_id, camera_id)
+         DO UPDATE SET u = excluded.u, v = excluded.v",
+        digitization_id,
+        marker_id,
+        camera_id,
+        frame,
+        u,
+        v
+    )
+    .execute(tx)
+    .await?;
+    Ok(())
+}
+
+/// The digitization with this id, if any.
+pub async fn get(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    digitization_id: i64,
+) -> Result<Option<Digitization>, sqlx::Error> {
+    sqlx::query_as!(
+        Digitization,
+        r#"SELECT d.digitization_id AS "digitization_id!: i64", d.trial_id, d.operator_id,
+                  d.state, d.blind AS "blind: bool", d.source, d.version, d.created_at,
+                  d.updated_at,
+                  (SELECT count(*) FROM point2d p WHERE p.digitization_id = d.digitization_id)
+                      AS "points!: i64"
+           FROM digitization d WHERE d.digitization_id = $1"#,
+        digitization_id
+    )
+    .fetch_optional(conn)
+    .await
+}
+
+/// The operator's digitization of a trial, if any.
+pub async fn of_operator(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    trial_id: i64,
+    operator_id: i64,
+) -> Result<Option<i64>, sqlx::Error> {
+    sqlx::query_scalar!(
+        r#"SELECT digitization_id AS "id!: i64" FROM digitization
+           WHERE trial_id = $1 AND operator_id = $2"#,
+        trial_id,
+        operator_id
+    )
+    .fetch_optional(conn)
+    .await
+}
+
+/// A page of a trial's digitizations ordered by id, and their count.
+pub async fn list(
+    pool: &SqlitePool,
+    trial_id: i64,
+    w: Window,
+) -> Result<(Vec<Digitization>, i64), sqlx::Error> {
+    let rows = sqlx::query_as!(
+        Digitization,
+        r#"SELECT d.digitization_id AS "digitization_id!: i64", d.trial_id, d.operator_id,
+                  d.state, d.blind AS "blind: bool", d.source, d.version, d.created_at,
+                  d.updated_at,
+                  (SELECT count(*) FROM point2d p WHERE p.digitization_id = d.digitization_id)
+                      AS "points!: i64"
+           FROM digitization d WHERE d.trial_id = $1
+           ORDER BY d.digitization_id LIMIT $2 OFFSET $3"#,
+        trial_id,
+        w.limit,
+        w.offset
+    )
+    .fetch_all(pool)
+    .await?;
+    let count = sqlx::query_scalar!(
+        r#"SELECT count(*) AS "n!: i64" FROM digitization WHERE trial_id = $1"#,
+        trial_id
+    )
+    .fetch_one(pool)
+    .await?;
+    Ok((rows, count))
+}
+
+/// Every click of a digitization, ordered by frame, marker and camera.
+pub async fn points(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    digitization_id: i64,
+) -> Result<Vec<Point>, sqlx::Error> {
+    sqlx::query_as!(
+        Point,
+        r#"SELECT p.marker_id, m.name AS marker, p.camera_id, p.frame, p.u, p.v
+           FROM point2d p JOIN marker m ON m.marker_id = p.marker_id
+           WHERE p.digitization_id = $1
+           ORDER BY p.frame, m.ordinal, p.camera_id"#,
+        digitization_id
+    )
+    .fetch_all(conn)
+    .await
+}
+
+/// The number of digitizations of a trial.
+pub async fn count_in_trial(tx: &mut SqliteConnection, trial_id: i64) -> Result<i64, sqlx::Error> {
+    sqlx::query_scalar!(
+        r#"SELECT count(*) AS "n!: i64" FROM digitization WHERE trial_id = $1"#,
+        trial_id
+    )
+    .fetch_one(tx)
+    .await
+}
+
+/// Deletes a digitization and its clicks.
+pub async fn delete(tx: &mut SqliteConnection, digitization_id: i64) -> Result<(), sqlx::Error> {
+    sqlx::query!(
+        "DELETE FROM digitization WHERE digitization_id = $1",
+        digitization_id
+    )
+    .execute(tx)
+    .await?;
+    Ok(())
+}
