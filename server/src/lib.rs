@@ -9,10 +9,12 @@
 //!   problem details, the OpenAPI description.
 //! - `store`: the SQLite database; all SQL, one module per table.
 //! - `accounts`: user and token operations shared by the API and the CLI.
+//! - `blobs`: content-addressed image files under the data directory.
 //! - `auth`: roles, token and session secrets, password hashing.
 
 pub mod accounts;
 pub mod auth;
+pub mod blobs;
 pub mod cli;
 pub mod config;
 pub mod http;

@@ -145,7 +145,7 @@ pub fn user(cmd: UserCommand) -> anyhow::Result<()> {
             }
             UserCommand::List { dir } => {
                 let db = dir.open().await?;
-                let (users, _) = store::users::list(db.read(), everything()).await?;
+                let (users, _) = store::users::list(db.read(), Window::all()).await?;
                 println!("{:>5}  {:<24} {:<9} state", "id", "username", "role");
                 for u in users {
                     let state = if u.disabled { "disabled" } else { "active" };
@@ -179,7 +179,7 @@ pub fn token(cmd: TokenCommand) -> anyhow::Result<()> {
             }
             TokenCommand::List { dir } => {
                 let db = dir.open().await?;
-                let (tokens, _) = store::tokens::list(db.read(), None, everything()).await?;
+                let (tokens, _) = store::tokens::list(db.read(), None, Window::all()).await?;
                 println!("{:<10} {:>5}  {:<8} name", "id", "user", "state");
                 for t in tokens {
                     let state = if t.revoked_at.is_some() {
@@ -205,14 +205,6 @@ pub fn token(cmd: TokenCommand) -> anyhow::Result<()> {
         }
         Ok(())
     })
-}
-
-/// A window over a whole table, for listings on the command line.
-fn everything() -> Window {
-    Window {
-        limit: i64::MAX,
-        offset: 0,
-    }
 }
 
 /// The first line of standard input, checked against the password rules.

@@ -23,9 +23,11 @@ pub mod calibrations;
 pub mod cameras;
 pub mod digitizations;
 pub mod health;
+pub mod images;
 pub mod markers;
 pub mod sessions;
 pub mod studies;
+pub mod templates;
 pub mod tokens;
 pub mod trials;
 pub mod users;
@@ -112,4 +114,14 @@ pub fn now_ms() -> i64 {
 pub struct Window {
     pub limit: i64,
     pub offset: i64,
+}
+
+impl Window {
+    /// The whole list.
+    pub fn all() -> Self {
+        Self {
+            limit: i64::MAX,
+            offset: 0,
+        }
+    }
 }

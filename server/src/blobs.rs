@@ -1,0 +1,90 @@
+//! Content-addressed file storage under `<data dir>/blobs/`: a file's name is the SHA-256 of
+//! its bytes (`blobs/ab/abcdef…`), so equal content is stored once and a name never changes
+//! meaning. Writes go to a temporary file in the same directory, are flushed to disk and then
+//! renamed into place, so a crash leaves either the whole file or none.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+/// The blob directory of a data directory.
+#[derive(Debug, Clone)]
+pub struct Blobs {
+    root: PathBuf,
+}
+
+impl Blobs {
+    /// Blobs under `<data_dir>/blobs`, creating the directory if needed.
+    pub fn open(data_dir: &Path) -> std::io::Result<Self> {
+        let root = data_dir.join("blobs");
+        std::fs::create_dir_all(&root)?;
+        Ok(Self { root })
+    }
+
+    /// Where the blob with this hex hash lives.
+    pub fn path(&self, sha256: &str) -> PathBuf {
+        self.root.join(&sha256[..2]).join(sha256)
+    }
+
+    /// Stores `bytes` (if not stored already) and returns their hex SHA-256.
+    pub fn put(&self, bytes: &[u8]) -> std::io::Result<String> {
+        let sha = hex(&Sha256::digest(bytes));
+        let path = self.path(&sha);
+        if path.exists() {
+            return Ok(sha);
+        }
+        let dir = path.parent().expect("blob paths have a parent");
+        std::fs::create_dir_all(dir)?;
+        let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+        tmp.write_all(bytes)?;
+        tmp.as_file().sync_all()?;
+        tmp.persist(&path).map_err(|e| e.error)?;
+        Ok(sha)
+    }
+
+    /// The bytes of a stored blob.
+    pub fn get(&self, sha256: &str) -> std::io::Result<Vec<u8>> {
+        std::fs::read(self.path(sha256))
+    }
+}
+
+/// Lower-case hex of a digest.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equal_bytes_are_stored_once_under_their_hash() {
+        let dir = tempfile::tempdir().unwrap();
+        let blobs = Blobs::open(dir.path()).unwrap();
+        let a = blobs.put(b"wing").unwrap();
+        let b = blobs.put(b"wing").unwrap();
+        assert_eq!(a, b);
+        // SHA-256("wing"), by `printf wing | sha256sum`.
+        assert_eq!(
+            a,
+            "c047caef95b4d3e8d7f74cbe12793cc2a98d07369636a457f2313086e02f2753"
+        );
+        assert_eq!(blobs.get(&a).unwrap(), b"wing");
+        let files: Vec<_> = walk(&dir.path().join("blobs"));
+        assert_eq!(files.len(), 1, "{files:?}");
+    }
+
+    fn walk(p: &Path) -> Vec<PathBuf> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir(p).unwrap() {
+            let e = e.unwrap().path();
+            if e.is_dir() {
+                out.extend(walk(&e));
+            } else {
+                out.push(e);
+            }
+        }
+        out
+    }
+}
