@@ -18,4 +18,6 @@
 //! and subdivision, metrics); each opens with the model, formula, frames and units it uses.
 
 pub mod camera;
+pub mod raster;
 pub mod subdiv;
+pub mod template;
