@@ -57,7 +57,7 @@ mod from_columns {
         assert_eq!(tags.leading, vec![[0, 1], [1, 4], [4, 6]]);
         assert_eq!(tags.root, vec![[3, 0]]);
         assert_eq!(tags.tip, vec![[6, 5]]);
-        assert_eq!(tags.trailing.len(), 2);
+        assert_eq!(tags.trailing, vec![[5, 3]]);
     }
 
     #[test]
