@@ -20,4 +20,5 @@
 pub mod camera;
 pub mod raster;
 pub mod subdiv;
+pub mod synth;
 pub mod template;
