@@ -6,6 +6,7 @@
 mod admin;
 mod mesh;
 mod serve;
+pub mod synth;
 
 use std::process::ExitCode;
 
@@ -40,6 +41,8 @@ pub enum Command {
     Openapi,
     /// Catmull-Clark subdivision or limit surface of an OBJ mesh.
     Mesh(mesh::Args),
+    /// Write a synthetic dragonfly trial with ground truth (`--seed N --out DIR`).
+    Synth(synth::Args),
 }
 
 /// Parses the arguments, runs the subcommand and turns its outcome into an exit code.
@@ -54,6 +57,7 @@ pub fn main() -> ExitCode {
         Command::User(cmd) => admin::user(cmd),
         Command::Token(cmd) => admin::token(cmd),
         Command::Mesh(args) => mesh::run(args),
+        Command::Synth(args) => synth::run(args),
         Command::Openapi => {
             print!("{}", crate::http::openapi::spec_json());
             Ok(())
