@@ -482,7 +482,14 @@ fn sees(cam: &Camera, fr: &FrameTruth, wi: usize, m: usize) -> bool {
     }
     let faces = surface_faces();
     for (oi, other) in fr.wings.iter().enumerate() {
-        if oi == wi {
+        // Bounding sphere about the hinge (radius: the farthest surface vertex) first; most
+        // rays miss most wings.
+        let radius = other
+            .surface
+            .iter()
+            .map(|p| (p - other.hinge_world).norm())
+            .fold(0.0, f64::max);
+        if oi == wi || segment_point_distance(&cam.centre, &x, &other.hinge_world) > radius {
             continue;
         }
         for f in &faces {
@@ -497,6 +504,13 @@ fn sees(cam: &Camera, fr: &FrameTruth, wi: usize, m: usize) -> bool {
         }
     }
     true
+}
+
+/// Distance from `p` to the segment `a → b`.
+fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
+    let d = b - a;
+    let t = ((p - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+    (a + t * d - p).norm()
 }
 
 /// The truth of every wing and the body at time `t`.

@@ -96,7 +96,7 @@ pub fn digitize(
             let mut clicks = Vec::with_capacity(w.uv.len());
             for f in 0..w.frames {
                 for m in 0..w.markers {
-                    for c in 0..w.cameras {
+                    for (c, bias_c) in bias_px.iter().enumerate().take(w.cameras) {
                         let idx = (f * w.markers + m) * w.cameras + c;
                         let Some(truth) = w.uv[idx] else {
                             clicks.push(None);
@@ -110,7 +110,7 @@ pub fn digitize(
                         let mag = rng.random_range(3.0..10.0);
                         let ang = rng.random_range(0.0..std::f64::consts::TAU);
                         let offset = mag * Vector2::new(ang.cos(), ang.sin());
-                        let base = truth + bias_px[c] + e;
+                        let base = truth + bias_c + e;
                         let click = if u >= model.gross_rate {
                             Click {
                                 uv: base,
@@ -119,7 +119,7 @@ pub fn digitize(
                         } else if kind < 0.5 {
                             match nearest_other(w, f, m, c, &truth) {
                                 Some(other) => Click {
-                                    uv: other + bias_px[c] + e,
+                                    uv: other + bias_c + e,
                                     gross: Some(GrossError::Swap),
                                 },
                                 None => Click {

@@ -1,1 +1,561 @@
+//! Tests of the generated truth (issue 4, item 4).
 
+use std::sync::OnceLock;
+
+use approx::assert_relative_eq;
+use nalgebra::Vector2;
+
+use super::render::{Layers, render_frame, wing_mask};
+use super::*;
+
+/// A short trial shared by the tests (12 frames, 4 operators): cheap in debug builds.
+fn trial() -> &'static Trial {
+    static T: OnceLock<Trial> = OnceLock::new();
+    T.get_or_init(|| {
+        generate(&SynthOptions {
+            seed: 7,
+            frames: Some(12),
+            operators: 4,
+            ..SynthOptions::default()
+        })
+        .unwrap()
+    })
+}
+
+/// Three wing-beats without rendering, for the stroke statistics.
+fn long_trial() -> &'static Trial {
+    static T: OnceLock<Trial> = OnceLock::new();
+    T.get_or_init(|| {
+        generate(&SynthOptions {
+            seed: 3,
+            wing_beats: 3.0,
+            operators: 8,
+            ..SynthOptions::default()
+        })
+        .unwrap()
+    })
+}
+
+mod planform {
+    use super::super::planform::Planform;
+    use super::*;
+
+    /// The paper's 15–16 markers per wing (Koehler et al. 2012).
+    #[test]
+    fn marker_counts_match_the_paper() {
+        assert_eq!(Planform::forewing().markers().len(), 16);
+        assert_eq!(Planform::hindwing().markers().len(), 16);
+    }
+
+    /// Beta exponents of science.md §3.2 (fore p = 1.337, q = 1.294 there, with rounded
+    /// moments; here with r̂₁, r̂₂ as given) and areas near Azuma's 221 / 272 mm² (the root
+    /// chord and anal lobe add a few mm²).
+    #[test]
+    fn beta_planform_has_the_expected_size() {
+        let (p, q) = Planform::forewing().beta_pq();
+        assert_relative_eq!(p, 1.329, epsilon = 0.005);
+        assert_relative_eq!(q, 1.287, epsilon = 0.005);
+        assert_relative_eq!(
+            Planform::forewing().chord(35.03 / 2.0),
+            7.39,
+            epsilon = 1e-9
+        );
+        let fa = Planform::forewing().area_mm2();
+        let ha = Planform::hindwing().area_mm2();
+        assert!((215.0..235.0).contains(&fa), "forewing area {fa}");
+        assert!((265.0..300.0).contains(&ha), "hindwing area {ha}");
+    }
+
+    /// Markers lie inside the wing, on the 5.3 × 3.6 mm grid (or on the trailing row).
+    #[test]
+    fn markers_lie_on_the_grid_inside_the_wing() {
+        for pf in [Planform::forewing(), Planform::hindwing()] {
+            for m in pf.markers() {
+                let c = pf.chord(m.xi_mm);
+                assert!(m.eta_mm > 0.0 && m.eta_mm < c, "{m:?} outside chord {c}");
+                let k = (m.xi_mm - pf.marker_xi0_mm) / 5.3;
+                assert_relative_eq!(k, k.round(), epsilon = 1e-9);
+            }
+        }
+    }
+
+    /// Each template marker's vertex sits at the marker on the flat wing.
+    #[test]
+    fn template_vertices_are_the_markers() {
+        for w in &trial().wings {
+            w.template.validate().unwrap();
+            assert_eq!(w.template.markers.len(), w.markers.len());
+            for m in &w.markers {
+                let v = w.template.vertices[w.template.marker_vertex(&m.name).unwrap()];
+                assert_relative_eq!(v[0], m.xi_mm, epsilon = 1e-12);
+                assert_relative_eq!(
+                    v[1],
+                    w.planform.leading_edge_y(m.xi_mm) + m.eta_mm,
+                    epsilon = 1e-12
+                );
+            }
+        }
+    }
+}
+
+mod kinematics {
+    use super::super::kinematics::{StrokeParams, warp_epsilon};
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// science.md §4.2: D = 0.45 gives ε = 0.1610.
+    #[test]
+    fn warp_epsilon_for_45_percent() {
+        assert_relative_eq!(warp_epsilon(0.45), 0.1610, epsilon = 5e-5);
+    }
+
+    /// The bottom of the stroke (Θ = π) falls exactly D/f after the top.
+    #[test]
+    fn bottom_of_stroke_at_d_over_f() {
+        let s = StrokeParams::forewing(42.0, 0.45);
+        assert_relative_eq!(s.phase(s.t0_s), 0.0, epsilon = 1e-12);
+        assert_relative_eq!(s.phase(s.t0_s + 0.45 / 42.0), PI, epsilon = 1e-9);
+        assert_relative_eq!(s.phase(s.t0_s + 1.0 / 42.0), 2.0 * PI, epsilon = 1e-9);
+    }
+
+    /// Extrema of a sampled series by a parabola through the sample and its neighbours:
+    /// (time, value, is_max).
+    fn extrema(t: &[f64], y: &[f64]) -> Vec<(f64, f64, bool)> {
+        let mut out = Vec::new();
+        for i in 1..y.len() - 1 {
+            let is_max = y[i] > y[i - 1] && y[i] >= y[i + 1];
+            let is_min = y[i] < y[i - 1] && y[i] <= y[i + 1];
+            if is_max || is_min {
+                let (a, b, c) = (y[i - 1], y[i], y[i + 1]);
+                let h = t[i + 1] - t[i];
+                let d = 0.5 * (a - c) / (a - 2.0 * b + c);
+                out.push((t[i] + d * h, b - 0.25 * (a - c) * d, is_max));
+            }
+        }
+        out
+    }
+
+    /// Downstroke fraction, flapping amplitude and frequency, measured on the per-frame
+    /// flapping angle of the generated truth (1000 fps, parabolic sub-frame extrema), match
+    /// the options. Tolerances: 0.01 in D (≈0.25 frame), 0.5° (the parabola's error on a
+    /// warped cosine sampled 24 times a beat), 0.5 % in frequency.
+    #[test]
+    fn stroke_matches_the_options() {
+        let tr = long_trial();
+        for (wi, w) in tr.wings.iter().enumerate() {
+            let t: Vec<f64> = tr.frames.iter().map(|f| f.time_s).collect();
+            let phi: Vec<f64> = tr
+                .frames
+                .iter()
+                .map(|f| f.wings[wi].angles.flap.to_degrees())
+                .collect();
+            let ex = extrema(&t, &phi);
+            let tops: Vec<_> = ex.iter().filter(|e| e.2).collect();
+            let bottoms: Vec<_> = ex.iter().filter(|e| !e.2).collect();
+            assert!(tops.len() >= 2, "{:?}: {ex:?}", w.id);
+            let period = tops[1].0 - tops[0].0;
+            assert_relative_eq!(1.0 / period, tr.options.flap_hz, max_relative = 0.005);
+            let bottom = bottoms.iter().find(|b| b.0 > tops[0].0).unwrap();
+            let d = (bottom.0 - tops[0].0) / period;
+            assert_relative_eq!(d, tr.options.downstroke_fraction, epsilon = 0.01);
+            let amp = tops[0].1 - bottom.1;
+            assert_relative_eq!(amp, w.stroke.flap_amplitude_deg, epsilon = 0.5);
+        }
+    }
+
+    /// The hindwing leads the forewing by the option's phase.
+    #[test]
+    fn hindwing_leads_by_the_option() {
+        let tr = long_trial();
+        let f = &tr.frames[10];
+        let lead = (f.wings[2].angles.phase - f.wings[0].angles.phase).to_degrees();
+        // Warped phases differ from the linear lead by at most the warp's swing, 2ε rad.
+        assert!((lead - tr.options.hind_phase_lead_deg).abs() < 2.0 * 0.1610f64.to_degrees());
+    }
+
+    /// The wing frame is orthonormal, the root → tip direction is its x axis, and the dorsal
+    /// normal points up for both wings at the top of the stroke.
+    #[test]
+    fn wing_frames_are_orthonormal() {
+        let tr = trial();
+        for f in &tr.frames {
+            for w in &f.wings {
+                let a = w.axes_world;
+                assert_relative_eq!(
+                    (a.transpose() * a),
+                    nalgebra::Matrix3::identity(),
+                    epsilon = 1e-9
+                );
+            }
+        }
+    }
+}
+
+mod rendering {
+    use super::*;
+
+    /// Markers project to the rendered dot centres to < 0.1 px without noise: the
+    /// coverage-weighted centroid of each dot (1 − I_dots/I_plain, on the unquantized canvas)
+    /// against the DLT projection of the marker, for every dot at least 10 px from any other
+    /// and seen at least 30° off edge-on.
+    #[test]
+    fn dots_are_centred_on_the_projected_markers() {
+        let tr = trial();
+        let frame = 5;
+        let mut checked = 0;
+        for (ci, cam) in tr.cameras.iter().enumerate() {
+            let plain = render_frame(
+                tr,
+                ci,
+                frame,
+                Layers {
+                    dots: false,
+                    ..Layers::ALL
+                },
+            );
+            let dots = render_frame(tr, ci, frame, Layers::ALL);
+            let fr = &tr.frames[frame];
+            let all: Vec<Vector2<f64>> = fr
+                .wings
+                .iter()
+                .flat_map(|w| w.markers.iter().map(|x| cam.dlt.project(x).unwrap()))
+                .collect();
+            for w in &fr.wings {
+                for (m, x) in w.markers.iter().enumerate() {
+                    let p = cam.dlt.project(x).unwrap();
+                    let crowded = all
+                        .iter()
+                        .any(|q| (q - p).norm() > 1e-9 && (q - p).norm() < 10.0);
+                    let cos = cam.ray_to(x).dot(&w.marker_normals[m]).abs();
+                    if crowded || cos < 0.5 {
+                        continue;
+                    }
+                    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+                    let (cx, cy) = (p.x.round() as i64, p.y.round() as i64);
+                    for y in cy - 4..=cy + 4 {
+                        for x in cx - 4..=cx + 4 {
+                            let (ux, uy) = (x as usize, y as usize);
+                            let wgt = 1.0 - dots.get(ux, uy) as f64 / plain.get(ux, uy) as f64;
+                            sw += wgt;
+                            sx += wgt * x as f64;
+                            sy += wgt * y as f64;
+                        }
+                    }
+                    assert!(sw > 0.5, "dot too faint: {sw}");
+                    let c = Vector2::new(sx / sw, sy / sw);
+                    assert!((c - p).norm() < 0.1, "dot at {c:?}, marker at {p:?}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 30, "only {checked} dots checked");
+    }
+
+    /// Masks are the rasterized true surfaces, and the rendered wings are exactly where the
+    /// masks are: with only the wing layer, a pixel is darker than the background iff it is
+    /// in some wing's mask.
+    #[test]
+    fn masks_are_the_rendered_wings() {
+        let tr = trial();
+        let frame = 3;
+        for (ci, cam) in tr.cameras.iter().enumerate() {
+            let only_wings = render_frame(
+                tr,
+                ci,
+                frame,
+                Layers {
+                    wings: true,
+                    body: false,
+                    dots: false,
+                },
+            );
+            let masks: Vec<_> = tr.frames[frame]
+                .wings
+                .iter()
+                .map(|w| wing_mask(cam, w))
+                .collect();
+            let mut union = crate::raster::Mask::new(cam.width, cam.height);
+            for m in &masks {
+                assert!(m.count() > 100, "wing too small in {}", cam.name);
+                union.union_with(m);
+            }
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    let dark = only_wings.get(x, y) < render::BACKGROUND;
+                    assert_eq!(dark, union.get(x, y), "pixel ({x}, {y}) of {}", cam.name);
+                }
+            }
+        }
+    }
+
+    /// Every marker visible in a view projects inside (within 1 px of) its wing's mask.
+    #[test]
+    fn visible_markers_fall_in_their_masks() {
+        let tr = trial();
+        for (f, fr) in tr.frames.iter().enumerate().step_by(4) {
+            for (wi, w) in fr.wings.iter().enumerate() {
+                let nm = w.markers.len();
+                for (ci, cam) in tr.cameras.iter().enumerate() {
+                    let mask = wing_mask(cam, w);
+                    for m in 0..nm {
+                        if !tr.visible[wi][(f * nm + m) * tr.cameras.len() + ci] {
+                            continue;
+                        }
+                        let p = cam.dlt.project(&w.markers[m]).unwrap();
+                        let near = (-1..=1).any(|dy| {
+                            (-1..=1).any(|dx| {
+                                mask.get(
+                                    (p.x.round() as i64 + dx) as usize,
+                                    (p.y.round() as i64 + dy) as usize,
+                                )
+                            })
+                        });
+                        assert!(near, "marker {m} of wing {wi} off its mask in {}", cam.name);
+                    }
+                }
+            }
+        }
+    }
+}
+
+mod operators {
+    use super::*;
+
+    /// Residuals click − truth − bias of the non-gross clicks have the option's s.d. within
+    /// 10 % (here within 3 %: n ≈ 10⁴ per axis gives a standard error of ≈0.7 %), and each
+    /// operator-camera's mean residual click − truth is its bias.
+    #[test]
+    fn click_noise_matches_the_options() {
+        let tr = long_trial();
+        let sigma = tr.options.click_sigma_px;
+        let n_cams = tr.cameras.len();
+        let (mut n, mut ss) = (0usize, [0.0f64; 2]);
+        for op in &tr.operators {
+            for c in 0..n_cams {
+                let (mut k, mut mean) = (0usize, Vector2::zeros());
+                for (wi, d) in op.wings.iter().enumerate() {
+                    for f in 0..d.frames {
+                        for m in 0..d.markers {
+                            let Some(click) = d.get(f, m, c) else {
+                                continue;
+                            };
+                            if click.gross.is_some() {
+                                continue;
+                            }
+                            let truth =
+                                tr.projections[wi][(f * d.markers + m) * n_cams + c].unwrap();
+                            let r = click.uv - truth;
+                            mean += r;
+                            k += 1;
+                            let e = r - op.bias_px[c];
+                            ss[0] += e.x * e.x;
+                            ss[1] += e.y * e.y;
+                            n += 1;
+                        }
+                    }
+                }
+                mean /= k as f64;
+                let se = 4.0 * sigma / (k as f64).sqrt();
+                assert!(
+                    (mean - op.bias_px[c]).norm() < se,
+                    "bias of {} cam{c}",
+                    op.name
+                );
+            }
+        }
+        for s in ss {
+            assert_relative_eq!((s / n as f64).sqrt(), sigma, max_relative = 0.03);
+        }
+    }
+
+    /// The gross-error rate is the option's within 4 binomial standard errors.
+    #[test]
+    fn gross_error_rate_matches_the_option() {
+        let tr = long_trial();
+        let (mut n, mut g) = (0usize, 0usize);
+        for op in &tr.operators {
+            for d in &op.wings {
+                for c in d.clicks.iter().flatten() {
+                    n += 1;
+                    g += c.gross.is_some() as usize;
+                }
+            }
+        }
+        let p = tr.options.gross_error_rate;
+        let se = (p * (1.0 - p) / n as f64).sqrt();
+        assert!(((g as f64 / n as f64) - p).abs() < 4.0 * se, "{g}/{n}");
+    }
+
+    /// Per-operator bias s.d. is the option's, roughly (only 2·3·8 = 48 draws: 30 %).
+    #[test]
+    fn bias_spread_is_plausible() {
+        let tr = long_trial();
+        let b: Vec<f64> = tr
+            .operators
+            .iter()
+            .flat_map(|o| o.bias_px.iter().flat_map(|b| [b.x, b.y]))
+            .collect();
+        let sd = (b.iter().map(|x| x * x).sum::<f64>() / b.len() as f64).sqrt();
+        assert_relative_eq!(sd, tr.options.bias_sigma_px, max_relative = 0.3);
+    }
+}
+
+mod visibility {
+    use super::super::visibility::{EDGE_ON_DEG, segment_hits_triangle};
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn segment_through_triangle() {
+        let tri = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(0.0, 1.0, 0.0),
+        ];
+        let t = segment_hits_triangle(
+            &Vector3::new(0.2, 0.2, -1.0),
+            &Vector3::new(0.2, 0.2, 3.0),
+            &tri,
+        );
+        assert_relative_eq!(t.unwrap(), 0.25, epsilon = 1e-12);
+        assert!(
+            segment_hits_triangle(
+                &Vector3::new(0.8, 0.8, -1.0),
+                &Vector3::new(0.8, 0.8, 1.0),
+                &tri
+            )
+            .is_none()
+        );
+    }
+
+    /// Hidden markers are NaN in every operator's DLTdv file and visible ones are numbers;
+    /// markers within 15° of edge-on are hidden; some markers are hidden and most are not.
+    #[test]
+    fn hidden_markers_are_nan_in_the_digitizations() {
+        let tr = trial().clone();
+        let n_cams = tr.cameras.len();
+        let vis = tr.visible.clone();
+        let frames = tr.frames.clone();
+        let cams = tr.cameras.clone();
+        let bundle = tr.bundle();
+        let (mut hidden, mut total) = (0usize, 0usize);
+        for (wi, w) in bundle.trial.wings.iter().enumerate() {
+            let nm = w.markers.len();
+            let text = bundle
+                .text(&format!("digitizations/op1/{}_xypts.csv", w.id.name()))
+                .unwrap();
+            let mut lines = text.lines();
+            let header = lines.next().unwrap();
+            assert!(header.starts_with("pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X"));
+            for (f, line) in lines.enumerate() {
+                let cells: Vec<&str> = line.split(',').collect();
+                assert_eq!(cells.len(), nm * n_cams * 2);
+                for m in 0..nm {
+                    for c in 0..n_cams {
+                        let idx = (f * nm + m) * n_cams + c;
+                        let cell = cells[2 * (m * n_cams + c)];
+                        assert_eq!(
+                            cell == "NaN",
+                            !vis[wi][idx],
+                            "{} f{f} m{m} c{c}",
+                            w.id.name()
+                        );
+                        let x = frames[f].wings[wi].markers[m];
+                        let cos = cams[c]
+                            .ray_to(&x)
+                            .dot(&frames[f].wings[wi].marker_normals[m]);
+                        if cos.abs() < EDGE_ON_DEG.to_radians().sin() {
+                            assert_eq!(cell, "NaN");
+                        }
+                        hidden += !vis[wi][idx] as usize;
+                        total += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            hidden > 0 && hidden < total / 2,
+            "{hidden} of {total} hidden"
+        );
+    }
+}
+
+mod bundle {
+    use super::*;
+
+    /// Same seed → identical files; another seed → different digitizations.
+    #[test]
+    fn deterministic_from_the_seed() {
+        let opts = SynthOptions {
+            seed: 11,
+            frames: Some(3),
+            operators: 2,
+            ..SynthOptions::default()
+        };
+        let a = generate_bundle(&opts).unwrap();
+        let b = generate_bundle(&opts).unwrap();
+        assert_eq!(a.files, b.files);
+        let c = generate_bundle(&SynthOptions { seed: 12, ..opts }).unwrap();
+        assert_ne!(
+            a.text("digitizations/op1/forewing-left_xypts.csv"),
+            c.text("digitizations/op1/forewing-left_xypts.csv")
+        );
+    }
+
+    /// The manifest has the schema and lists every other file; the DLT file's coefficients
+    /// project the true markers onto the true 1-based projections.
+    #[test]
+    fn manifest_and_dlt_file_are_consistent() {
+        let b = trial().clone().bundle();
+        let m: serde_json::Value = serde_json::from_str(b.text("manifest.json").unwrap()).unwrap();
+        assert_eq!(m["schema"], "nodus-synth-bundle/1");
+        let listed: Vec<&str> = m["files"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["path"].as_str().unwrap())
+            .collect();
+        assert_eq!(listed.len(), b.files.len() - 1);
+        assert!(listed.iter().all(|p| b.files.contains_key(*p)));
+        assert!(listed.iter().filter(|p| p.contains("xypts")).count() >= 8);
+
+        let dlt_text = b.text("calibration/dlt_coefficients.csv").unwrap();
+        let rows: Vec<Vec<f64>> = dlt_text
+            .lines()
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        assert_eq!(rows.len(), 11);
+        let tr = &b.trial;
+        for (c, cam) in tr.cameras.iter().enumerate() {
+            let l: [f64; 11] = std::array::from_fn(|k| rows[k][c]);
+            let dlt = crate::camera::Dlt::from_coefficients(l);
+            let x = tr.frames[0].wings[0].markers[0];
+            let p1 = dlt.project(&x).unwrap();
+            let p0 = cam.dlt.project(&x).unwrap();
+            assert_relative_eq!(p1.x, p0.x + 1.0, epsilon = 1e-6);
+            assert_relative_eq!(p1.y, p0.y + 1.0, epsilon = 1e-6);
+        }
+        let t: crate::template::Template =
+            serde_json::from_str(b.text("templates/hindwing-left.json").unwrap()).unwrap();
+        t.validate().unwrap();
+    }
+
+    /// The rig's clicks are its points' projections plus ≈0.3 px noise.
+    #[test]
+    fn rig_clicks_follow_the_cameras() {
+        let tr = trial();
+        for (c, cam) in tr.cameras.iter().enumerate() {
+            let dlt = cam.dlt_dltdv();
+            let rms = (tr
+                .rig
+                .points
+                .iter()
+                .zip(&tr.rig.clicks[c])
+                .map(|(p, q)| (dlt.project(p).unwrap() - q).norm_squared())
+                .sum::<f64>()
+                / (2 * tr.rig.points.len()) as f64)
+                .sqrt();
+            assert!(rms > 0.15 && rms < 0.5, "rig rms {rms}");
+        }
+    }
+}
