@@ -22,3 +22,7 @@ pub mod raster;
 pub mod subdiv;
 pub mod synth;
 pub mod template;
+pub mod triangulate;
+
+#[cfg(test)]
+mod testutil;
