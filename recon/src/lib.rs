@@ -18,6 +18,8 @@
 //! and subdivision, metrics); each opens with the model, formula, frames and units it uses.
 
 pub mod camera;
+pub mod distortion;
+pub mod formats;
 pub mod raster;
 pub mod subdiv;
 pub mod synth;

@@ -96,3 +96,24 @@ pub(crate) fn clicks(
         })
         .collect()
 }
+
+/// The real DLTdv7 recording in `../shared/data/dltdv7-cave-bats/` (beside the workspace; never
+/// copied into the repository: it carries no licence).
+pub(crate) const CAVE_BATS_DIR: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../shared/data/dltdv7-cave-bats"
+);
+/// File prefix of the cave-bats export.
+pub(crate) const CAVE_BATS_PREFIX: &str = "DLTdv7_data_20180817-P000-15000";
+
+/// Reads one cave-bats file, or says loudly why the test is skipped and returns `None`.
+pub(crate) fn cave_bats(file: &str) -> Option<String> {
+    let path = format!("{CAVE_BATS_DIR}/{file}");
+    match std::fs::read_to_string(&path) {
+        Ok(s) => Some(s),
+        Err(e) => {
+            eprintln!("SKIPPED: real-data test needs {path} ({e})");
+            None
+        }
+    }
+}

@@ -140,3 +140,59 @@ mod epipolar_line {
         assert!(s.min() / s.max() < 1e-12);
     }
 }
+
+/// DLTdv7's own output on the real cave-bats recording: our `dltdv` mode reproduces xyzpts and
+/// xyzres to 1e-5 for every one of the 606 point-frames (the files print `%.6f`, so ≤ 5e-7 is
+/// the floor), and `optimal` mode stays close while never raising the residual.
+mod cave_bats {
+    use super::*;
+    use crate::formats::coefs::parse_coefs;
+    use crate::formats::points::{parse_xypts, parse_xyzpts, parse_xyzres};
+    use testutil::CAVE_BATS_PREFIX as P;
+
+    #[test]
+    fn reproduces_dltdv7_xyzpts_and_xyzres() {
+        let (Some(c), Some(xy), Some(xyz), Some(res)) = (
+            testutil::cave_bats("wand_dltCoefs_round4.csv"),
+            testutil::cave_bats(&format!("{P}xypts.csv")),
+            testutil::cave_bats(&format!("{P}xyzpts.csv")),
+            testutil::cave_bats(&format!("{P}xyzres.csv")),
+        ) else {
+            return;
+        };
+        let dlts = parse_coefs(&c).unwrap();
+        let (xy, _) = parse_xypts(&xy).unwrap();
+        let (xyz, _) = parse_xyzpts(&xyz).unwrap();
+        let (res, _) = parse_xyzres(&res).unwrap();
+        let mut views = vec![None; dlts.len()];
+        let (mut count, mut max_xyz, mut max_res, mut max_opt_shift) = (0, 0.0f64, 0.0f64, 0.0f64);
+        for f in 0..xy.frames() {
+            for p in 0..xy.names.len() {
+                xy.views_into(f, p, &mut views);
+                let expect = xyz.get(f, p);
+                let seen = views.iter().flatten().count();
+                if seen < 2 {
+                    assert!(
+                        expect.is_none(),
+                        "frame {f} point {p}: DLTdv has xyz from {seen} camera"
+                    );
+                    continue;
+                }
+                let t = triangulate_point(&dlts, &views, Mode::Dltdv).unwrap();
+                let e = expect.expect("DLTdv reconstructed every point seen twice");
+                max_xyz = max_xyz.max((t.xyz() - e).amax());
+                max_res = max_res.max((t.residual_px - res.table.get(f, p)).abs());
+                let o = triangulate_point(&dlts, &views, Mode::Optimal).unwrap();
+                assert!(o.residual_px <= t.residual_px + 1e-9);
+                max_opt_shift = max_opt_shift.max((o.xyz() - t.xyz()).norm());
+                count += 1;
+            }
+        }
+        eprintln!(
+            "cave bats: {count} point-frames, max |Δxyz| {max_xyz:.2e}, max |Δxyzres| {max_res:.2e}, optimal moves ≤ {max_opt_shift:.3e}"
+        );
+        assert_eq!(count, 606);
+        assert!(max_xyz <= 1e-5, "{max_xyz}");
+        assert!(max_res <= 1e-5, "{max_res}");
+    }
+}
