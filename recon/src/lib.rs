@@ -17,6 +17,7 @@
 //! Modules arrive with the issues that need them (calibration and triangulation, templates
 //! and subdivision, metrics); each opens with the model, formula, frames and units it uses.
 
+pub mod calibrate;
 pub mod camera;
 pub mod distortion;
 pub mod formats;
