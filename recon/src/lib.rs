@@ -21,6 +21,7 @@ pub mod calibrate;
 pub mod camera;
 pub mod distortion;
 pub mod formats;
+pub mod gapfill;
 pub mod raster;
 pub mod subdiv;
 pub mod synth;
