@@ -4,9 +4,12 @@
 //! code, so that a scientist can script it without a server.
 
 mod admin;
+pub mod calibrate;
+mod files;
 mod mesh;
 mod serve;
 pub mod synth;
+pub mod triangulate;
 
 use std::process::ExitCode;
 
@@ -43,6 +46,10 @@ pub enum Command {
     Mesh(mesh::Args),
     /// Write a synthetic dragonfly trial with ground truth (`--seed N --out DIR`).
     Synth(synth::Args),
+    /// Calibrate DLT cameras from a calibration object's known points and their clicks.
+    Calibrate(calibrate::Args),
+    /// Triangulate clicks (DLTdv/Argus xypts) into DLTdv xyzpts and xyzres files.
+    Triangulate(triangulate::Args),
 }
 
 /// Parses the arguments, runs the subcommand and turns its outcome into an exit code.
@@ -58,6 +65,8 @@ pub fn main() -> ExitCode {
         Command::Token(cmd) => admin::token(cmd),
         Command::Mesh(args) => mesh::run(args),
         Command::Synth(args) => synth::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
+        Command::Triangulate(args) => triangulate::run(args),
         Command::Openapi => {
             print!("{}", crate::http::openapi::spec_json());
             Ok(())
