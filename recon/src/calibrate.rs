@@ -379,7 +379,11 @@ fn solve_dltdv(
     let svd = m.svd(true, true);
     let (smax, smin) = (svd.singular_values.max(), svd.singular_values.min());
     let condition = smax / smin;
-    if !(smin > f64::EPSILON * smax) {
+    // `is_gt` is false for NaN too: a NaN condition is refused.
+    if !smin
+        .partial_cmp(&(f64::EPSILON * smax))
+        .is_some_and(|o| o.is_gt())
+    {
         return Err(CalibrateError::IllConditioned { camera, condition });
     }
     let l = svd
@@ -444,7 +448,10 @@ fn solve_normalized(
     order.sort_by(|&i, &j| sv[j].total_cmp(&sv[i]));
     let (s1, s11) = (sv[order[0]], sv[order[10]]);
     let condition = s1 / s11;
-    if !(s11 > MIN_DESIGN_RCOND * s1) {
+    if !s11
+        .partial_cmp(&(MIN_DESIGN_RCOND * s1))
+        .is_some_and(|o| o.is_gt())
+    {
         return Err(CalibrateError::IllConditioned { camera, condition });
     }
     let p = v_t.row(order[11]);

@@ -14,8 +14,14 @@
 //! pixels in the trial's image convention; angles are reported in degrees.
 //!
 //! # Layout
-//! Modules arrive with the issues that need them (calibration and triangulation, templates
-//! and subdivision, metrics); each opens with the model, formula, frames and units it uses.
+//! Modules arrive with the issues that need them; each opens with the model, formula, frames
+//! and units it uses.
+//! - `camera`: the 11-parameter DLT, its centre, RQ decomposition and image conventions.
+//! - `calibrate`: DLT calibration from a rig (normalized + LM, or DLTdv's) and its report.
+//! - `triangulate`: DLTdv-exact and optimal triangulation, xyzres, outlier camera, epipolar lines.
+//! - `distortion`: Brown–Conrady camera profiles and undistortion.
+//! - `gapfill`: natural-cubic-spline gap filling with per-sample provenance.
+//! - `formats`: DLTdv / easyWand / Argus files, parsed from `&str` and written to `String`.
 
 pub mod calibrate;
 pub mod camera;

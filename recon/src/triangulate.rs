@@ -307,7 +307,12 @@ fn linear(dlts: &[Dlt], uvs: &[Option<Vector2<f64>>], skip: Option<usize>) -> Op
     // Refuse near-parallel rays: cond(AᵀA) > 1/MIN_RCOND means cond(A) > ~3e6, where the point
     // would move by metres for a sub-pixel change of click.
     let eig = ata.symmetric_eigenvalues();
-    if !(eig.min() > MIN_RCOND * eig.max()) {
+    // `is_gt` is false for NaN too, so NaN normal matrices are refused here as well.
+    if !eig
+        .min()
+        .partial_cmp(&(MIN_RCOND * eig.max()))
+        .is_some_and(|o| o.is_gt())
+    {
         return None;
     }
     let x = ata.cholesky()?.solve(&atb);

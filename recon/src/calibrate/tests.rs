@@ -2,14 +2,14 @@ use super::*;
 use crate::testutil::{self, TrueCamera};
 use approx::assert_relative_eq;
 
-fn setup(
-    noise_px: f64,
-    seed: u64,
-) -> (
+/// Cameras, rig and clicks[cam][point].
+type Scene = (
     Vec<TrueCamera>,
     Vec<Vector3<f64>>,
     Vec<Vec<Option<Vector2<f64>>>>,
-) {
+);
+
+fn setup(noise_px: f64, seed: u64) -> Scene {
     let cams = testutil::three_cameras();
     let dlts: Vec<Dlt> = cams.iter().map(|c| c.dlt()).collect();
     let rig = testutil::cube_rig(40, 11);

@@ -506,7 +506,7 @@ pub fn parse_sparse(text: &str) -> Result<Table, FormatError> {
     })?;
     let size = parse_fields::<3>(size_line, size_no + 1)?;
     let index = |x: f64, line: usize, column: usize| -> Result<usize, FormatError> {
-        if x.fract() == 0.0 && x >= 0.0 && x < 1e12 {
+        if x.fract() == 0.0 && (0.0..1e12).contains(&x) {
             Ok(x as usize)
         } else {
             Err(FormatError::new(

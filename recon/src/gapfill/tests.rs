@@ -53,7 +53,7 @@ mod fill_gaps {
     fn reproduces_a_line() {
         // Natural splines reproduce linear functions exactly, whatever the knots.
         let s: Vec<Option<f64>> = (0..20)
-            .map(|i| (i % 3 != 1).then(|| 2.0 - 0.5 * i as f64))
+            .map(|i| (i % 3 != 1).then_some(2.0 - 0.5 * i as f64))
             .collect();
         for (i, (v, p)) in fill_gaps(&s, 10).iter().enumerate() {
             if *p == Interpolated {
@@ -70,11 +70,11 @@ mod fill_gaps {
             .map(|i| (!(50..56).contains(&i)).then(|| f(i as f64)))
             .collect();
         let out = fill_gaps(&s, DEFAULT_MAX_GAP);
-        for i in 50..56 {
-            assert_eq!(out[i].1, Interpolated);
+        for (i, o) in out.iter().enumerate().take(56).skip(50) {
+            assert_eq!(o.1, Interpolated);
             // The cubic-Hermite bound (5/384)·h⁴·max|f⁗| with h = 7 frames is 0.019; the spline,
             // which also uses the samples around the hole, does ~6× better (3e-3 seen).
-            assert_relative_eq!(out[i].0, f(i as f64), epsilon = 1e-2);
+            assert_relative_eq!(o.0, f(i as f64), epsilon = 1e-2);
         }
     }
 
