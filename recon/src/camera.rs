@@ -244,15 +244,18 @@ pub struct Decomposition {
 /// Where the image origin sits and where the first pixel's centre is (METHOD.md, "Units and
 /// frames"). u always points right; v points down for upper-left origins and up for lower-left.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
 pub enum ImageConvention {
     /// Upper-left origin, first pixel centre (0, 0): OpenCV, DeepLabCut. Nodus's default.
+    #[serde(rename = "upper-left-0")]
     UpperLeft0,
     /// Upper-left origin, first pixel centre (1, 1): DLTdv 8 (MATLAB `image()`).
+    #[serde(rename = "upper-left-1")]
     UpperLeft1,
     /// Lower-left origin, v up, first pixel centre at 0.
+    #[serde(rename = "lower-left-0")]
     LowerLeft0,
     /// Lower-left origin, v up, first pixel centre at 1: DLTdv ≤ 7 and Argus.
+    #[serde(rename = "lower-left-1")]
     LowerLeft1,
 }
 
