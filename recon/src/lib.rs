@@ -22,6 +22,10 @@
 //! - `distortion`: Brown–Conrady camera profiles and undistortion.
 //! - `gapfill`: natural-cubic-spline gap filling with per-sample provenance.
 //! - `formats`: DLTdv / easyWand / Argus files, parsed from `&str` and written to `String`.
+//! - `raster`: projection of triangle meshes through a DLT and rasterization.
+//! - `subdiv`: Catmull-Clark subdivision surfaces as OpenSubdiv 3.x defines them.
+//! - `synth`: synthetic dragonfly trials with known ground truth.
+//! - `template`: wing templates, the control meshes surfaces are fitted from.
 
 pub mod calibrate;
 pub mod camera;
