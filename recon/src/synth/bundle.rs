@@ -1,24 +1,49 @@
-//! A synthetic trial laid out as files: the `nodus-synth-bundle/1` schema.
+//! A synthetic trial laid out as files: the `nodus-synth-bundle/2` schema.
+//!
+//! # Markers
+//! A lab digitizes every marker of the four wings in one DLTdv project, so one operator's
+//! work is one point file and marker names are unique across the trial. Markers are numbered
+//! in a fixed wing order, `forewing-left`, `forewing-right`, `hindwing-left`,
+//! `hindwing-right`, each wing's station by station from the root, leading edge first
+//! ([`super::PointHeader::marker_name`]):
+//! - `--point-header dltdv83` (default): `pt1`…`pt16` forewing-left, `pt17`…`pt32`
+//!   forewing-right, `pt33`…`pt48` hindwing-left, `pt49`…`pt64` hindwing-right; columns
+//!   `pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X,…`.
+//! - `--point-header dltdv84`: `FL01`…`FL16`, `FR01`…, `HL01`…, `HR01`…; columns
+//!   `FL01_cam1_U,FL01_cam1_V,…`.
+//!
+//! Every marker file below has one column group per trial marker in that order, cameras
+//! within a marker. Each wing's template names exactly its wing's markers (`markers`,
+//! `root_marker`, `tip_marker`), so a template picks its markers out of any point file.
 //!
 //! # Layout (paths relative to the bundle directory)
-//! - `manifest.json`: schema, options, conventions, cameras, wings with their true
-//!   kinematic and deformation parameters, operators, and the list of every other file.
+//! - `manifest.json`: schema, options, conventions, cameras, `markers` (every trial marker
+//!   as `{name, wing}`, in column order), wings with their markers and their true kinematic
+//!   and deformation parameters, `operators` (`{name, file}`), `truth` (the marker truth
+//!   files) and `files` (every other file as `{path, kind}`).
 //! - `calibration/rig_points.csv`: `X,Y,Z` (mm), one row per rig point (DLTcal8 spec form).
 //! - `calibration/rig_xypts.csv`: `cam1_X,cam1_Y,…` (px), one row per rig point.
 //! - `calibration/dlt_coefficients.csv`: 11 rows × one column per camera, no header.
-//! - `templates/<wing>.json`: METHOD.md template JSON.
+//! - `templates/<wing>.json`: METHOD.md template JSON ([`template_path`]).
 //! - `frames/<cam>/frame<NNNNNN>.png`: 8-bit grayscale renders (frame numbers from 1).
 //! - `masks/<wing>/<cam>/frame<NNNNNN>.png`: expert masks, 255 = wing.
-//! - `digitizations/<op>/<wing>_xypts.csv`: DLTdv 8 point files (one row per frame,
-//!   `%.6f`, `NaN` where not clicked).
-//! - `truth/markers/<wing>_xyzpts.csv`: true marker centres (DLTdv xyzpts layout, mm);
-//!   `<wing>_xypts.csv`: their true projections (no noise, not hidden);
-//!   `<wing>_visible.csv`: `pt1_cam1,…` 1 when an operator can see the marker, else 0.
+//! - `digitizations/<op>_xypts.csv`: operator `<op>`'s DLTdv 8 point file over every marker
+//!   of the trial (one row per frame, `%.6f`, `NaN` where not clicked; [`digitization_path`]).
+//! - `truth/markers/xyzpts.csv`: true marker centres, `pt1_X,pt1_Y,pt1_Z,…` (DLTdv xyzpts
+//!   layout, mm); `truth/markers/xypts.csv`: their true projections, laid out exactly like an
+//!   operator's file (no noise, not hidden); `truth/markers/visible.csv`: `pt1_cam1,…`, 1 when
+//!   an operator can see the marker, else 0. One file each for the whole trial, like the
+//!   digitizations.
 //! - `truth/surfaces/<wing>.csv`: `frame,i,j,X,Y,Z`, the dense true surface (u = i/(NU−1) =
 //!   ξ/R, v = j/(NV−1) = η/c(ξ)).
 //! - `truth/kinematics.csv`, `truth/body.csv`, `truth/operator_bias.csv`,
 //!   `truth/gross_errors.csv`: per-frame angles and deformation, body pose, each operator's
-//!   bias per camera, and every injected gross error.
+//!   bias per camera, and every injected gross error (by trial marker name).
+//!
+//! # Changes from `nodus-synth-bundle/1`
+//! Version 1 had one file per operator and wing (`digitizations/<op>/<wing>_xypts.csv`) and
+//! per-wing truth files (`truth/markers/<wing>_*.csv`), every wing numbering its markers
+//! `pt1…` again; operators listed `files`, wings a `truth_markers` path.
 //!
 //! Every 2D coordinate and the DLT coefficients are in the DLTdv 8 image convention
 //! (upper-left origin, first pixel centre at 1). Images are not encoded here (recon does no
@@ -28,13 +53,31 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use nalgebra::Vector2;
 use serde_json::json;
 
 use super::render::{Layers, render_frame, wing_mask};
 use super::{PointHeader, SURFACE_NU, SURFACE_NV, Trial};
 
 /// The schema name written in the manifest.
-pub const SCHEMA: &str = "nodus-synth-bundle/1";
+pub const SCHEMA: &str = "nodus-synth-bundle/2";
+
+/// True marker centres of the whole trial (DLTdv xyzpts layout).
+pub const TRUTH_XYZPTS: &str = "truth/markers/xyzpts.csv";
+/// True marker projections of the whole trial (an operator file's layout).
+pub const TRUTH_XYPTS: &str = "truth/markers/xypts.csv";
+/// Whether an operator can see each marker in each view.
+pub const TRUTH_VISIBLE: &str = "truth/markers/visible.csv";
+
+/// The path of operator `op`'s point file: `digitizations/<op>_xypts.csv`.
+pub fn digitization_path(op: &str) -> String {
+    format!("digitizations/{op}_xypts.csv")
+}
+
+/// The path of wing `wing`'s template: `templates/<wing>.json`.
+pub fn template_path(wing: &str) -> String {
+    format!("templates/{wing}.json")
+}
 
 /// One file of a bundle.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -103,6 +146,28 @@ impl Bundle {
             BundleFile::Text(s) => Some(s),
             _ => None,
         }
+    }
+
+    /// Each operator's digitization: (operator name, its DLTdv point file), in operator
+    /// order. One file per operator holds every marker of the trial.
+    pub fn digitizations(&self) -> impl Iterator<Item = (&str, &str)> {
+        self.trial.operators.iter().map(|op| {
+            let text = self
+                .text(&digitization_path(&op.name))
+                .expect("every operator has a point file");
+            (op.name.as_str(), text)
+        })
+    }
+
+    /// Each wing's template: (wing name, template JSON), in wing order. The typed templates
+    /// are `trial.wings[i].template`.
+    pub fn templates(&self) -> impl Iterator<Item = (&'static str, &str)> {
+        self.trial.wings.iter().map(|w| {
+            let text = self
+                .text(&template_path(w.id.name()))
+                .expect("every wing has a template");
+            (w.id.name(), text)
+        })
     }
 }
 
@@ -178,7 +243,7 @@ impl Trial {
         for w in &self.wings {
             let json = serde_json::to_string_pretty(&w.template).expect("templates serialize");
             add(
-                format!("templates/{}.json", w.id.name()),
+                template_path(w.id.name()),
                 "template",
                 BundleFile::Text(json + "\n"),
             );
@@ -209,87 +274,39 @@ impl Trial {
             }
         }
 
-        // Digitizations and truth per wing.
-        let header2d = |names: &[String], header: PointHeader| -> String {
-            let (a, b) = match header {
-                PointHeader::Dltdv83 => ("X", "Y"),
-                PointHeader::Dltdv84 => ("U", "V"),
-            };
-            names
-                .iter()
-                .flat_map(|n| (1..=n_cams).map(move |c| format!("{n}_cam{c}_{a},{n}_cam{c}_{b}")))
-                .collect::<Vec<_>>()
-                .join(",")
+        // Digitizations and marker truth: one table over every marker of the trial, as a lab's
+        // single DLTdv project holds them (module docs).
+        let names: Vec<&str> = self
+            .wings
+            .iter()
+            .flat_map(|w| w.markers.iter().map(|m| m.name.as_str()))
+            .collect();
+        // (wing, marker within the wing) of each trial marker, in column order.
+        let columns: Vec<(usize, usize)> = self
+            .wings
+            .iter()
+            .enumerate()
+            .flat_map(|(wi, w)| (0..w.markers.len()).map(move |m| (wi, m)))
+            .collect();
+        let header = self.options.point_header;
+        let (a, b) = match header {
+            PointHeader::Dltdv83 => ("X", "Y"),
+            PointHeader::Dltdv84 => ("U", "V"),
         };
-        for (wi, w) in self.wings.iter().enumerate() {
-            let names: Vec<String> = w.markers.iter().map(|m| m.name.clone()).collect();
-            let nm = names.len();
-            for op in &self.operators {
-                let d = &op.wings[wi];
-                let mut s = header2d(&names, self.options.point_header);
-                s.push('\n');
-                for f in 0..n_frames {
-                    let mut row = Vec::with_capacity(nm * n_cams * 2);
-                    for m in 0..nm {
-                        for c in 0..n_cams {
-                            match d.get(f, m, c) {
-                                Some(click) => {
-                                    row.push(f6(click.uv.x));
-                                    row.push(f6(click.uv.y));
-                                }
-                                None => {
-                                    row.push("NaN".into());
-                                    row.push("NaN".into());
-                                }
-                            }
-                        }
-                    }
-                    s.push_str(&row.join(","));
-                    s.push('\n');
-                }
-                add(
-                    format!("digitizations/{}/{}_xypts.csv", op.name, w.id.name()),
-                    "digitization",
-                    BundleFile::Text(s),
-                );
-            }
-            // True 3D markers.
-            let mut s = names
-                .iter()
-                .map(|n| format!("{n}_X,{n}_Y,{n}_Z"))
-                .collect::<Vec<_>>()
-                .join(",");
+        let header2d = names
+            .iter()
+            .flat_map(|n| (1..=n_cams).map(move |c| format!("{n}_cam{c}_{a},{n}_cam{c}_{b}")))
+            .collect::<Vec<_>>()
+            .join(",");
+        // A point file: `cell(wing, frame, marker, camera)` for every column, NaN for `None`.
+        let table2d = |cell: &dyn Fn(usize, usize, usize, usize) -> Option<Vector2<f64>>| {
+            let mut s = header2d.clone();
             s.push('\n');
-            for fr in &self.frames {
-                let row: Vec<String> = fr.wings[wi]
-                    .markers
-                    .iter()
-                    .flat_map(|p| [f6(p.x), f6(p.y), f6(p.z)])
-                    .collect();
-                s.push_str(&row.join(","));
-                s.push('\n');
-            }
-            add(
-                format!("truth/markers/{}_xyzpts.csv", w.id.name()),
-                "truth-xyzpts",
-                BundleFile::Text(s),
-            );
-            // True projections and visibility.
-            let mut s = header2d(&names, PointHeader::Dltdv83);
-            s.push('\n');
-            let mut v = names
-                .iter()
-                .flat_map(|n| (1..=n_cams).map(move |c| format!("{n}_cam{c}")))
-                .collect::<Vec<_>>()
-                .join(",");
-            v.push('\n');
             for f in 0..n_frames {
-                let mut row = Vec::new();
-                let mut vrow = Vec::new();
-                for m in 0..nm {
+                let mut row = Vec::with_capacity(columns.len() * n_cams * 2);
+                for &(wi, m) in &columns {
                     for c in 0..n_cams {
-                        let idx = (f * nm + m) * n_cams + c;
-                        match self.projections[wi][idx] {
+                        match cell(wi, f, m, c) {
                             Some(uv) => {
                                 row.push(f6(uv.x));
                                 row.push(f6(uv.y));
@@ -299,25 +316,75 @@ impl Trial {
                                 row.push("NaN".into());
                             }
                         }
-                        vrow.push(if self.visible[wi][idx] { "1" } else { "0" });
                     }
                 }
                 s.push_str(&row.join(","));
                 s.push('\n');
-                v.push_str(&vrow.join(","));
-                v.push('\n');
             }
+            s
+        };
+        for op in &self.operators {
+            let s = table2d(&|wi, f, m, c| op.wings[wi].get(f, m, c).map(|k| k.uv));
             add(
-                format!("truth/markers/{}_xypts.csv", w.id.name()),
-                "truth-xypts",
+                digitization_path(&op.name),
+                "digitization",
                 BundleFile::Text(s),
             );
-            add(
-                format!("truth/markers/{}_visible.csv", w.id.name()),
-                "truth-visibility",
-                BundleFile::Text(v),
-            );
-            // Dense surfaces.
+        }
+        // True 3D markers.
+        let mut s = names
+            .iter()
+            .map(|n| format!("{n}_X,{n}_Y,{n}_Z"))
+            .collect::<Vec<_>>()
+            .join(",");
+        s.push('\n');
+        for fr in &self.frames {
+            let row: Vec<String> = columns
+                .iter()
+                .flat_map(|&(wi, m)| {
+                    let p = fr.wings[wi].markers[m];
+                    [f6(p.x), f6(p.y), f6(p.z)]
+                })
+                .collect();
+            s.push_str(&row.join(","));
+            s.push('\n');
+        }
+        add(TRUTH_XYZPTS.into(), "truth-xyzpts", BundleFile::Text(s));
+        // True projections and visibility, indexed like `Trial::projections`.
+        let idx = |wi: usize, f: usize, m: usize, c: usize| {
+            (f * self.wings[wi].markers.len() + m) * n_cams + c
+        };
+        let s = table2d(&|wi, f, m, c| self.projections[wi][idx(wi, f, m, c)]);
+        add(TRUTH_XYPTS.into(), "truth-xypts", BundleFile::Text(s));
+        let mut v = names
+            .iter()
+            .flat_map(|n| (1..=n_cams).map(move |c| format!("{n}_cam{c}")))
+            .collect::<Vec<_>>()
+            .join(",");
+        v.push('\n');
+        for f in 0..n_frames {
+            let row: Vec<&str> = columns
+                .iter()
+                .flat_map(|&(wi, m)| (0..n_cams).map(move |c| (wi, m, c)))
+                .map(|(wi, m, c)| {
+                    if self.visible[wi][idx(wi, f, m, c)] {
+                        "1"
+                    } else {
+                        "0"
+                    }
+                })
+                .collect();
+            v.push_str(&row.join(","));
+            v.push('\n');
+        }
+        add(
+            TRUTH_VISIBLE.into(),
+            "truth-visibility",
+            BundleFile::Text(v),
+        );
+
+        // Dense surfaces.
+        for (wi, w) in self.wings.iter().enumerate() {
             let mut s = String::from("frame,i,j,X,Y,Z\n");
             for (f, fr) in self.frames.iter().enumerate() {
                 for i in 0..SURFACE_NU {
@@ -485,7 +552,6 @@ impl Trial {
                     "warp_epsilon": w.stroke.warp_epsilon(),
                     "deformation": w.deform,
                     "masks": format!("masks/{n}/"),
-                    "truth_markers": format!("truth/markers/{n}_xyzpts.csv"),
                     "truth_surface": format!("truth/surfaces/{n}.csv"),
                 })
             })
@@ -496,10 +562,17 @@ impl Trial {
             .map(|o| {
                 json!({
                     "name": o.name,
-                    "files": self.wings.iter()
-                        .map(|w| format!("digitizations/{}/{}_xypts.csv", o.name, w.id.name()))
-                        .collect::<Vec<_>>(),
+                    "file": digitization_path(&o.name),
                 })
+            })
+            .collect();
+        let markers: Vec<_> = self
+            .wings
+            .iter()
+            .flat_map(|w| {
+                w.markers
+                    .iter()
+                    .map(move |m| json!({ "name": m.name, "wing": w.id.name() }))
             })
             .collect();
         let files: Vec<_> = kinds
@@ -517,6 +590,7 @@ impl Trial {
             "image_convention": { "origin": "upper-left", "first_pixel_centre": 1 },
             "point_header": self.options.point_header,
             "cameras": cameras,
+            "markers": markers,
             "wings": wings,
             "body": {
                 "motion": self.body_motion,
@@ -536,6 +610,11 @@ impl Trial {
                 "gross_error_rate": self.options.gross_error_rate,
             },
             "operators": operators,
+            "truth": {
+                "xyzpts": TRUTH_XYZPTS,
+                "xypts": TRUTH_XYPTS,
+                "visible": TRUTH_VISIBLE,
+            },
             "files": files,
         })
     }

@@ -69,6 +69,23 @@ pub enum PointHeader {
     Dltdv84,
 }
 
+impl PointHeader {
+    /// The trial-unique name of marker `k` (0-based) of `wing`, whose first marker is the
+    /// trial's marker `first` (0-based, wings numbered in [`WingId::ALL`] order).
+    ///
+    /// A lab digitizes every marker of the four wings in one DLTdv project, so names are
+    /// unique across the trial. DLTdv ≤ 8.3 can only number its points: `pt{first + k + 1}`
+    /// (`pt1`–`pt16` on the left forewing, `pt17`… on the right one). DLTdv ≥ 8.4 names
+    /// them: the wing's [`WingId::code`] and a two-digit 1-based index, `FL01`…`HR16` (no
+    /// underscores, so that a column `<name>_cam1_U` splits at `_` unambiguously).
+    pub fn marker_name(self, wing: WingId, first: usize, k: usize) -> String {
+        match self {
+            PointHeader::Dltdv83 => format!("pt{}", first + k + 1),
+            PointHeader::Dltdv84 => format!("{}{:02}", wing.code(), k + 1),
+        }
+    }
+}
+
 /// Everything a synthetic trial depends on.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SynthOptions {
@@ -210,6 +227,16 @@ impl WingId {
         }
     }
 
+    /// `FL`, `FR`, `HL`, `HR` (prefix of the DLTdv 8.4 marker names).
+    pub fn code(self) -> &'static str {
+        match self {
+            WingId::ForeLeft => "FL",
+            WingId::ForeRight => "FR",
+            WingId::HindLeft => "HL",
+            WingId::HindRight => "HR",
+        }
+    }
+
     /// +1 for left wings, −1 for right wings.
     pub fn side(self) -> f64 {
         match self {
@@ -230,6 +257,7 @@ pub struct WingModel {
     pub planform: Planform,
     pub stroke: StrokeParams,
     pub deform: DeformParams,
+    /// The wing's markers with their trial-unique names ([`PointHeader::marker_name`]).
     pub markers: Vec<MarkerSpot>,
     pub template: Template,
     /// Hinge in the body frame, mm.
@@ -341,6 +369,8 @@ pub fn generate(opts: &SynthOptions) -> Result<Trial, SynthError> {
             -half * climb.to_radians().sin(),
         ],
     };
+    // Markers are numbered across the trial in wing order (PointHeader::marker_name).
+    let mut first_marker = 0;
     let wings: Vec<WingModel> = WingId::ALL
         .iter()
         .map(|&id| {
@@ -368,9 +398,10 @@ pub fn generate(opts: &SynthOptions) -> Result<Trial, SynthError> {
             } else {
                 opts.hind_amplitude_deg
             };
-            let markers = planform.markers();
+            let markers = planform.markers(|k| opts.point_header.marker_name(id, first_marker, k));
+            first_marker += markers.len();
             let template = planform
-                .template(id.name())
+                .template(id.name(), &markers)
                 .expect("built-in planforms make valid templates");
             WingModel {
                 id,

@@ -150,8 +150,9 @@ impl Planform {
         -0.03 * self.mean_chord_mm() * (std::f64::consts::PI * xi_mm / self.span_mm).sin()
     }
 
-    /// The markers, named `pt1…` station by station from the root, leading edge first.
-    pub fn markers(&self) -> Vec<MarkerSpot> {
+    /// The markers, station by station from the root, leading edge first; marker `k`
+    /// (0-based, in that order) is called `name(k)`.
+    pub fn markers(&self, name: impl Fn(usize) -> String) -> Vec<MarkerSpot> {
         let mut stations: Vec<Vec<f64>> = Vec::new();
         let mut xis = Vec::new();
         let mut xi = self.marker_xi0_mm;
@@ -185,7 +186,7 @@ impl Planform {
         for (s, rows) in stations.iter().enumerate() {
             for &eta in rows {
                 out.push(MarkerSpot {
-                    name: format!("pt{}", out.len() + 1),
+                    name: name(out.len()),
                     xi_mm: xis[s],
                     eta_mm: eta,
                     station: s,
@@ -208,15 +209,15 @@ impl Planform {
         (root, tip)
     }
 
-    /// The wing's template: a hinge column (leading and trailing point of the root chord), one
+    /// The wing's template on `markers` (as made by [`Planform::markers`], whose names it
+    /// keeps): a hinge column (leading and trailing point of the root chord), one
     /// column per marker station (its markers, plus the trailing-edge point when it lies more
     /// than 0.8 mm behind the last marker) and the apex, zipped by [`Template::from_columns`].
     ///
     /// # Errors
-    /// Only if the marker layout is empty (see [`Template::from_columns`]).
-    pub fn template(&self, name: &str) -> Result<Template, TemplateError> {
-        let markers = self.markers();
-        let (root, tip) = Self::root_and_tip(&markers);
+    /// Only if `markers` is empty or repeats a name (see [`Template::from_columns`]).
+    pub fn template(&self, name: &str, markers: &[MarkerSpot]) -> Result<Template, TemplateError> {
+        let (root, tip) = Self::root_and_tip(markers);
         let point = |xi: f64, eta: f64, marker: Option<String>| CageVertex {
             xy: [xi, self.leading_edge_y(xi) + eta],
             marker,

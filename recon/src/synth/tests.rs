@@ -40,11 +40,16 @@ mod planform {
     use super::super::planform::Planform;
     use super::*;
 
+    /// Names for a planform on its own.
+    fn local_name(k: usize) -> String {
+        format!("pt{}", k + 1)
+    }
+
     /// The paper's 15–16 markers per wing (Koehler et al. 2012).
     #[test]
     fn marker_counts_match_the_paper() {
-        assert_eq!(Planform::forewing().markers().len(), 16);
-        assert_eq!(Planform::hindwing().markers().len(), 16);
+        assert_eq!(Planform::forewing().markers(local_name).len(), 16);
+        assert_eq!(Planform::hindwing().markers(local_name).len(), 16);
     }
 
     /// Beta exponents of science.md §3.2 (fore p = 1.337, q = 1.294 there, with rounded
@@ -70,7 +75,7 @@ mod planform {
     #[test]
     fn markers_lie_on_the_grid_inside_the_wing() {
         for pf in [Planform::forewing(), Planform::hindwing()] {
-            for m in pf.markers() {
+            for m in pf.markers(local_name) {
                 let c = pf.chord(m.xi_mm);
                 assert!(m.eta_mm > 0.0 && m.eta_mm < c, "{m:?} outside chord {c}");
                 let k = (m.xi_mm - pf.marker_xi0_mm) / 5.3;
@@ -438,38 +443,41 @@ mod visibility {
         let frames = tr.frames.clone();
         let cams = tr.cameras.clone();
         let bundle = tr.bundle();
+        let n_markers: usize = bundle.trial.wings.iter().map(|w| w.markers.len()).sum();
         let (mut hidden, mut total) = (0usize, 0usize);
-        for (wi, w) in bundle.trial.wings.iter().enumerate() {
-            let nm = w.markers.len();
-            let text = bundle
-                .text(&format!("digitizations/op1/{}_xypts.csv", w.id.name()))
-                .unwrap();
+        for (op, text) in bundle.digitizations() {
             let mut lines = text.lines();
             let header = lines.next().unwrap();
             assert!(header.starts_with("pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X"));
             for (f, line) in lines.enumerate() {
                 let cells: Vec<&str> = line.split(',').collect();
-                assert_eq!(cells.len(), nm * n_cams * 2);
-                for m in 0..nm {
-                    for c in 0..n_cams {
-                        let idx = (f * nm + m) * n_cams + c;
-                        let cell = cells[2 * (m * n_cams + c)];
-                        assert_eq!(
-                            cell == "NaN",
-                            !vis[wi][idx],
-                            "{} f{f} m{m} c{c}",
-                            w.id.name()
-                        );
-                        let x = frames[f].wings[wi].markers[m];
-                        let cos = cams[c]
-                            .ray_to(&x)
-                            .dot(&frames[f].wings[wi].marker_normals[m]);
-                        if cos.abs() < EDGE_ON_DEG.to_radians().sin() {
-                            assert_eq!(cell, "NaN");
+                assert_eq!(cells.len(), n_markers * n_cams * 2);
+                // The trial's first marker of the wing.
+                let mut first = 0;
+                for (wi, w) in bundle.trial.wings.iter().enumerate() {
+                    let nm = w.markers.len();
+                    for m in 0..nm {
+                        for c in 0..n_cams {
+                            let idx = (f * nm + m) * n_cams + c;
+                            let cell = cells[2 * ((first + m) * n_cams + c)];
+                            assert_eq!(
+                                cell == "NaN",
+                                !vis[wi][idx],
+                                "{op} {} f{f} m{m} c{c}",
+                                w.id.name()
+                            );
+                            let x = frames[f].wings[wi].markers[m];
+                            let cos = cams[c]
+                                .ray_to(&x)
+                                .dot(&frames[f].wings[wi].marker_normals[m]);
+                            if cos.abs() < EDGE_ON_DEG.to_radians().sin() {
+                                assert_eq!(cell, "NaN");
+                            }
+                            hidden += !vis[wi][idx] as usize;
+                            total += 1;
                         }
-                        hidden += !vis[wi][idx] as usize;
-                        total += 1;
                     }
+                    first += nm;
                 }
             }
         }
@@ -497,8 +505,8 @@ mod bundle {
         assert_eq!(a.files, b.files);
         let c = generate_bundle(&SynthOptions { seed: 12, ..opts }).unwrap();
         assert_ne!(
-            a.text("digitizations/op1/forewing-left_xypts.csv"),
-            c.text("digitizations/op1/forewing-left_xypts.csv")
+            a.text("digitizations/op1_xypts.csv"),
+            c.text("digitizations/op1_xypts.csv")
         );
     }
 
@@ -508,7 +516,7 @@ mod bundle {
     fn manifest_and_dlt_file_are_consistent() {
         let b = trial().clone().bundle();
         let m: serde_json::Value = serde_json::from_str(b.text("manifest.json").unwrap()).unwrap();
-        assert_eq!(m["schema"], "nodus-synth-bundle/1");
+        assert_eq!(m["schema"], "nodus-synth-bundle/2");
         let listed: Vec<&str> = m["files"]
             .as_array()
             .unwrap()
@@ -517,7 +525,41 @@ mod bundle {
             .collect();
         assert_eq!(listed.len(), b.files.len() - 1);
         assert!(listed.iter().all(|p| b.files.contains_key(*p)));
-        assert!(listed.iter().filter(|p| p.contains("xypts")).count() >= 8);
+        let ops: Vec<&str> = m["operators"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o["file"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            ops,
+            [
+                "digitizations/op1_xypts.csv",
+                "digitizations/op2_xypts.csv",
+                "digitizations/op3_xypts.csv",
+                "digitizations/op4_xypts.csv"
+            ]
+        );
+        let digitizations: Vec<&&str> = listed
+            .iter()
+            .filter(|p| p.starts_with("digitizations/"))
+            .collect();
+        assert_eq!(digitizations, ops.iter().collect::<Vec<_>>());
+        for w in &b.trial.wings {
+            let names: Vec<&str> = m["wings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|mw| mw["name"] == w.id.name())
+                .unwrap()["markers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|mk| mk["name"].as_str().unwrap())
+                .collect();
+            let want: Vec<&str> = w.markers.iter().map(|mk| mk.name.as_str()).collect();
+            assert_eq!(names, want);
+        }
 
         let dlt_text = b.text("calibration/dlt_coefficients.csv").unwrap();
         let rows: Vec<Vec<f64>> = dlt_text
