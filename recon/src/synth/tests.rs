@@ -489,6 +489,7 @@ mod visibility {
 }
 
 mod bundle {
+    use super::super::bundle::{TRUTH_VISIBLE, TRUTH_XYPTS, TRUTH_XYZPTS};
     use super::*;
 
     /// Same seed → identical files; another seed → different digitizations.
@@ -580,6 +581,157 @@ mod bundle {
         let t: crate::template::Template =
             serde_json::from_str(b.text("templates/hindwing-left.json").unwrap()).unwrap();
         t.validate().unwrap();
+    }
+
+    /// The point names of a DLTdv header, once each in column order (`pt1_cam1_X` → `pt1`;
+    /// `suffixes` is how many `_`-separated parts follow the name).
+    fn header_names(header: &str, suffixes: usize) -> Vec<String> {
+        let mut names: Vec<String> = Vec::new();
+        for col in header.split(',') {
+            let name = col.rsplitn(suffixes + 1, '_').last().unwrap();
+            if names.last().map(String::as_str) != Some(name) {
+                names.push(name.to_owned());
+            }
+        }
+        names
+    }
+
+    /// Every file that names markers names exactly `want` (per wing, in wing order), in that
+    /// order: each operator's point file, the three truth files, the manifest; each template
+    /// names exactly its wing's markers, with its root and tip among them.
+    fn check_marker_names(b: &Bundle, want: &[Vec<String>], header: PointHeader) {
+        let all: Vec<String> = want.concat();
+        let unique: std::collections::BTreeSet<&String> = all.iter().collect();
+        assert_eq!(unique.len(), all.len(), "names repeat: {all:?}");
+        let (u, v) = match header {
+            PointHeader::Dltdv83 => ("X", "Y"),
+            PointHeader::Dltdv84 => ("U", "V"),
+        };
+        let mut n_ops = 0;
+        for (op, text) in b.digitizations() {
+            let h = text.lines().next().unwrap();
+            assert!(
+                h.starts_with(&format!("{0}_cam1_{u},{0}_cam1_{v},", all[0])),
+                "{h}"
+            );
+            assert_eq!(header_names(h, 2), all, "{op}");
+            n_ops += 1;
+        }
+        assert_eq!(n_ops, b.trial.operators.len());
+        let first_line = |path: &str| b.text(path).unwrap().lines().next().unwrap().to_owned();
+        assert_eq!(header_names(&first_line(TRUTH_XYPTS), 2), all);
+        assert_eq!(header_names(&first_line(TRUTH_XYZPTS), 1), all);
+        assert_eq!(header_names(&first_line(TRUTH_VISIBLE), 1), all);
+        let m: serde_json::Value = serde_json::from_str(b.text("manifest.json").unwrap()).unwrap();
+        let listed: Vec<&str> = m["markers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|mk| mk["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(listed, all);
+        let mut n_templates = 0;
+        for ((wing, json), names) in b.templates().zip(want) {
+            let t: crate::template::Template = serde_json::from_str(json).unwrap();
+            t.validate().unwrap();
+            assert_eq!(t.name, wing);
+            let marked: Vec<&str> = t.markers.iter().map(|mk| mk.name.as_str()).collect();
+            let mut sorted = marked.clone();
+            sorted.sort_unstable();
+            let mut expected: Vec<&str> = names.iter().map(String::as_str).collect();
+            expected.sort_unstable();
+            assert_eq!(sorted, expected, "{wing}");
+            // Root: the wing's first marker (leading edge, first station).
+            assert_eq!(t.root_marker, names[0], "{wing}");
+            assert!(names.contains(&t.tip_marker), "{wing}");
+            n_templates += 1;
+        }
+        assert_eq!(n_templates, 4);
+    }
+
+    /// DLTdv 8.3 names: `pt1…pt64` numbered across the trial in wing order.
+    #[test]
+    fn dltdv83_names_are_numbered_across_the_trial() {
+        let b = trial().clone().bundle();
+        let mut next = 0;
+        let want: Vec<Vec<String>> = b
+            .trial
+            .wings
+            .iter()
+            .map(|w| {
+                let names = (next..next + w.markers.len())
+                    .map(|k| format!("pt{}", k + 1))
+                    .collect();
+                next += w.markers.len();
+                names
+            })
+            .collect();
+        assert_eq!(want[1][0], "pt17");
+        assert_eq!(want[3][15], "pt64");
+        check_marker_names(&b, &want, PointHeader::Dltdv83);
+        // The truth file's first column is the trial's first marker in camera 1.
+        let tr = &b.trial;
+        let row: Vec<f64> = b
+            .text(TRUTH_XYPTS)
+            .unwrap()
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(|c| c.parse().unwrap())
+            .collect();
+        let n_cams = tr.cameras.len();
+        // pt17 is the right forewing's first marker: column group 16.
+        let p = tr.projections[1][0].unwrap();
+        assert_relative_eq!(row[2 * 16 * n_cams], p.x, epsilon = 1e-6);
+        assert_relative_eq!(row[2 * 16 * n_cams + 1], p.y, epsilon = 1e-6);
+    }
+
+    /// DLTdv 8.4 names: `FL01…FL16`, `FR01…`, `HL01…`, `HR01…`, without underscores.
+    #[test]
+    fn dltdv84_names_are_per_wing_codes() {
+        let b = generate_bundle(&SynthOptions {
+            seed: 5,
+            frames: Some(2),
+            operators: 2,
+            point_header: PointHeader::Dltdv84,
+            ..SynthOptions::default()
+        })
+        .unwrap();
+        let want: Vec<Vec<String>> = b
+            .trial
+            .wings
+            .iter()
+            .map(|w| {
+                (1..=w.markers.len())
+                    .map(|k| format!("{}{k:02}", w.id.code()))
+                    .collect()
+            })
+            .collect();
+        assert_eq!(want[0][0], "FL01");
+        assert_eq!(want[3][15], "HR16");
+        assert!(want.concat().iter().all(|n| !n.contains('_')));
+        check_marker_names(&b, &want, PointHeader::Dltdv84);
+    }
+
+    /// The default 8 operators give 8 point files, one each.
+    #[test]
+    fn one_point_file_per_operator() {
+        let b = generate_bundle(&SynthOptions {
+            frames: Some(1),
+            ..SynthOptions::default()
+        })
+        .unwrap();
+        let files: Vec<&String> = b
+            .files
+            .keys()
+            .filter(|p| p.starts_with("digitizations/"))
+            .collect();
+        let want: Vec<String> = (1..=8)
+            .map(|k| format!("digitizations/op{k}_xypts.csv"))
+            .collect();
+        assert_eq!(files, want.iter().collect::<Vec<_>>());
+        assert!(b.files.keys().filter(|p| p.contains("xypts")).count() >= 8);
     }
 
     /// The rig's clicks are its points' projections plus ≈0.3 px noise.
