@@ -40,11 +40,16 @@ mod planform {
     use super::super::planform::Planform;
     use super::*;
 
+    /// Names for a planform on its own.
+    fn local_name(k: usize) -> String {
+        format!("pt{}", k + 1)
+    }
+
     /// The paper's 15–16 markers per wing (Koehler et al. 2012).
     #[test]
     fn marker_counts_match_the_paper() {
-        assert_eq!(Planform::forewing().markers().len(), 16);
-        assert_eq!(Planform::hindwing().markers().len(), 16);
+        assert_eq!(Planform::forewing().markers(local_name).len(), 16);
+        assert_eq!(Planform::hindwing().markers(local_name).len(), 16);
     }
 
     /// Beta exponents of science.md §3.2 (fore p = 1.337, q = 1.294 there, with rounded
@@ -70,7 +75,7 @@ mod planform {
     #[test]
     fn markers_lie_on_the_grid_inside_the_wing() {
         for pf in [Planform::forewing(), Planform::hindwing()] {
-            for m in pf.markers() {
+            for m in pf.markers(local_name) {
                 let c = pf.chord(m.xi_mm);
                 assert!(m.eta_mm > 0.0 && m.eta_mm < c, "{m:?} outside chord {c}");
                 let k = (m.xi_mm - pf.marker_xi0_mm) / 5.3;
@@ -438,38 +443,41 @@ mod visibility {
         let frames = tr.frames.clone();
         let cams = tr.cameras.clone();
         let bundle = tr.bundle();
+        let n_markers: usize = bundle.trial.wings.iter().map(|w| w.markers.len()).sum();
         let (mut hidden, mut total) = (0usize, 0usize);
-        for (wi, w) in bundle.trial.wings.iter().enumerate() {
-            let nm = w.markers.len();
-            let text = bundle
-                .text(&format!("digitizations/op1/{}_xypts.csv", w.id.name()))
-                .unwrap();
+        for (op, text) in bundle.digitizations() {
             let mut lines = text.lines();
             let header = lines.next().unwrap();
             assert!(header.starts_with("pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X"));
             for (f, line) in lines.enumerate() {
                 let cells: Vec<&str> = line.split(',').collect();
-                assert_eq!(cells.len(), nm * n_cams * 2);
-                for m in 0..nm {
-                    for c in 0..n_cams {
-                        let idx = (f * nm + m) * n_cams + c;
-                        let cell = cells[2 * (m * n_cams + c)];
-                        assert_eq!(
-                            cell == "NaN",
-                            !vis[wi][idx],
-                            "{} f{f} m{m} c{c}",
-                            w.id.name()
-                        );
-                        let x = frames[f].wings[wi].markers[m];
-                        let cos = cams[c]
-                            .ray_to(&x)
-                            .dot(&frames[f].wings[wi].marker_normals[m]);
-                        if cos.abs() < EDGE_ON_DEG.to_radians().sin() {
-                            assert_eq!(cell, "NaN");
+                assert_eq!(cells.len(), n_markers * n_cams * 2);
+                // The trial's first marker of the wing.
+                let mut first = 0;
+                for (wi, w) in bundle.trial.wings.iter().enumerate() {
+                    let nm = w.markers.len();
+                    for m in 0..nm {
+                        for c in 0..n_cams {
+                            let idx = (f * nm + m) * n_cams + c;
+                            let cell = cells[2 * ((first + m) * n_cams + c)];
+                            assert_eq!(
+                                cell == "NaN",
+                                !vis[wi][idx],
+                                "{op} {} f{f} m{m} c{c}",
+                                w.id.name()
+                            );
+                            let x = frames[f].wings[wi].markers[m];
+                            let cos = cams[c]
+                                .ray_to(&x)
+                                .dot(&frames[f].wings[wi].marker_normals[m]);
+                            if cos.abs() < EDGE_ON_DEG.to_radians().sin() {
+                                assert_eq!(cell, "NaN");
+                            }
+                            hidden += !vis[wi][idx] as usize;
+                            total += 1;
                         }
-                        hidden += !vis[wi][idx] as usize;
-                        total += 1;
                     }
+                    first += nm;
                 }
             }
         }
@@ -481,6 +489,7 @@ mod visibility {
 }
 
 mod bundle {
+    use super::super::bundle::{TRUTH_VISIBLE, TRUTH_XYPTS, TRUTH_XYZPTS};
     use super::*;
 
     /// Same seed → identical files; another seed → different digitizations.
@@ -497,8 +506,8 @@ mod bundle {
         assert_eq!(a.files, b.files);
         let c = generate_bundle(&SynthOptions { seed: 12, ..opts }).unwrap();
         assert_ne!(
-            a.text("digitizations/op1/forewing-left_xypts.csv"),
-            c.text("digitizations/op1/forewing-left_xypts.csv")
+            a.text("digitizations/op1_xypts.csv"),
+            c.text("digitizations/op1_xypts.csv")
         );
     }
 
@@ -508,7 +517,7 @@ mod bundle {
     fn manifest_and_dlt_file_are_consistent() {
         let b = trial().clone().bundle();
         let m: serde_json::Value = serde_json::from_str(b.text("manifest.json").unwrap()).unwrap();
-        assert_eq!(m["schema"], "nodus-synth-bundle/1");
+        assert_eq!(m["schema"], "nodus-synth-bundle/2");
         let listed: Vec<&str> = m["files"]
             .as_array()
             .unwrap()
@@ -517,7 +526,41 @@ mod bundle {
             .collect();
         assert_eq!(listed.len(), b.files.len() - 1);
         assert!(listed.iter().all(|p| b.files.contains_key(*p)));
-        assert!(listed.iter().filter(|p| p.contains("xypts")).count() >= 8);
+        let ops: Vec<&str> = m["operators"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o["file"].as_str().unwrap())
+            .collect();
+        assert_eq!(
+            ops,
+            [
+                "digitizations/op1_xypts.csv",
+                "digitizations/op2_xypts.csv",
+                "digitizations/op3_xypts.csv",
+                "digitizations/op4_xypts.csv"
+            ]
+        );
+        let digitizations: Vec<&&str> = listed
+            .iter()
+            .filter(|p| p.starts_with("digitizations/"))
+            .collect();
+        assert_eq!(digitizations, ops.iter().collect::<Vec<_>>());
+        for w in &b.trial.wings {
+            let names: Vec<&str> = m["wings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|mw| mw["name"] == w.id.name())
+                .unwrap()["markers"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|mk| mk["name"].as_str().unwrap())
+                .collect();
+            let want: Vec<&str> = w.markers.iter().map(|mk| mk.name.as_str()).collect();
+            assert_eq!(names, want);
+        }
 
         let dlt_text = b.text("calibration/dlt_coefficients.csv").unwrap();
         let rows: Vec<Vec<f64>> = dlt_text
@@ -538,6 +581,157 @@ mod bundle {
         let t: crate::template::Template =
             serde_json::from_str(b.text("templates/hindwing-left.json").unwrap()).unwrap();
         t.validate().unwrap();
+    }
+
+    /// The point names of a DLTdv header, once each in column order (`pt1_cam1_X` → `pt1`;
+    /// `suffixes` is how many `_`-separated parts follow the name).
+    fn header_names(header: &str, suffixes: usize) -> Vec<String> {
+        let mut names: Vec<String> = Vec::new();
+        for col in header.split(',') {
+            let name = col.rsplitn(suffixes + 1, '_').last().unwrap();
+            if names.last().map(String::as_str) != Some(name) {
+                names.push(name.to_owned());
+            }
+        }
+        names
+    }
+
+    /// Every file that names markers names exactly `want` (per wing, in wing order), in that
+    /// order: each operator's point file, the three truth files, the manifest; each template
+    /// names exactly its wing's markers, with its root and tip among them.
+    fn check_marker_names(b: &Bundle, want: &[Vec<String>], header: PointHeader) {
+        let all: Vec<String> = want.concat();
+        let unique: std::collections::BTreeSet<&String> = all.iter().collect();
+        assert_eq!(unique.len(), all.len(), "names repeat: {all:?}");
+        let (u, v) = match header {
+            PointHeader::Dltdv83 => ("X", "Y"),
+            PointHeader::Dltdv84 => ("U", "V"),
+        };
+        let mut n_ops = 0;
+        for (op, text) in b.digitizations() {
+            let h = text.lines().next().unwrap();
+            assert!(
+                h.starts_with(&format!("{0}_cam1_{u},{0}_cam1_{v},", all[0])),
+                "{h}"
+            );
+            assert_eq!(header_names(h, 2), all, "{op}");
+            n_ops += 1;
+        }
+        assert_eq!(n_ops, b.trial.operators.len());
+        let first_line = |path: &str| b.text(path).unwrap().lines().next().unwrap().to_owned();
+        assert_eq!(header_names(&first_line(TRUTH_XYPTS), 2), all);
+        assert_eq!(header_names(&first_line(TRUTH_XYZPTS), 1), all);
+        assert_eq!(header_names(&first_line(TRUTH_VISIBLE), 1), all);
+        let m: serde_json::Value = serde_json::from_str(b.text("manifest.json").unwrap()).unwrap();
+        let listed: Vec<&str> = m["markers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|mk| mk["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(listed, all);
+        let mut n_templates = 0;
+        for ((wing, json), names) in b.templates().zip(want) {
+            let t: crate::template::Template = serde_json::from_str(json).unwrap();
+            t.validate().unwrap();
+            assert_eq!(t.name, wing);
+            let marked: Vec<&str> = t.markers.iter().map(|mk| mk.name.as_str()).collect();
+            let mut sorted = marked.clone();
+            sorted.sort_unstable();
+            let mut expected: Vec<&str> = names.iter().map(String::as_str).collect();
+            expected.sort_unstable();
+            assert_eq!(sorted, expected, "{wing}");
+            // Root: the wing's first marker (leading edge, first station).
+            assert_eq!(t.root_marker, names[0], "{wing}");
+            assert!(names.contains(&t.tip_marker), "{wing}");
+            n_templates += 1;
+        }
+        assert_eq!(n_templates, 4);
+    }
+
+    /// DLTdv 8.3 names: `pt1…pt64` numbered across the trial in wing order.
+    #[test]
+    fn dltdv83_names_are_numbered_across_the_trial() {
+        let b = trial().clone().bundle();
+        let mut next = 0;
+        let want: Vec<Vec<String>> = b
+            .trial
+            .wings
+            .iter()
+            .map(|w| {
+                let names = (next..next + w.markers.len())
+                    .map(|k| format!("pt{}", k + 1))
+                    .collect();
+                next += w.markers.len();
+                names
+            })
+            .collect();
+        assert_eq!(want[1][0], "pt17");
+        assert_eq!(want[3][15], "pt64");
+        check_marker_names(&b, &want, PointHeader::Dltdv83);
+        // The truth file's first column is the trial's first marker in camera 1.
+        let tr = &b.trial;
+        let row: Vec<f64> = b
+            .text(TRUTH_XYPTS)
+            .unwrap()
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .map(|c| c.parse().unwrap())
+            .collect();
+        let n_cams = tr.cameras.len();
+        // pt17 is the right forewing's first marker: column group 16.
+        let p = tr.projections[1][0].unwrap();
+        assert_relative_eq!(row[2 * 16 * n_cams], p.x, epsilon = 1e-6);
+        assert_relative_eq!(row[2 * 16 * n_cams + 1], p.y, epsilon = 1e-6);
+    }
+
+    /// DLTdv 8.4 names: `FL01…FL16`, `FR01…`, `HL01…`, `HR01…`, without underscores.
+    #[test]
+    fn dltdv84_names_are_per_wing_codes() {
+        let b = generate_bundle(&SynthOptions {
+            seed: 5,
+            frames: Some(2),
+            operators: 2,
+            point_header: PointHeader::Dltdv84,
+            ..SynthOptions::default()
+        })
+        .unwrap();
+        let want: Vec<Vec<String>> = b
+            .trial
+            .wings
+            .iter()
+            .map(|w| {
+                (1..=w.markers.len())
+                    .map(|k| format!("{}{k:02}", w.id.code()))
+                    .collect()
+            })
+            .collect();
+        assert_eq!(want[0][0], "FL01");
+        assert_eq!(want[3][15], "HR16");
+        assert!(want.concat().iter().all(|n| !n.contains('_')));
+        check_marker_names(&b, &want, PointHeader::Dltdv84);
+    }
+
+    /// The default 8 operators give 8 point files, one each.
+    #[test]
+    fn one_point_file_per_operator() {
+        let b = generate_bundle(&SynthOptions {
+            frames: Some(1),
+            ..SynthOptions::default()
+        })
+        .unwrap();
+        let files: Vec<&String> = b
+            .files
+            .keys()
+            .filter(|p| p.starts_with("digitizations/"))
+            .collect();
+        let want: Vec<String> = (1..=8)
+            .map(|k| format!("digitizations/op{k}_xypts.csv"))
+            .collect();
+        assert_eq!(files, want.iter().collect::<Vec<_>>());
+        assert!(b.files.keys().filter(|p| p.contains("xypts")).count() >= 8);
     }
 
     /// The rig's clicks are its points' projections plus ≈0.3 px noise.
