@@ -10,11 +10,13 @@
 //! - `store`: the SQLite database; all SQL, one module per table.
 //! - `accounts`: user and token operations shared by the API and the CLI.
 //! - `blobs`: content-addressed image files under the data directory.
+//! - `bundle`: importing synthetic trial bundles (CLI, API, and the first-start demo).
 //! - `auth`: roles, token and session secrets, password hashing.
 
 pub mod accounts;
 pub mod auth;
 pub mod blobs;
+pub mod bundle;
 pub mod cli;
 pub mod config;
 pub mod http;

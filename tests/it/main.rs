@@ -2,6 +2,8 @@
 //! a fresh data directory (a real SQLite file) and talks HTTP to it.
 
 mod auth;
+mod bundles;
+mod calibration;
 mod cli;
 mod crud;
 mod health;

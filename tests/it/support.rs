@@ -52,18 +52,29 @@ pub struct TestApp {
 }
 
 impl TestApp {
-    /// Starts the binary on a free port and waits for it to print its URL and admin token.
+    /// Starts the binary on a free port (without the demo trial) and waits for it to print its
+    /// URL and admin token.
     pub async fn spawn() -> TestApp {
         Self::spawn_with(&[]).await
     }
 
     /// As [`TestApp::spawn`], with extra `nodus serve` arguments.
     pub async fn spawn_with(extra: &[&str]) -> TestApp {
+        Self::launch(extra, false).await
+    }
+
+    /// As [`TestApp::spawn`], but seeding the demo trial as a first start does by default.
+    pub async fn spawn_seeded() -> TestApp {
+        Self::launch(&[], true).await
+    }
+
+    async fn launch(extra: &[&str], demo: bool) -> TestApp {
         let dir = tempfile::tempdir().expect("temp dir");
         let mut child = Command::new(nodus_bin())
             .arg("serve")
             .args(["--port", "0", "--data-dir"])
             .arg(dir.path().join("data"))
+            .args(if demo { None } else { Some("--no-demo") })
             .args(extra)
             .env("RUST_LOG", "warn")
             .stdout(Stdio::piped())

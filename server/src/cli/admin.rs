@@ -87,6 +87,59 @@ pub enum TokenCommand {
     },
 }
 
+/// `nodus import-bundle`.
+#[derive(Debug, clap::Args)]
+pub struct ImportBundle {
+    /// The bundle directory (`nodus synth --out DIR`).
+    pub dir: PathBuf,
+    #[command(flatten)]
+    pub data: DataDir,
+    /// The study to add the trial to (created if missing).
+    #[arg(long, default_value = "Synthetic trials")]
+    pub study: String,
+    /// The trial's name; default from the bundle's seed and frame count.
+    #[arg(long)]
+    pub trial: Option<String>,
+    /// The user recorded as the importer.
+    #[arg(long, default_value = "admin")]
+    pub username: String,
+}
+
+/// `nodus import-bundle DIR`.
+pub fn import_bundle(args: ImportBundle) -> anyhow::Result<()> {
+    super::runtime()?.block_on(async {
+        let db = args.data.open().await?;
+        let user = store::users::by_username(db.read(), &args.username)
+            .await?
+            .ok_or_else(|| {
+                anyhow::anyhow!("no user {} (see `nodus user create`)", args.username)
+            })?;
+        let blobs = crate::blobs::Blobs::open(&args.data.data_dir)?;
+        let naming = crate::bundle::Naming {
+            study: args.study,
+            trial: args.trial,
+        };
+        let src = crate::bundle::DirSource(args.dir);
+        let prepared = {
+            let (naming, blobs) = (naming.clone(), blobs.clone());
+            tokio::task::spawn_blocking(move || crate::bundle::prepare(&src, &blobs, &naming))
+                .await??
+        };
+        let done = crate::bundle::store(&db, &prepared, &naming, user.user_id).await?;
+        println!(
+            "imported trial {} (study {}): calibration {}, {} digitizations, {} frames, {} masks",
+            done.trial_id,
+            done.study_id,
+            done.calibration_id,
+            done.digitizations,
+            done.frames,
+            done.masks
+        );
+        db.close().await;
+        Ok(())
+    })
+}
+
 /// `nodus migrate`.
 pub fn migrate(dir: DataDir) -> anyhow::Result<()> {
     super::runtime()?.block_on(async {

@@ -50,6 +50,8 @@ pub enum Command {
     Calibrate(calibrate::Args),
     /// Triangulate clicks (DLTdv/Argus xypts) into DLTdv xyzpts and xyzres files.
     Triangulate(triangulate::Args),
+    /// Import a bundle written by `nodus synth` into the database (as POST /api/v1/bundles).
+    ImportBundle(admin::ImportBundle),
 }
 
 /// Parses the arguments, runs the subcommand and turns its outcome into an exit code.
@@ -67,6 +69,7 @@ pub fn main() -> ExitCode {
         Command::Synth(args) => synth::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::Triangulate(args) => triangulate::run(args),
+        Command::ImportBundle(args) => admin::import_bundle(args),
         Command::Openapi => {
             print!("{}", crate::http::openapi::spec_json());
             Ok(())

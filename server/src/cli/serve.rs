@@ -15,6 +15,9 @@ use crate::store::Db;
 pub struct Args {
     #[command(flatten)]
     pub config: Config,
+    /// Do not seed the demo trial on first start.
+    #[arg(long, env = "NODUS_NO_DEMO")]
+    pub no_demo: bool,
 }
 
 /// `nodus` without arguments means `nodus serve` with its defaults (and `NODUS_*` variables).
@@ -37,9 +40,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let config = args.config;
     super::runtime()?.block_on(async move {
         let db = open_data_dir(&config).await?;
+        let blobs = crate::blobs::Blobs::open(&config.data_dir)?;
+        let mut seed_demo = false;
         if let Some(token) = accounts::bootstrap_admin(&db).await? {
             println!("First start: created the user `admin`.");
             println!("admin API token (shown only this once): {token}");
+            seed_demo = !args.no_demo;
+        }
+        if seed_demo {
+            tokio::spawn(seed_demo_trial(db.clone(), blobs.clone()));
         }
         let listener = TcpListener::bind(config.addr()).await?;
         let addr = listener.local_addr()?;
@@ -47,6 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         tracing::info!(%addr, data_dir = %config.data_dir.display(), "listening");
         let state = AppState {
             db: db.clone(),
+            blobs,
             config: Arc::new(config),
         };
         crate::run(listener, state, shutdown_signal()).await?;
@@ -54,6 +64,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         tracing::info!("stopped");
         Ok(())
     })
+}
+
+/// Imports the built-in demo bundle (`nodus_recon::synth::demo_bundle`) as the trial a new
+/// user finds, in the background so that the server answers at once.
+async fn seed_demo_trial(db: Db, blobs: crate::blobs::Blobs) {
+    let started = std::time::Instant::now();
+    let naming = crate::bundle::Naming {
+        study: "Demo".into(),
+        trial: Some("synthetic Erythemis, one wing-beat".into()),
+    };
+    let result = async {
+        let admin = crate::store::users::by_username(db.read(), "admin")
+            .await?
+            .ok_or_else(|| anyhow::anyhow!("no admin user"))?;
+        let n = naming.clone();
+        let prepared = tokio::task::spawn_blocking(move || {
+            let src = crate::bundle::MemorySource(nodus_recon::synth::demo_bundle());
+            crate::bundle::prepare(&src, &blobs, &n)
+        })
+        .await??;
+        crate::bundle::store(&db, &prepared, &naming, admin.user_id).await
+    }
+    .await;
+    match result {
+        Ok(done) => tracing::info!(
+            trial_id = done.trial_id,
+            seconds = started.elapsed().as_secs_f64(),
+            "seeded the demo trial"
+        ),
+        Err(e) => tracing::error!(error = %format!("{e:#}"), "could not seed the demo trial"),
+    }
 }
 
 /// Creates the data directory if needed, opens the database and applies migrations.

@@ -12,6 +12,7 @@ use utoipa::{IntoParams, ToSchema};
 use super::error::{ApiError, FieldError};
 use crate::auth::Role;
 use crate::store;
+use nodus_recon as recon;
 
 /// RFC 3339 UTC text of a millisecond timestamp.
 pub fn timestamp(ms: i64) -> String {
@@ -640,4 +641,437 @@ impl Checks {
             Err(ApiError::Validation(std::mem::take(&mut self.0)))
         }
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Calibrations
+
+/// How to compute DLT coefficients from a rig.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverDto {
+    /// Hartley-normalized homogeneous DLT refined by Levenberg–Marquardt (the default).
+    #[default]
+    Normalized,
+    /// DLTdv's unnormalized linear least squares, for exact reproduction of DLTdv.
+    Dltdv,
+}
+
+impl From<SolverDto> for recon::calibrate::Solver {
+    fn from(s: SolverDto) -> Self {
+        match s {
+            SolverDto::Normalized => Self::Normalized,
+            SolverDto::Dltdv => Self::Dltdv,
+        }
+    }
+}
+
+impl SolverDto {
+    /// The stored name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SolverDto::Normalized => "normalized",
+            SolverDto::Dltdv => "dltdv",
+        }
+    }
+}
+
+impl From<ImageConvention> for recon::camera::ImageConvention {
+    fn from(c: ImageConvention) -> Self {
+        match c {
+            ImageConvention::UpperLeft0 => Self::UpperLeft0,
+            ImageConvention::UpperLeft1 => Self::UpperLeft1,
+            ImageConvention::LowerLeft0 => Self::LowerLeft0,
+            ImageConvention::LowerLeft1 => Self::LowerLeft1,
+        }
+    }
+}
+
+/// A calibration rig: known 3D points and each camera's clicks of them.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RigInput {
+    /// The rig's points, mm, in the world frame the calibration defines.
+    pub points_mm: Vec<[f64; 3]>,
+    /// Per camera, its click of every rig point (null where not seen), px.
+    pub views: Vec<RigView>,
+    /// Default `normalized`.
+    pub solver: Option<SolverDto>,
+}
+
+/// One camera's clicks of the rig.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RigView {
+    pub camera_id: i64,
+    /// One entry per rig point, `[u, v]` px or null.
+    pub points_px: Vec<Option<[f64; 2]>>,
+}
+
+/// A rig given as the CSV files DLTcal and easyWand use.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct RigCsvInput {
+    /// Header row, then `X,Y,Z` in mm per rig point.
+    pub rig_csv: String,
+    /// DLTcal-style clicks: header `cam1_X,cam1_Y,cam2_X,…`, one row per rig point, NaN = not
+    /// seen.
+    pub points_csv: String,
+    /// The trial's camera for each camera column pair, in order.
+    pub camera_ids: Vec<i64>,
+    /// Default `normalized`.
+    pub solver: Option<SolverDto>,
+}
+
+/// One camera's 11 DLT coefficients.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDlt {
+    pub camera_id: i64,
+    /// L1…L11, exactly as given.
+    pub dlt: [f64; 11],
+}
+
+/// DLT coefficients as DLTdv, easyWand and Argus write them.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CoefficientsCsvInput {
+    /// 11 rows, one column per camera, no header.
+    pub csv: String,
+    /// The trial's camera for each column, in order.
+    pub camera_ids: Vec<i64>,
+}
+
+/// A new calibration. Give exactly one of `rig`, `rig_csv`, `coefficients` and
+/// `coefficients_csv`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationCreate {
+    /// 1–200 characters, unique within the trial.
+    #[schema(min_length = 1, max_length = 200)]
+    pub name: String,
+    /// The image convention of the clicks or coefficients given; they are converted to the
+    /// trial's. Default: the trial's own.
+    pub convention: Option<ImageConvention>,
+    pub rig: Option<RigInput>,
+    pub rig_csv: Option<RigCsvInput>,
+    pub coefficients: Option<Vec<CameraDlt>>,
+    pub coefficients_csv: Option<CoefficientsCsvInput>,
+}
+
+/// One click's reprojection residual.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct PointResidualDto {
+    /// Reprojection − click, px.
+    pub du_px: f64,
+    pub dv_px: f64,
+    /// |reprojection − click|, px.
+    pub error_px: f64,
+}
+
+/// A camera's intrinsics and extrinsics, by RQ decomposition of its DLT.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct DecompositionDto {
+    /// Camera centre, mm, world frame.
+    pub centre_mm: [f64; 3],
+    /// Principal distance along u, px.
+    pub focal_u_px: f64,
+    /// Principal distance along v, px (negative for a lower-left image convention).
+    pub focal_v_px: f64,
+    /// (|f_u| + |f_v|)/2, px, as DLTdv reports it.
+    pub principal_distance_px: f64,
+    /// Principal point, px, in the trial's image convention.
+    pub principal_point_px: [f64; 2],
+    pub skew_px: f64,
+    /// |f_v|/f_u.
+    pub aspect_ratio: f64,
+    /// World → camera rotation, row-major.
+    pub rotation: [[f64; 3]; 3],
+}
+
+/// One camera's part of a calibration report.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CameraReportDto {
+    pub camera_id: i64,
+    /// Rig points this camera saw.
+    pub points_used: usize,
+    /// DLTdv's residual sqrt(Σ(Δu²+Δv²)/(2N)), px.
+    pub dltdv_residual_px: f64,
+    /// Mean Euclidean reprojection error, px.
+    pub mean_reprojection_px: f64,
+    /// Per rig point, null where not seen.
+    pub points: Vec<Option<PointResidualDto>>,
+    /// Per rig point, the reprojection error against a calibration made without it, px.
+    pub leave_one_out_px: Vec<Option<f64>>,
+    /// Condition number of the design matrix solved (null if not finite).
+    pub condition_number: Option<f64>,
+    pub decomposition: Option<DecompositionDto>,
+}
+
+/// How well the calibrated cameras reconstruct the rig itself.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct RigReportDto {
+    /// Rig points seen by at least two cameras.
+    pub points_used: usize,
+    /// Mean |X̂ − X|, mm (the paper: 0.1382 mm).
+    pub mean_mm: Option<f64>,
+    /// Sample s.d. of |X̂ − X|, mm (the paper: 0.0684 mm); null with fewer than 2 points.
+    pub sd_mm: Option<f64>,
+    pub max_mm: Option<f64>,
+    /// Per rig point, null where seen by fewer than 2 cameras.
+    pub per_point_mm: Vec<Option<f64>>,
+}
+
+/// The calibration report, computed when the calibration was made from a rig.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct CalibrationReportDto {
+    pub solver: SolverDto,
+    pub cameras: Vec<CameraReportDto>,
+    pub rig: RigReportDto,
+}
+
+/// A finite value, or None (JSON has no NaN or infinity).
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+impl CalibrationReportDto {
+    /// The report of recon's calibration, with camera indices replaced by camera ids.
+    pub fn new(r: &recon::calibrate::CalibrationReport, camera_ids: &[i64]) -> Self {
+        let solver = match r.solver {
+            recon::calibrate::Solver::Normalized => SolverDto::Normalized,
+            recon::calibrate::Solver::Dltdv => SolverDto::Dltdv,
+        };
+        Self {
+            solver,
+            cameras: r
+                .cameras
+                .iter()
+                .map(|c| CameraReportDto {
+                    camera_id: camera_ids[c.camera],
+                    points_used: c.points_used,
+                    dltdv_residual_px: c.dltdv_residual_px,
+                    mean_reprojection_px: c.mean_reprojection_px,
+                    points: c
+                        .points
+                        .iter()
+                        .map(|p| {
+                            p.map(|p| PointResidualDto {
+                                du_px: p.du_px,
+                                dv_px: p.dv_px,
+                                error_px: p.error_px,
+                            })
+                        })
+                        .collect(),
+                    leave_one_out_px: c
+                        .leave_one_out_px
+                        .iter()
+                        .map(|v| v.and_then(finite))
+                        .collect(),
+                    condition_number: finite(c.condition_number),
+                    decomposition: c.decomposition.map(|d| DecompositionDto {
+                        centre_mm: d.centre_mm,
+                        focal_u_px: d.focal_u_px,
+                        focal_v_px: d.focal_v_px,
+                        principal_distance_px: d.principal_distance_px,
+                        principal_point_px: d.principal_point_px,
+                        skew_px: d.skew_px,
+                        aspect_ratio: d.aspect_ratio,
+                        rotation: d.rotation,
+                    }),
+                })
+                .collect(),
+            rig: RigReportDto {
+                points_used: r.rig.points_used,
+                mean_mm: finite(r.rig.mean_mm),
+                sd_mm: finite(r.rig.sd_mm),
+                max_mm: finite(r.rig.max_mm),
+                per_point_mm: r
+                    .rig
+                    .per_point_mm
+                    .iter()
+                    .map(|v| v.and_then(finite))
+                    .collect(),
+            },
+        }
+    }
+}
+
+/// A calibration: DLT coefficients per camera in the trial's image convention, and (for rig
+/// calibrations) the report.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct CalibrationDto {
+    pub id: i64,
+    pub trial_id: i64,
+    pub name: String,
+    /// `rig` or `import`.
+    pub source: String,
+    pub solver: Option<SolverDto>,
+    /// The convention of the coefficients: the trial's.
+    pub image_convention: ImageConvention,
+    pub cameras: Vec<CameraDlt>,
+    pub report: Option<CalibrationReportDto>,
+    pub created_by: Option<i64>,
+    pub version: i64,
+    pub created_at: String,
+}
+
+/// How to triangulate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, ToSchema)]
+#[serde(rename_all = "lowercase")]
+pub enum ModeDto {
+    /// DLTdv's linear least squares (reproduces DLTdv's xyzpts).
+    Dltdv,
+    /// Linear start refined on reprojection error (the default).
+    #[default]
+    Optimal,
+}
+
+impl From<ModeDto> for recon::triangulate::Mode {
+    fn from(m: ModeDto) -> Self {
+        match m {
+            ModeDto::Dltdv => Self::Dltdv,
+            ModeDto::Optimal => Self::Optimal,
+        }
+    }
+}
+
+/// A click in one camera, px in the trial's image convention.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Click {
+    pub camera_id: i64,
+    pub u: f64,
+    pub v: f64,
+}
+
+/// Points to triangulate: each a set of clicks of the same marker in different cameras.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TriangulateRequest {
+    /// Default `optimal`.
+    pub mode: Option<ModeDto>,
+    /// 1 to 1000 points.
+    #[schema(min_items = 1, max_items = 1000)]
+    pub points: Vec<Vec<Click>>,
+}
+
+/// A camera's reprojection of a triangulated point.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ReprojectionDto {
+    pub camera_id: i64,
+    /// The point projected into this camera, px.
+    pub u: f64,
+    pub v: f64,
+    /// Distance to the click, px.
+    pub error_px: f64,
+}
+
+/// One triangulated point, or why it could not be.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TriangulatedPoint {
+    /// mm, world frame; null when `error` says why not.
+    pub xyz_mm: Option<[f64; 3]>,
+    /// DLTdv's residual sqrt(Σ(Δu²+Δv²)/(2n−3)), px; null when there is no position.
+    pub residual_px: Option<f64>,
+    /// Cameras used.
+    pub camera_count: usize,
+    pub reprojections: Vec<ReprojectionDto>,
+    /// With ≥ 3 cameras: the camera whose removal lowers the residual most (a likely
+    /// mis-click), and the residual without it.
+    pub outlier_camera_id: Option<i64>,
+    pub residual_without_outlier_px: Option<f64>,
+    /// Why this point has no position (e.g. fewer than 2 cameras).
+    pub error: Option<String>,
+}
+
+/// The triangulated points, in request order.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TriangulateResponse {
+    pub results: Vec<TriangulatedPoint>,
+}
+
+/// A click whose epipolar lines are wanted.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EpipolarRequest {
+    pub camera_id: i64,
+    pub u: f64,
+    pub v: f64,
+}
+
+/// The epipolar line of a click in one other camera: a·u + b·v + c = 0 with a² + b² = 1, px.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct EpipolarLineDto {
+    pub camera_id: i64,
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+    /// The part inside the image, `[[u0, v0], [u1, v1]]` px; null if the line misses it.
+    pub segment: Option<[[f64; 2]; 2]>,
+}
+
+/// The lines in every other camera of the calibration.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct EpipolarResponse {
+    pub lines: Vec<EpipolarLineDto>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Digitizations
+
+/// One operator's clicks on a trial.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct DigitizationDto {
+    pub id: i64,
+    pub trial_id: i64,
+    pub operator_id: i64,
+    /// `new`, `in_progress` or `completed`.
+    pub state: String,
+    pub blind: bool,
+    /// `manual` or `import`.
+    pub source: String,
+    /// Number of clicks stored.
+    pub points: i64,
+    pub version: i64,
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+impl From<store::digitizations::Digitization> for DigitizationDto {
+    fn from(d: store::digitizations::Digitization) -> Self {
+        Self {
+            id: d.digitization_id,
+            trial_id: d.trial_id,
+            operator_id: d.operator_id,
+            state: d.state,
+            blind: d.blind,
+            source: d.source,
+            points: d.points,
+            version: d.version,
+            created_at: timestamp(d.created_at),
+            updated_at: timestamp(d.updated_at),
+        }
+    }
+}
+
+/// Where an imported point file came from.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct DigitizationImportQuery {
+    /// The trial's cameras for the file's cameras 1, 2, …, comma-separated ids.
+    pub cameras: String,
+    /// The file's image convention; default `upper-left-1` (DLTdv 8). DLTdv ≤ 7 and Argus
+    /// files are `lower-left-1`.
+    pub convention: Option<ImageConvention>,
+    /// Whose digitization this is; default yourself (admins may import for others).
+    pub operator_id: Option<i64>,
+}
+
+/// The image convention of an export.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct ExportQuery {
+    /// Default: the trial's own.
+    pub convention: Option<ImageConvention>,
 }

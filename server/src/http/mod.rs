@@ -11,7 +11,10 @@
 //! 6. timeout (408) and panic catching (500), inside 5 so that they get problem bodies too;
 //! 7. the body limit, small by default (`--body-limit`) and raised only on upload routes.
 
+pub mod bundles;
+pub mod calibrations;
 pub mod cameras;
+pub mod digitizations;
 pub mod dto;
 pub mod error;
 pub mod extract;
@@ -46,6 +49,7 @@ use crate::store::Db;
 #[derive(Clone)]
 pub struct AppState {
     pub db: Db,
+    pub blobs: crate::blobs::Blobs,
     pub config: Arc<Config>,
 }
 

@@ -11,7 +11,10 @@ use utoipa::{Modify, OpenApi};
 use utoipa_axum::router::OpenApiRouter;
 
 use super::error::{PROBLEM_JSON, Problem};
-use super::{AppState, cameras, health, session, studies, tokens, trials, users};
+use super::{
+    AppState, bundles, calibrations, cameras, digitizations, health, session, studies, tokens,
+    trials, users,
+};
 
 #[derive(OpenApi)]
 #[openapi(
@@ -32,6 +35,8 @@ use super::{AppState, cameras, health, session, studies, tokens, trials, users};
         (name = "studies", description = "Groups of trials"),
         (name = "trials", description = "Filmed flights"),
         (name = "cameras", description = "The cameras of a trial"),
+        (name = "calibrations", description = "DLT calibrations, triangulation and epipolar lines"),
+        (name = "digitizations", description = "Operators' clicks: import and export of DLTdv files"),
     )
 )]
 struct ApiDoc;
@@ -44,7 +49,10 @@ pub fn api_router() -> (axum::Router<AppState>, Spec) {
         .merge(users::router())
         .merge(studies::router())
         .merge(trials::router())
-        .merge(cameras::router());
+        .merge(cameras::router())
+        .merge(calibrations::router())
+        .merge(digitizations::router())
+        .merge(bundles::router());
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .merge(health::router())
         .nest("/api/v1", v1)

@@ -52,6 +52,19 @@ pub async fn get(
     .await
 }
 
+/// The id of the study called `name`, if any.
+pub async fn by_name(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    name: &str,
+) -> Result<Option<i64>, sqlx::Error> {
+    sqlx::query_scalar!(
+        r#"SELECT study_id AS "id!: i64" FROM study WHERE name = $1"#,
+        name
+    )
+    .fetch_optional(conn)
+    .await
+}
+
 /// A page of studies ordered by id, and the total count.
 pub async fn list(pool: &SqlitePool, w: Window) -> Result<(Vec<Study>, i64), sqlx::Error> {
     let rows = sqlx::query_as!(

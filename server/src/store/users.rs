@@ -61,7 +61,10 @@ pub async fn get(
 }
 
 /// The user with this username (case-insensitive), if any.
-pub async fn by_username(pool: &SqlitePool, username: &str) -> Result<Option<User>, sqlx::Error> {
+pub async fn by_username(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    username: &str,
+) -> Result<Option<User>, sqlx::Error> {
     sqlx::query_as!(
         User,
         r#"SELECT user_id AS "user_id!: i64", username, display_name, role, password_hash,
@@ -69,7 +72,7 @@ pub async fn by_username(pool: &SqlitePool, username: &str) -> Result<Option<Use
            FROM user WHERE username = $1"#,
         username
     )
-    .fetch_optional(pool)
+    .fetch_optional(conn)
     .await
 }
 

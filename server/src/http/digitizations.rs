@@ -1,0 +1,346 @@
+//! Digitizations: one operator's clicks on a trial. Imported from DLTdv / Argus point files
+//! (here), written click by click by the browser digitizer (later), exported as DLTdv 8 CSV.
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::{DefaultBodyLimit, OriginalUri, State};
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use nalgebra::Vector2;
+use nodus_recon as recon;
+use recon::formats::points::{Dialect, XyPoints};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use super::dto::{
+    DigitizationDto, DigitizationImportQuery, ExportQuery, ImageConvention, PageQuery, Paginated,
+};
+use super::error::{ApiError, ApiResult};
+use super::extract::{AdminRole, AppPath, AppQuery, Auth, IfMatch, OperatorRole};
+use super::{AppState, created, with_etag};
+use crate::auth::Role;
+use crate::store;
+
+/// Largest point file accepted by the import route: a 10 000-frame, 3-camera recording of
+/// 64 markers in DLTdv's `%.6f` CSV is about 50 MB.
+pub const IMPORT_LIMIT_BYTES: usize = 128 * 1024 * 1024;
+
+/// The routes of this module.
+pub fn router() -> OpenApiRouter<AppState> {
+    // The import route alone takes large bodies: its own router carries the raised limit.
+    let import = OpenApiRouter::new()
+        .routes(routes!(digitizations_import))
+        .layer(DefaultBodyLimit::max(IMPORT_LIMIT_BYTES));
+    OpenApiRouter::new()
+        .routes(routes!(digitizations_list))
+        .merge(import)
+        .routes(routes!(digitizations_get, digitizations_delete))
+        .routes(routes!(digitizations_xypts))
+}
+
+/// Lists a trial's digitizations.
+#[utoipa::path(get, path = "/trials/{trial_id}/digitizations", tag = "digitizations",
+    params(("trial_id" = i64, Path, description = "The trial's id"), PageQuery),
+    responses(
+        (status = 200, description = "A page of digitizations", body = Paginated<DigitizationDto>),
+        (status = 404, description = "No such trial", body = super::error::Problem),
+    ))]
+async fn digitizations_list(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(trial_id): AppPath<i64>,
+    AppQuery(page): AppQuery<PageQuery>,
+    OriginalUri(uri): OriginalUri,
+) -> ApiResult<Json<Paginated<DigitizationDto>>> {
+    if store::trials::get(state.db.read(), trial_id)
+        .await?
+        .is_none()
+    {
+        return Err(ApiError::not_found("trial", trial_id));
+    }
+    let (rows, count) =
+        store::digitizations::list(state.db.read(), trial_id, page.window()?).await?;
+    let results = rows.into_iter().map(DigitizationDto::from).collect();
+    Ok(Json(Paginated::new(results, count, &page, &uri)?))
+}
+
+/// Imports a DLTdv (≤ 8.3 or ≥ 8.4) or Argus `xypts` file, flat CSV or sparse TSV, as one
+/// operator's digitization. The body is the file itself; `cameras` maps its camera columns
+/// to the trial's cameras; clicks are converted from `convention` to the trial's.
+#[utoipa::path(post, path = "/trials/{trial_id}/digitizations/import", tag = "digitizations",
+    params(("trial_id" = i64, Path, description = "The trial's id"), DigitizationImportQuery),
+    request_body(content = String, content_type = "text/csv",
+                 description = "The xypts file (CSV, or DLTdv/Argus sparse TSV)"),
+    responses(
+        (status = 201, description = "Imported", body = DigitizationDto,
+         headers(("Location" = String, description = "The new digitization's URL"),
+                 ("ETag" = String, description = "The digitization's version"))),
+        (status = 404, description = "No such trial", body = super::error::Problem),
+        (status = 409, description = "The operator already has a digitization of this trial",
+         body = super::error::Problem),
+    ))]
+async fn digitizations_import(
+    State(state): State<AppState>,
+    auth: Auth<OperatorRole>,
+    AppPath(trial_id): AppPath<i64>,
+    AppQuery(q): AppQuery<DigitizationImportQuery>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> ApiResult<Response> {
+    let is_text = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("text/"));
+    if !is_text {
+        return Err(ApiError::UnsupportedMediaType(
+            "send the point file with Content-Type: text/csv".into(),
+        ));
+    }
+    let text = std::str::from_utf8(&body)
+        .map_err(|e| ApiError::invalid("body", format!("not UTF-8 text: {e}")))?;
+    let operator_id = q.operator_id.unwrap_or(auth.user.user_id);
+    if operator_id != auth.user.user_id && auth.user.role < Role::Admin {
+        return Err(ApiError::Forbidden(
+            "only admins import for other operators".into(),
+        ));
+    }
+    let camera_ids = parse_ids(&q.cameras)?;
+    let trial = store::trials::get(state.db.read(), trial_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
+    let trial_convention = ImageConvention::from_columns(&trial.image_origin, trial.first_pixel)
+        .ok_or_else(|| anyhow::anyhow!("trial {trial_id} has a bad convention"))?;
+    let mut heights = Vec::with_capacity(camera_ids.len());
+    for id in &camera_ids {
+        match store::cameras::get(state.db.read(), *id).await? {
+            Some(c) if c.trial_id == trial_id => heights.push(c.height_px as f64),
+            _ => {
+                return Err(ApiError::invalid(
+                    "cameras",
+                    format!("camera {id} is not a camera of trial {trial_id}"),
+                ));
+            }
+        }
+    }
+    let points = parse_points(text, camera_ids.len())?;
+    if store::users::get(state.db.read(), operator_id)
+        .await?
+        .is_none()
+    {
+        return Err(ApiError::invalid(
+            "operator_id",
+            format!("user {operator_id} does not exist"),
+        ));
+    }
+    let from: recon::camera::ImageConvention =
+        q.convention.unwrap_or(ImageConvention::UpperLeft1).into();
+    let to: recon::camera::ImageConvention = trial_convention.into();
+
+    let mut tx = state.db.begin_write().await?;
+    if store::digitizations::of_operator(&mut *tx, trial_id, operator_id)
+        .await?
+        .is_some()
+    {
+        return Err(ApiError::Conflict(format!(
+            "user {operator_id} already has a digitization of trial {trial_id}; delete it first"
+        )));
+    }
+    let id =
+        store::digitizations::insert(&mut tx, trial_id, operator_id, "completed", "import").await?;
+    for (p, name) in points.names.iter().enumerate() {
+        let marker_id = store::markers::ensure(&mut tx, trial_id, name).await?;
+        for frame in 0..points.frames() {
+            for (k, camera_id) in camera_ids.iter().enumerate() {
+                if let Some(uv) = points.get(frame, p, k) {
+                    let uv = from.convert_point(to, heights[k], &uv);
+                    store::digitizations::upsert_point(
+                        &mut tx,
+                        id,
+                        marker_id,
+                        *camera_id,
+                        frame as i64,
+                        uv.x,
+                        uv.y,
+                    )
+                    .await?;
+                }
+            }
+        }
+    }
+    let row = store::digitizations::get(&mut *tx, id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("digitization", id))?;
+    tx.commit().await?;
+    let version = row.version;
+    Ok(created(
+        format!("/api/v1/digitizations/{id}"),
+        Some(version),
+        DigitizationDto::from(row),
+    ))
+}
+
+/// Comma-separated camera ids.
+fn parse_ids(s: &str) -> ApiResult<Vec<i64>> {
+    let ids: Vec<i64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<i64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            ApiError::BadRequest("bad query: cameras must be comma-separated camera ids".into())
+        })?;
+    for (i, id) in ids.iter().enumerate() {
+        if ids[..i].contains(id) {
+            return Err(ApiError::invalid(
+                "cameras",
+                format!("camera {id} is listed twice"),
+            ));
+        }
+    }
+    Ok(ids)
+}
+
+/// A flat `xypts` CSV (any dialect) or a sparse TSV, checked against the camera count.
+fn parse_points(text: &str, n_cameras: usize) -> ApiResult<XyPoints> {
+    let sparse = text.lines().nth(1).is_some_and(|l| l.contains('\t'));
+    let points = if sparse {
+        let table = recon::formats::points::parse_sparse(text)
+            .map_err(|e| ApiError::invalid("body", e.to_string()))?;
+        if table.cols % (2 * n_cameras) != 0 {
+            return Err(ApiError::invalid(
+                "body",
+                format!(
+                    "{} columns do not divide into {n_cameras} cameras × (u, v)",
+                    table.cols
+                ),
+            ));
+        }
+        let names = (1..=table.cols / (2 * n_cameras))
+            .map(|i| format!("pt{i}"))
+            .collect();
+        XyPoints {
+            names,
+            n_cameras,
+            table,
+        }
+    } else {
+        recon::formats::points::parse_xypts(text)
+            .map_err(|e| ApiError::invalid("body", e.to_string()))?
+            .0
+    };
+    if points.n_cameras != n_cameras {
+        return Err(ApiError::invalid(
+            "cameras",
+            format!(
+                "the file has {} cameras but {n_cameras} camera ids were given",
+                points.n_cameras
+            ),
+        ));
+    }
+    Ok(points)
+}
+
+/// One digitization.
+#[utoipa::path(get, path = "/digitizations/{digitization_id}", tag = "digitizations",
+    params(("digitization_id" = i64, Path, description = "The digitization's id")),
+    responses(
+        (status = 200, description = "The digitization", body = DigitizationDto,
+         headers(("ETag" = String, description = "The digitization's version"))),
+        (status = 404, description = "No such digitization", body = super::error::Problem),
+    ))]
+async fn digitizations_get(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(digitization_id): AppPath<i64>,
+) -> ApiResult<Response> {
+    let d = store::digitizations::get(state.db.read(), digitization_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
+    Ok(with_etag(d.version, DigitizationDto::from(d)))
+}
+
+/// Deletes a digitization and its clicks (admins).
+#[utoipa::path(delete, path = "/digitizations/{digitization_id}", tag = "digitizations",
+    params(("digitization_id" = i64, Path, description = "The digitization's id"),
+           ("If-Match" = Option<String>, Header, description = "The ETag last read; 412 if stale")),
+    responses(
+        (status = 204, description = "Deleted"),
+        (status = 404, description = "No such digitization", body = super::error::Problem),
+        (status = 412, description = "If-Match is stale", body = super::error::Problem),
+    ))]
+async fn digitizations_delete(
+    State(state): State<AppState>,
+    _auth: Auth<AdminRole>,
+    AppPath(digitization_id): AppPath<i64>,
+    if_match: IfMatch,
+) -> ApiResult<StatusCode> {
+    let mut tx = state.db.begin_write().await?;
+    let d = store::digitizations::get(&mut *tx, digitization_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
+    if_match.check(d.version)?;
+    store::digitizations::delete(&mut tx, digitization_id).await?;
+    tx.commit().await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// The clicks as a DLTdv 8 `xypts` CSV (`%.6f`, `NaN` where not clicked), one column pair per
+/// marker and camera (cameras in id order), one row per frame, in `convention` (default the
+/// trial's; DLTdv 8 itself reads `upper-left-1`).
+#[utoipa::path(get, path = "/digitizations/{digitization_id}/xypts.csv", tag = "digitizations",
+    params(("digitization_id" = i64, Path, description = "The digitization's id"), ExportQuery),
+    responses(
+        (status = 200, description = "DLTdv 8 flat CSV", body = String, content_type = "text/csv"),
+        (status = 404, description = "No such digitization", body = super::error::Problem),
+    ))]
+async fn digitizations_xypts(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(digitization_id): AppPath<i64>,
+    AppQuery(q): AppQuery<ExportQuery>,
+) -> ApiResult<Response> {
+    let db = state.db.read();
+    let d = store::digitizations::get(db, digitization_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
+    let trial = store::trials::get(db, d.trial_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("trial", d.trial_id))?;
+    let trial_convention = ImageConvention::from_columns(&trial.image_origin, trial.first_pixel)
+        .ok_or_else(|| anyhow::anyhow!("trial {} has a bad convention", trial.trial_id))?;
+    let cameras = store::cameras::list(db, d.trial_id, store::Window::all())
+        .await?
+        .0;
+    let markers = store::markers::list(db, d.trial_id).await?;
+    let clicks = store::digitizations::points(db, digitization_id).await?;
+    let frames = clicks
+        .iter()
+        .map(|p| p.frame + 1)
+        .max()
+        .unwrap_or(0)
+        .max(trial.frame_count) as usize;
+    let names: Vec<String> = markers.iter().map(|m| m.name.clone()).collect();
+    let dialect = if names
+        .iter()
+        .enumerate()
+        .all(|(i, n)| *n == format!("pt{}", i + 1))
+    {
+        Dialect::Dltdv83
+    } else {
+        Dialect::Dltdv84
+    };
+    let from: recon::camera::ImageConvention = trial_convention.into();
+    let to: recon::camera::ImageConvention = q.convention.unwrap_or(trial_convention).into();
+    let mut table = XyPoints::new(names, cameras.len(), frames);
+    for c in &clicks {
+        let (Some(p), Some(k)) = (
+            markers.iter().position(|m| m.marker_id == c.marker_id),
+            cameras.iter().position(|cam| cam.camera_id == c.camera_id),
+        ) else {
+            continue;
+        };
+        let uv = from.convert_point(to, cameras[k].height_px as f64, &Vector2::new(c.u, c.v));
+        table.set(c.frame as usize, p, k, Some(uv));
+    }
+    let csv = recon::formats::points::write_xypts(&table, dialect);
+    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv).into_response())
+}
