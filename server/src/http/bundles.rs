@@ -10,7 +10,7 @@ use utoipa::IntoParams;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::dto::TrialDto;
+use super::dto::{Binary, TrialDto};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppQuery, Auth};
 use super::{AppState, created};
@@ -40,8 +40,13 @@ struct BundleQuery {
 /// the bundle's rig, wing templates, markers, frames, expert masks, and one digitization per
 /// simulated operator (users `op1`, … are created as operators if missing).
 #[utoipa::path(post, path = "/bundles", tag = "trials", params(BundleQuery),
-    request_body(content = Vec<u8>, content_type = "application/zip",
-                 description = "A zip of a `nodus synth` bundle directory"),
+    request_body(
+        description = "A zip of a `nodus synth` bundle directory",
+        content(
+            (Binary = "application/zip"),
+            (Binary = "application/octet-stream"),
+        )
+    ),
     responses(
         (status = 201, description = "Imported; the new trial", body = TrialDto,
          headers(("Location" = String, description = "The new trial's URL"),
@@ -59,7 +64,9 @@ async fn bundles_import(
     let is_zip = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.starts_with("application/zip"));
+        .is_some_and(|v| {
+            v.starts_with("application/zip") || v.starts_with("application/octet-stream")
+        });
     if !is_zip {
         return Err(ApiError::UnsupportedMediaType(
             "send the bundle as Content-Type: application/zip".into(),

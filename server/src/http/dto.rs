@@ -146,6 +146,11 @@ impl<T: ToSchema> Paginated<T> {
     }
 }
 
+/// The raw bytes of an upload (a file, not JSON).
+#[derive(ToSchema)]
+#[schema(value_type = String, format = Binary)]
+pub struct Binary(pub Vec<u8>);
+
 // ---------------------------------------------------------------------------------------------
 // Health
 
