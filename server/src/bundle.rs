@@ -453,25 +453,16 @@ pub async fn store(
         };
         let d =
             store::digitizations::insert(&mut tx, trial_id, user_id, "completed", "import").await?;
-        for (k, name) in points.names.iter().enumerate() {
-            let marker_id = store::markers::ensure(&mut tx, trial_id, name).await?;
-            for frame in 0..points.frames() {
-                for (cam, camera_id) in camera_ids.iter().enumerate() {
-                    if let Some(uv) = points.get(frame, k, cam) {
-                        store::digitizations::upsert_point(
-                            &mut tx,
-                            d,
-                            marker_id,
-                            *camera_id,
-                            frame as i64,
-                            uv.x,
-                            uv.y,
-                        )
-                        .await?;
-                    }
-                }
-            }
-        }
+        // The bundle's clicks are in its convention, which the trial was given.
+        store::digitizations::insert_xypoints(
+            &mut tx,
+            trial_id,
+            d,
+            points,
+            &camera_ids,
+            |_, uv| uv,
+        )
+        .await?;
     }
     let (mut frames, mut masks) = (0, 0);
     for img in &p.images {

@@ -77,8 +77,7 @@ async fn load(state: &AppState, calibration_id: i64) -> ApiResult<Loaded> {
     let trial = store::trials::get(db, row.trial_id)
         .await?
         .ok_or_else(|| ApiError::not_found("trial", row.trial_id))?;
-    let convention = ImageConvention::from_columns(&trial.image_origin, trial.first_pixel)
-        .ok_or_else(|| anyhow::anyhow!("trial {} has a bad convention", trial.trial_id))?;
+    let convention = ImageConvention::of_trial(&trial)?;
     let mut cams = Vec::new();
     let mut dlts = Vec::new();
     for c in store::calibrations::cameras(db, calibration_id).await? {
@@ -186,8 +185,7 @@ async fn calibrations_create(
     let cameras = store::cameras::list(state.db.read(), trial_id, store::Window::all())
         .await?
         .0;
-    let trial_convention = ImageConvention::from_columns(&trial.image_origin, trial.first_pixel)
-        .ok_or_else(|| anyhow::anyhow!("trial {trial_id} has a bad convention"))?;
+    let trial_convention = ImageConvention::of_trial(&trial)?;
     let made = make(&req, &cameras, trial_convention)?;
     let report_json = match &made.report {
         Some(r) => Some(serde_json::to_string(r).map_err(anyhow::Error::from)?),

@@ -108,8 +108,7 @@ async fn digitizations_import(
     let trial = store::trials::get(state.db.read(), trial_id)
         .await?
         .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
-    let trial_convention = ImageConvention::from_columns(&trial.image_origin, trial.first_pixel)
-        .ok_or_else(|| anyhow::anyhow!("trial {trial_id} has a bad convention"))?;
+    let trial_convention = ImageConvention::of_trial(&trial)?;
     let mut heights = Vec::with_capacity(camera_ids.len());
     for id in &camera_ids {
         match store::cameras::get(state.db.read(), *id).await? {
@@ -147,26 +146,10 @@ async fn digitizations_import(
     }
     let id =
         store::digitizations::insert(&mut tx, trial_id, operator_id, "completed", "import").await?;
-    for (p, name) in points.names.iter().enumerate() {
-        let marker_id = store::markers::ensure(&mut tx, trial_id, name).await?;
-        for frame in 0..points.frames() {
-            for (k, camera_id) in camera_ids.iter().enumerate() {
-                if let Some(uv) = points.get(frame, p, k) {
-                    let uv = from.convert_point(to, heights[k], &uv);
-                    store::digitizations::upsert_point(
-                        &mut tx,
-                        id,
-                        marker_id,
-                        *camera_id,
-                        frame as i64,
-                        uv.x,
-                        uv.y,
-                    )
-                    .await?;
-                }
-            }
-        }
-    }
+    store::digitizations::insert_xypoints(&mut tx, trial_id, id, &points, &camera_ids, |k, uv| {
+        from.convert_point(to, heights[k], &uv)
+    })
+    .await?;
     let row = store::digitizations::get(&mut *tx, id)
         .await?
         .ok_or_else(|| ApiError::not_found("digitization", id))?;
@@ -305,8 +288,7 @@ async fn digitizations_xypts(
     let trial = store::trials::get(db, d.trial_id)
         .await?
         .ok_or_else(|| ApiError::not_found("trial", d.trial_id))?;
-    let trial_convention = ImageConvention::from_columns(&trial.image_origin, trial.first_pixel)
-        .ok_or_else(|| anyhow::anyhow!("trial {} has a bad convention", trial.trial_id))?;
+    let trial_convention = ImageConvention::of_trial(&trial)?;
     let cameras = store::cameras::list(db, d.trial_id, store::Window::all())
         .await?
         .0;

@@ -410,6 +410,15 @@ impl ImageConvention {
     }
 }
 
+impl ImageConvention {
+    /// The convention a stored trial holds its points and coefficients in.
+    pub fn of_trial(t: &store::trials::Trial) -> Result<Self, ApiError> {
+        Self::from_columns(&t.image_origin, t.first_pixel).ok_or_else(|| {
+            anyhow::anyhow!("trial {} has a bad stored image convention", t.trial_id).into()
+        })
+    }
+}
+
 /// The world axis pointing up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 pub enum UpAxis {
@@ -482,8 +491,7 @@ impl TryFrom<store::trials::Trial> for TrialDto {
         Ok(Self {
             id: t.trial_id,
             study_id: t.study_id,
-            image_convention: ImageConvention::from_columns(&t.image_origin, t.first_pixel)
-                .ok_or_else(|| bad("image convention"))?,
+            image_convention: ImageConvention::of_trial(&t)?,
             up_axis: UpAxis::parse(&t.up_axis).ok_or_else(|| bad("up axis"))?,
             name: t.name,
             species: t.species,

@@ -79,6 +79,40 @@ pub async fn upsert_point(
     Ok(())
 }
 
+/// Writes every click of a DLTdv point file into a digitization: the file's point `p` becomes
+/// the trial's marker of the same name (created if new), its camera `k` the trial's camera
+/// `camera_ids[k]`, and each click goes through `convert(k, uv)` (an image-convention change).
+pub async fn insert_xypoints(
+    tx: &mut SqliteConnection,
+    trial_id: i64,
+    digitization_id: i64,
+    points: &nodus_recon::formats::points::XyPoints,
+    camera_ids: &[i64],
+    convert: impl Fn(usize, nalgebra::Vector2<f64>) -> nalgebra::Vector2<f64>,
+) -> Result<(), sqlx::Error> {
+    for (p, name) in points.names.iter().enumerate() {
+        let marker_id = super::markers::ensure(&mut *tx, trial_id, name).await?;
+        for frame in 0..points.frames() {
+            for (k, camera_id) in camera_ids.iter().enumerate() {
+                if let Some(uv) = points.get(frame, p, k) {
+                    let uv = convert(k, uv);
+                    upsert_point(
+                        &mut *tx,
+                        digitization_id,
+                        marker_id,
+                        *camera_id,
+                        frame as i64,
+                        uv.x,
+                        uv.y,
+                    )
+                    .await?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The digitization with this id, if any.
 pub async fn get(
     conn: impl sqlx::SqliteExecutor<'_>,
