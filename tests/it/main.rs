@@ -9,3 +9,4 @@ mod crud;
 mod health;
 mod problems;
 mod support;
+mod templates;

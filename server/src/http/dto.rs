@@ -1088,3 +1088,82 @@ pub struct ExportQuery {
     /// Default: the trial's own.
     pub convention: Option<ImageConvention>,
 }
+
+// ---------------------------------------------------------------------------------------------
+// Wing templates
+
+/// Boundary interpolation of the subdivision surface (OpenSubdiv's names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoundaryDto {
+    /// Boundary edges sharp, valence-2 boundary vertices corners (the default).
+    #[default]
+    EdgeAndCorner,
+    /// Boundary edges sharp, corners smoothed.
+    EdgeOnly,
+}
+
+/// Boundary edges by role, as vertex-index pairs.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EdgeTagsDto {
+    #[serde(default)]
+    pub leading: Vec<[usize; 2]>,
+    #[serde(default)]
+    pub trailing: Vec<[usize; 2]>,
+    #[serde(default)]
+    pub root: Vec<[usize; 2]>,
+    #[serde(default)]
+    pub tip: Vec<[usize; 2]>,
+}
+
+/// A marker and the control vertex whose limit point it is.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TemplateMarkerDto {
+    /// The DLTdv point name (`pt1_cam1_X` → `pt1`).
+    pub name: String,
+    pub vertex: usize,
+}
+
+/// A wing template in METHOD.md's JSON form: a control mesh in the wing's plane (x root → tip,
+/// y leading → trailing edge, z = 0, mm), faces wound so +z is dorsal, tagged boundary edges,
+/// and the marker ↔ control-vertex correspondence.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TemplateDoc {
+    /// The wing, e.g. `hindwing-left`; unique within the trial.
+    #[schema(min_length = 1, max_length = 100)]
+    pub name: String,
+    /// Always `mm`.
+    pub units: String,
+    #[serde(default)]
+    pub boundary: BoundaryDto,
+    /// Control vertices, mm.
+    pub vertices: Vec<[f64; 3]>,
+    /// Faces as vertex indices (quads; triangles and n-gons allowed).
+    pub faces: Vec<Vec<usize>>,
+    pub edge_tags: EdgeTagsDto,
+    pub markers: Vec<TemplateMarkerDto>,
+    pub root_marker: String,
+    pub tip_marker: String,
+}
+
+/// A stored wing template.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct WingTemplateDto {
+    pub id: i64,
+    pub trial_id: i64,
+    pub name: String,
+    pub template: TemplateDoc,
+    pub version: i64,
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+/// A new template, or a template's new content.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TemplatePut {
+    pub template: TemplateDoc,
+}

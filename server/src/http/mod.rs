@@ -22,6 +22,7 @@ pub mod health;
 pub mod openapi;
 pub mod session;
 pub mod studies;
+pub mod templates;
 pub mod tokens;
 pub mod trials;
 pub mod users;

@@ -12,8 +12,8 @@ use utoipa_axum::router::OpenApiRouter;
 
 use super::error::{PROBLEM_JSON, Problem};
 use super::{
-    AppState, bundles, calibrations, cameras, digitizations, health, session, studies, tokens,
-    trials, users,
+    AppState, bundles, calibrations, cameras, digitizations, health, session, studies, templates,
+    tokens, trials, users,
 };
 
 #[derive(OpenApi)]
@@ -36,6 +36,7 @@ use super::{
         (name = "trials", description = "Filmed flights"),
         (name = "cameras", description = "The cameras of a trial"),
         (name = "calibrations", description = "DLT calibrations, triangulation and epipolar lines"),
+        (name = "templates", description = "Wing templates: control meshes and marker correspondences"),
         (name = "digitizations", description = "Operators' clicks: import and export of DLTdv files"),
     )
 )]
@@ -52,7 +53,8 @@ pub fn api_router() -> (axum::Router<AppState>, Spec) {
         .merge(cameras::router())
         .merge(calibrations::router())
         .merge(digitizations::router())
-        .merge(bundles::router());
+        .merge(bundles::router())
+        .merge(templates::router());
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .merge(health::router())
         .nest("/api/v1", v1)
