@@ -579,3 +579,85 @@ async fn dltdv7_recording_round_trips_and_triangulates_like_dltdv() {
         "{p}"
     );
 }
+
+/// Coefficients imported with an easyWand/Argus lens profile expect undistorted clicks:
+/// triangulating *distorted* projections recovers the point, because Nodus undistorts them.
+#[tokio::test]
+async fn lens_profiles_undistort_clicks_before_triangulating() {
+    use nodus_recon::distortion::CameraProfile;
+    let app = TestApp::spawn().await;
+    let (trial_id, ids) = trial_with_cameras(&app, "upper-left-0").await;
+    let profiles: Vec<CameraProfile> = (1..=3)
+        .map(|n| CameraProfile {
+            camera: n,
+            focal_px: 7700.0,
+            width_px: 1024.0,
+            height_px: 1024.0,
+            cx_px: 512.0,
+            cy_px: 512.0,
+            aspect_ratio: 1.0,
+            k1: -8.0,
+            k2: 40.0,
+            p1: 0.002,
+            p2: -0.001,
+            k3: 0.0,
+        })
+        .collect();
+    let text = nodus_recon::formats::profile::write_profiles(&profiles);
+    let coefficients: Vec<Value> = ids
+        .iter()
+        .zip(cameras())
+        .map(|(id, d)| json!({"camera_id": id, "dlt": d.l}))
+        .collect();
+    let res = app
+        .admin(
+            Method::POST,
+            &format!("/api/v1/trials/{trial_id}/calibrations"),
+        )
+        .json(&json!({"name": "wand", "coefficients": coefficients, "profiles_txt": text}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201);
+    let location = res.headers()["location"].to_str().unwrap().to_string();
+    let cal = json(res).await;
+    assert_eq!(cal["cameras"][0]["profile"]["k1"], -8.0);
+    let x = Vector3::new(40.0, -30.0, 25.0);
+    let clicks: Vec<Value> = ids
+        .iter()
+        .zip(cameras())
+        .zip(&profiles)
+        .map(|((id, d), p)| {
+            let uv = p.distort(&d.project(&x).unwrap());
+            json!({"camera_id": id, "u": uv.x, "v": uv.y})
+        })
+        .collect();
+    let out = json(
+        app.admin(Method::POST, &format!("{location}/triangulate"))
+            .json(&json!({"points": [clicks]}))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    let p = &out["results"][0];
+    for (k, truth) in [x.x, x.y, x.z].iter().enumerate() {
+        assert!(
+            (p["xyz_mm"][k].as_f64().unwrap() - truth).abs() < 1e-6,
+            "{p}"
+        );
+    }
+    let res = app
+        .admin(
+            Method::POST,
+            &format!("/api/v1/trials/{trial_id}/calibrations"),
+        )
+        .json(
+            &json!({"name": "rig+profiles", "rig": rig_body(&ids, true), "profiles_txt": "1 2 3"}),
+        )
+        .send()
+        .await
+        .unwrap();
+    let p = problem(res, 422).await;
+    assert_eq!(p["errors"][0]["field"], "profiles_txt");
+}

@@ -31,7 +31,12 @@ async fn templates_round_trip_and_are_validated() {
         .send()
         .await
         .unwrap();
-    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap_or_default());
+    assert_eq!(
+        res.status(),
+        201,
+        "{}",
+        res.text().await.unwrap_or_default()
+    );
     let res = app
         .admin(Method::POST, &path)
         .json(&json!({"template": strip("hindwing-left")}))
@@ -46,7 +51,10 @@ async fn templates_round_trip_and_are_validated() {
 
     let list = json(app.admin(Method::GET, &path).send().await.unwrap()).await;
     assert_eq!(list["count"], 2);
-    assert_eq!(list["results"][0]["name"], "hindwing-left", "ordered by name");
+    assert_eq!(
+        list["results"][0]["name"], "hindwing-left",
+        "ordered by name"
+    );
 
     let mut moved = strip("hindwing-left");
     moved["vertices"][2] = json!([11.0, 0.2, 0.0]);
@@ -82,7 +90,10 @@ async fn templates_round_trip_and_are_validated() {
             .await
             .unwrap();
         let p = problem(res, 422).await;
-        assert!(p["errors"][0]["reason"].as_str().unwrap().contains(says), "{p}");
+        assert!(
+            p["errors"][0]["reason"].as_str().unwrap().contains(says),
+            "{p}"
+        );
     }
     let res = app
         .admin(Method::POST, &path)

@@ -49,10 +49,28 @@ struct Loaded {
     row: store::calibrations::Calibration,
     cams: Vec<Cam>,
     dlts: Vec<Dlt>,
+    /// Lens profiles (upper-left-0 px), for coefficients that expect undistorted clicks.
+    profiles: Vec<Option<recon::distortion::CameraProfile>>,
     convention: ImageConvention,
 }
 
 impl Loaded {
+    /// A click (trial convention) with the camera's lens distortion removed, if it has a
+    /// profile. Where undistortion does not converge the click becomes non-finite, which
+    /// triangulation reports for that point instead of using a wrong position.
+    fn undistorted(&self, k: usize, uv: Vector2<f64>) -> Vector2<f64> {
+        let Some(p) = &self.profiles[k] else {
+            return uv;
+        };
+        let to_profile = recon::camera::ImageConvention::from(self.convention);
+        let ul0 = recon::camera::ImageConvention::UpperLeft0;
+        let h = self.cams[k].height_px;
+        match p.undistort(&to_profile.convert_point(ul0, h, &uv)) {
+            Ok(x) => ul0.convert_point(to_profile, h, &x),
+            Err(_) => Vector2::repeat(f64::INFINITY),
+        }
+    }
+
     fn index_of(&self, camera_id: i64, field: &str) -> ApiResult<usize> {
         self.cams
             .iter()
@@ -80,6 +98,7 @@ async fn load(state: &AppState, calibration_id: i64) -> ApiResult<Loaded> {
     let convention = ImageConvention::of_trial(&trial)?;
     let mut cams = Vec::new();
     let mut dlts = Vec::new();
+    let mut profiles = Vec::new();
     for c in store::calibrations::cameras(db, calibration_id).await? {
         let camera = store::cameras::get(db, c.camera_id)
             .await?
@@ -91,11 +110,16 @@ async fn load(state: &AppState, calibration_id: i64) -> ApiResult<Loaded> {
             width_px: camera.width_px as f64,
         });
         dlts.push(Dlt::from_coefficients(l));
+        profiles.push(match &c.profile_json {
+            Some(j) => Some(serde_json::from_str(j).map_err(anyhow::Error::from)?),
+            None => None,
+        });
     }
     Ok(Loaded {
         row,
         cams,
         dlts,
+        profiles,
         convention,
     })
 }
@@ -118,9 +142,11 @@ fn to_dto(l: &Loaded) -> ApiResult<CalibrationDto> {
             .cams
             .iter()
             .zip(&l.dlts)
-            .map(|(c, d)| CameraDlt {
+            .zip(&l.profiles)
+            .map(|((c, d), p)| CameraDlt {
                 camera_id: c.camera_id,
                 dlt: d.l,
+                profile: p.as_ref().map(Into::into),
             })
             .collect(),
         report,
@@ -194,11 +220,16 @@ async fn calibrations_create(
     let rows: Vec<store::calibrations::CalibrationCamera> = made
         .cameras
         .iter()
-        .map(|c| {
+        .zip(&made.profiles)
+        .map(|(c, p)| {
+            let profile_json = match p {
+                Some(p) => Some(serde_json::to_string(p).map_err(anyhow::Error::from)?),
+                None => None,
+            };
             Ok(store::calibrations::CalibrationCamera {
                 camera_id: c.camera_id,
                 dlt_json: serde_json::to_string(&c.dlt).map_err(anyhow::Error::from)?,
-                profile_json: None,
+                profile_json,
             })
         })
         .collect::<ApiResult<_>>()?;
@@ -318,7 +349,8 @@ async fn calibrations_triangulate(
         for (j, c) in clicks.iter().enumerate() {
             let field = format!("points[{i}][{j}].camera_id");
             let k = loaded.index_of(c.camera_id, &field)?;
-            if uvs[k].replace(Vector2::new(c.u, c.v)).is_some() {
+            let uv = loaded.undistorted(k, Vector2::new(c.u, c.v));
+            if uvs[k].replace(uv).is_some() {
                 return Err(ApiError::invalid(
                     field,
                     "the same camera appears twice in a point",
@@ -361,7 +393,8 @@ async fn calibrations_triangulate(
 }
 
 /// The epipolar line of a click in every other camera of the calibration, with the segment
-/// that lies inside each image.
+/// that lies inside each image. With lens profiles the click is undistorted first and the
+/// lines are straight in undistorted image coordinates.
 #[utoipa::path(post, path = "/calibrations/{calibration_id}/epipolar", tag = "calibrations",
     params(("calibration_id" = i64, Path, description = "The calibration's id")),
     request_body = EpipolarRequest,
@@ -377,7 +410,7 @@ async fn calibrations_epipolar(
 ) -> ApiResult<Json<EpipolarResponse>> {
     let loaded = load(&state, calibration_id).await?;
     let from = loaded.index_of(req.camera_id, "camera_id")?;
-    let uv = Vector2::new(req.u, req.v);
+    let uv = loaded.undistorted(from, Vector2::new(req.u, req.v));
     // Pixel edges in the trial's convention: centres run from b to size − 1 + b.
     let first = f64::from(u8::from(matches!(
         loaded.convention,
@@ -417,6 +450,8 @@ type RigParts<'a> = (
 struct Made {
     source: &'static str,
     cameras: Vec<CameraDlt>,
+    /// Per camera, its lens profile (imports with `profiles_txt` only).
+    profiles: Vec<Option<recon::distortion::CameraProfile>>,
     report: Option<CalibrationReportDto>,
 }
 
@@ -514,11 +549,27 @@ fn make(
             out.push(CameraDlt {
                 camera_id,
                 dlt: dlt.converted(from, to, h).l,
+                profile: None,
             });
         }
+        let profiles = match &req.profiles_txt {
+            None => vec![None; out.len()],
+            Some(text) => {
+                let p = recon::formats::profile::parse_profiles(text)
+                    .map_err(|e| format_error("profiles_txt", e))?;
+                if p.len() != out.len() {
+                    return Err(ApiError::invalid(
+                        "profiles_txt",
+                        format!("{} profiles for {} cameras", p.len(), out.len()),
+                    ));
+                }
+                p.into_iter().map(Some).collect()
+            }
+        };
         return Ok(Made {
             source: "import",
             cameras: out,
+            profiles,
             report: None,
         });
     }
@@ -590,14 +641,22 @@ fn make(
             None => ApiError::invalid(field, e.to_string()),
         }
     })?;
+    if req.profiles_txt.is_some() {
+        return Err(ApiError::invalid(
+            "profiles_txt",
+            "lens profiles go with imported coefficients, not with a rig calibration",
+        ));
+    }
     Ok(Made {
         source: "rig",
+        profiles: vec![None; ids.len()],
         cameras: ids
             .iter()
             .zip(&calibration.cameras)
             .map(|(id, d)| CameraDlt {
                 camera_id: *id,
                 dlt: d.l,
+                profile: None,
             })
             .collect(),
         report: Some(CalibrationReportDto::new(&calibration.report, &ids)),

@@ -743,6 +743,45 @@ pub struct CameraDlt {
     pub camera_id: i64,
     /// L1…L11, exactly as given.
     pub dlt: [f64; 11],
+    /// The camera's lens profile, when imported with one (read-only).
+    #[serde(default, skip_deserializing)]
+    pub profile: Option<ProfileDto>,
+}
+
+/// A camera's intrinsics and Brown–Conrady distortion, as a 12-column profile row holds them.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+pub struct ProfileDto {
+    /// Focal length, px.
+    pub focal_px: f64,
+    pub width_px: f64,
+    pub height_px: f64,
+    /// Principal point, px, upper-left-0.
+    pub cx_px: f64,
+    pub cy_px: f64,
+    pub aspect_ratio: f64,
+    pub k1: f64,
+    pub k2: f64,
+    pub p1: f64,
+    pub p2: f64,
+    pub k3: f64,
+}
+
+impl From<&recon::distortion::CameraProfile> for ProfileDto {
+    fn from(p: &recon::distortion::CameraProfile) -> Self {
+        Self {
+            focal_px: p.focal_px,
+            width_px: p.width_px,
+            height_px: p.height_px,
+            cx_px: p.cx_px,
+            cy_px: p.cy_px,
+            aspect_ratio: p.aspect_ratio,
+            k1: p.k1,
+            k2: p.k2,
+            p1: p.p1,
+            p2: p.p2,
+            k3: p.k3,
+        }
+    }
 }
 
 /// DLT coefficients as DLTdv, easyWand and Argus write them.
@@ -770,6 +809,11 @@ pub struct CalibrationCreate {
     pub rig_csv: Option<RigCsvInput>,
     pub coefficients: Option<Vec<CameraDlt>>,
     pub coefficients_csv: Option<CoefficientsCsvInput>,
+    /// With imported coefficients: the easyWand/Argus `profile.txt` of the same cameras, one
+    /// 12-column row per camera in the same order (`camNum f width height cx cy AR k1 k2 p1
+    /// p2 k3`, principal point in upper-left-0 px). Clicks are then undistorted before
+    /// triangulation, as those coefficients require.
+    pub profiles_txt: Option<String>,
 }
 
 /// One click's reprojection residual.
