@@ -6,6 +6,7 @@ mod bundles;
 mod calibration;
 mod cli;
 mod crud;
+mod digitizing;
 mod health;
 mod problems;
 mod support;

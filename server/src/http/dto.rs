@@ -1211,3 +1211,139 @@ pub struct WingTemplateDto {
 pub struct TemplatePut {
     pub template: TemplateDoc,
 }
+
+/// Where a digitization stands. Operators move their own forward (`new` → `in_progress` →
+/// `completed`); admins may also reopen a completed one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum DigitizationState {
+    New,
+    InProgress,
+    Completed,
+}
+
+impl DigitizationState {
+    /// The stored name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::New => "new",
+            Self::InProgress => "in_progress",
+            Self::Completed => "completed",
+        }
+    }
+
+    /// Parses the stored name.
+    pub fn parse(s: &str) -> Option<Self> {
+        [Self::New, Self::InProgress, Self::Completed]
+            .into_iter()
+            .find(|x| x.as_str() == s)
+    }
+}
+
+/// A new, empty digitization: an assignment (admins, for any operator) or an operator's own.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DigitizationCreate {
+    /// Whose it is; default yourself.
+    pub operator_id: Option<i64>,
+    /// Blind mode (admins only): the operator is shown no epipolar lines, predictions or
+    /// residuals, so that the aids do not shrink the spread being measured.
+    #[serde(default)]
+    pub blind: bool,
+}
+
+/// Changes to a digitization's state or blind flag.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct DigitizationPatch {
+    pub state: Option<DigitizationState>,
+    /// Admins only.
+    pub blind: Option<bool>,
+}
+
+/// One click to store: marker `marker` seen by `camera_id` in frame `frame` at (u, v) px in
+/// the trial's image convention.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PointDto {
+    /// The marker's name (created in the trial if new).
+    #[schema(min_length = 1, max_length = 100)]
+    pub marker: String,
+    pub camera_id: i64,
+    #[schema(minimum = 0)]
+    pub frame: i64,
+    pub u: f64,
+    pub v: f64,
+}
+
+/// A click to remove.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PointKey {
+    pub marker: String,
+    pub camera_id: i64,
+    #[schema(minimum = 0)]
+    pub frame: i64,
+}
+
+/// A batch of clicks to write, applied in one transaction (deletes first, then upserts).
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PointsPatch {
+    #[serde(default)]
+    #[schema(max_items = 10000)]
+    pub upserts: Vec<PointDto>,
+    #[serde(default)]
+    #[schema(max_items = 10000)]
+    pub deletes: Vec<PointKey>,
+}
+
+/// What a batch did.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct PointsPatched {
+    /// The digitization's version after the batch (its new ETag is `"v<version>"`).
+    pub version: i64,
+    pub upserted: usize,
+    pub deleted: usize,
+}
+
+/// A page of clicks.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct PointsPage {
+    pub points: Vec<PointDto>,
+}
+
+/// Which clicks to read.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct PointsQuery {
+    /// First frame (default 0).
+    pub frame_from: Option<i64>,
+    /// Last frame, inclusive (default: all).
+    pub frame_to: Option<i64>,
+    /// Only this camera.
+    pub camera_id: Option<i64>,
+}
+
+/// Which log entries to read.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct EventsQuery {
+    /// Only entries that made a version above this one (default 0: all).
+    pub since_version: Option<i64>,
+}
+
+/// An entry of a digitization's append-only log.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct EventDto {
+    pub id: i64,
+    pub actor_id: Option<i64>,
+    pub at: String,
+    /// The version this change made.
+    pub version: i64,
+    /// `points`, `state` or `import`.
+    pub kind: String,
+    /// The change as sent (a points batch, or the new state).
+    #[schema(value_type = Object)]
+    pub payload: serde_json::Value,
+}

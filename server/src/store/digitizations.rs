@@ -215,3 +215,148 @@ pub async fn delete(tx: &mut SqliteConnection, digitization_id: i64) -> Result<(
     .await?;
     Ok(())
 }
+
+/// Deletes one click, if present.
+pub async fn delete_point(
+    tx: &mut SqliteConnection,
+    digitization_id: i64,
+    marker_id: i64,
+    camera_id: i64,
+    frame: i64,
+) -> Result<(), sqlx::Error> {
+    sqlx::query!(
+        "DELETE FROM point2d
+         WHERE digitization_id = $1 AND marker_id = $2 AND camera_id = $3 AND frame = $4",
+        digitization_id,
+        marker_id,
+        camera_id,
+        frame
+    )
+    .execute(tx)
+    .await?;
+    Ok(())
+}
+
+/// Sets state and blind flag and bumps the version; returns the new version.
+pub async fn update(
+    tx: &mut SqliteConnection,
+    digitization_id: i64,
+    state: &str,
+    blind: bool,
+) -> Result<i64, sqlx::Error> {
+    let now = now_ms();
+    sqlx::query_scalar!(
+        r#"UPDATE digitization SET state = $2, blind = $3, version = version + 1, updated_at = $4
+           WHERE digitization_id = $1 RETURNING version AS "version!: i64""#,
+        digitization_id,
+        state,
+        blind,
+        now
+    )
+    .fetch_one(tx)
+    .await
+}
+
+/// Appends an event to the digitization's log.
+pub async fn append_event(
+    tx: &mut SqliteConnection,
+    digitization_id: i64,
+    actor_id: i64,
+    version: i64,
+    kind: &str,
+    payload_json: &str,
+) -> Result<(), sqlx::Error> {
+    let now = now_ms();
+    sqlx::query!(
+        "INSERT INTO digitization_event (digitization_id, actor_id, at, version, kind, payload_json)
+         VALUES ($1, $2, $3, $4, $5, $6)",
+        digitization_id,
+        actor_id,
+        now,
+        version,
+        kind,
+        payload_json
+    )
+    .execute(tx)
+    .await?;
+    Ok(())
+}
+
+/// An entry of a digitization's log.
+#[derive(Debug, Clone)]
+pub struct Event {
+    pub digitization_event_id: i64,
+    pub actor_id: Option<i64>,
+    pub at: i64,
+    pub version: i64,
+    pub kind: String,
+    pub payload_json: String,
+}
+
+/// The log of a digitization after `since_version`, oldest first.
+pub async fn events(
+    pool: &SqlitePool,
+    digitization_id: i64,
+    since_version: i64,
+    w: Window,
+) -> Result<(Vec<Event>, i64), sqlx::Error> {
+    let rows = sqlx::query_as!(
+        Event,
+        r#"SELECT digitization_event_id AS "digitization_event_id!: i64", actor_id, at, version,
+                  kind, payload_json
+           FROM digitization_event WHERE digitization_id = $1 AND version > $2
+           ORDER BY digitization_event_id LIMIT $3 OFFSET $4"#,
+        digitization_id,
+        since_version,
+        w.limit,
+        w.offset
+    )
+    .fetch_all(pool)
+    .await?;
+    let count = sqlx::query_scalar!(
+        r#"SELECT count(*) AS "n!: i64" FROM digitization_event
+           WHERE digitization_id = $1 AND version > $2"#,
+        digitization_id,
+        since_version
+    )
+    .fetch_one(pool)
+    .await?;
+    Ok((rows, count))
+}
+
+/// Clicks of a digitization within frames `[from, to]` and, optionally, one camera.
+pub async fn points_in(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    digitization_id: i64,
+    from: i64,
+    to: i64,
+    camera_id: Option<i64>,
+) -> Result<Vec<Point>, sqlx::Error> {
+    sqlx::query_as!(
+        Point,
+        r#"SELECT p.marker_id, m.name AS marker, p.camera_id, p.frame, p.u, p.v
+           FROM point2d p JOIN marker m ON m.marker_id = p.marker_id
+           WHERE p.digitization_id = $1 AND p.frame BETWEEN $2 AND $3
+             AND ($4 IS NULL OR p.camera_id = $4)
+           ORDER BY p.frame, m.ordinal, p.camera_id"#,
+        digitization_id,
+        from,
+        to,
+        camera_id
+    )
+    .fetch_all(conn)
+    .await
+}
+
+/// Bumps the version after a batch of clicks; returns the new version.
+pub async fn touch(tx: &mut SqliteConnection, digitization_id: i64) -> Result<i64, sqlx::Error> {
+    let now = now_ms();
+    sqlx::query_scalar!(
+        r#"UPDATE digitization SET version = version + 1, updated_at = $2
+           WHERE digitization_id = $1 RETURNING version AS "version!: i64""#,
+        digitization_id,
+        now
+    )
+    .fetch_one(tx)
+    .await
+}
