@@ -49,6 +49,15 @@ async fn templates_round_trip_and_are_validated() {
     assert_eq!(created["template"]["markers"][2]["name"], "pt3");
     assert_eq!(created["version"], 1);
 
+    // The trial cannot go while templates belong to it.
+    let res = app
+        .admin(Method::DELETE, &format!("/api/v1/trials/{trial_id}"))
+        .send()
+        .await
+        .unwrap();
+    let p = problem(res, 409).await;
+    assert!(p["detail"].as_str().unwrap().contains("2 wing template(s)"), "{p}");
+
     let list = json(app.admin(Method::GET, &path).send().await.unwrap()).await;
     assert_eq!(list["count"], 2);
     assert_eq!(

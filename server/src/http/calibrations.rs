@@ -15,9 +15,10 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::dto::{
-    CalibrationCreate, CalibrationDto, CalibrationReportDto, CameraDlt, Checks, EpipolarLineDto,
-    EpipolarRequest, EpipolarResponse, ImageConvention, PageQuery, Paginated, ReprojectionDto,
-    TriangulateRequest, TriangulateResponse, TriangulatedPoint, timestamp,
+    CalibrationCameraDto, CalibrationCreate, CalibrationDto, CalibrationReportDto, CameraDlt,
+    Checks, EpipolarLineDto, EpipolarRequest, EpipolarResponse, ImageConvention, PageQuery,
+    Paginated, ReprojectionDto, TriangulateRequest, TriangulateResponse, TriangulatedPoint,
+    timestamp,
 };
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth, IfMatch};
@@ -143,7 +144,7 @@ fn to_dto(l: &Loaded) -> ApiResult<CalibrationDto> {
             .iter()
             .zip(&l.dlts)
             .zip(&l.profiles)
-            .map(|((c, d), p)| CameraDlt {
+            .map(|((c, d), p)| CalibrationCameraDto {
                 camera_id: c.camera_id,
                 dlt: d.l,
                 profile: p.as_ref().map(Into::into),
@@ -549,7 +550,6 @@ fn make(
             out.push(CameraDlt {
                 camera_id,
                 dlt: dlt.converted(from, to, h).l,
-                profile: None,
             });
         }
         let profiles = match &req.profiles_txt {
@@ -656,7 +656,6 @@ fn make(
             .map(|(id, d)| CameraDlt {
                 camera_id: *id,
                 dlt: d.l,
-                profile: None,
             })
             .collect(),
         report: Some(CalibrationReportDto::new(&calibration.report, &ids)),

@@ -186,6 +186,15 @@ async fn cameras_delete(
         .await?
         .ok_or_else(|| ApiError::not_found("camera", camera_id))?;
     if_match.check(camera.version)?;
+    let calibrations = store::calibrations::count_for_camera(&mut tx, camera_id).await?;
+    let frames = store::images::frame_count(&mut *tx, camera_id).await?;
+    let masks = store::images::mask_count(&mut *tx, camera_id).await?;
+    if calibrations + frames + masks > 0 {
+        return Err(ApiError::Conflict(format!(
+            "camera {camera_id} is used by {calibrations} calibration(s), {frames} frame(s) and \
+             {masks} mask(s); delete those first"
+        )));
+    }
     store::cameras::delete(&mut tx, camera_id).await?;
     tx.commit().await?;
     Ok(StatusCode::NO_CONTENT)

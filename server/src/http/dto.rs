@@ -736,15 +736,22 @@ pub struct RigCsvInput {
     pub solver: Option<SolverDto>,
 }
 
-/// One camera's 11 DLT coefficients.
+/// One camera's 11 DLT coefficients, as given.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CameraDlt {
     pub camera_id: i64,
     /// L1…L11, exactly as given.
     pub dlt: [f64; 11],
-    /// The camera's lens profile, when imported with one (read-only).
-    #[serde(default, skip_deserializing)]
+}
+
+/// One camera of a stored calibration.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct CalibrationCameraDto {
+    pub camera_id: i64,
+    /// L1…L11 in the trial's image convention.
+    pub dlt: [f64; 11],
+    /// The camera's lens profile, when imported with one.
     pub profile: Option<ProfileDto>,
 }
 
@@ -966,7 +973,7 @@ pub struct CalibrationDto {
     pub solver: Option<SolverDto>,
     /// The convention of the coefficients: the trial's.
     pub image_convention: ImageConvention,
-    pub cameras: Vec<CameraDlt>,
+    pub cameras: Vec<CalibrationCameraDto>,
     pub report: Option<CalibrationReportDto>,
     pub created_by: Option<i64>,
     pub version: i64,

@@ -136,7 +136,9 @@ impl From<sqlx::Error> for ApiError {
                     db.message()
                 ));
             }
-            if db.is_foreign_key_violation() {
+            // SQLite reports an ON DELETE RESTRICT refusal as SQLITE_CONSTRAINT_TRIGGER (1811)
+            // with the foreign-key message, not as SQLITE_CONSTRAINT_FOREIGNKEY (787).
+            if db.is_foreign_key_violation() || db.message().contains("FOREIGN KEY constraint") {
                 return ApiError::Conflict(
                     "other data still refers to this resource, or a referenced resource is gone"
                         .into(),

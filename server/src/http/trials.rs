@@ -200,14 +200,15 @@ async fn trials_update(
     Ok(with_etag(version, TrialDto::try_from(t)?))
 }
 
-/// Deletes a trial that has no cameras (admins); 409 while it has any.
+/// Deletes a trial with nothing attached (admins); 409 names what is still attached
+/// (cameras, calibrations, digitizations, wing templates).
 #[utoipa::path(delete, path = "/trials/{trial_id}", tag = "trials",
     params(("trial_id" = i64, Path, description = "The trial's id"),
            ("If-Match" = Option<String>, Header, description = "The ETag last read; 412 if stale")),
     responses(
         (status = 204, description = "Deleted"),
         (status = 404, description = "No such trial", body = super::error::Problem),
-        (status = 409, description = "The trial still has cameras", body = super::error::Problem),
+        (status = 409, description = "The trial still has data attached", body = super::error::Problem),
         (status = 412, description = "If-Match is stale", body = super::error::Problem),
     ))]
 async fn trials_delete(
@@ -221,10 +222,15 @@ async fn trials_delete(
         .await?
         .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
     if_match.check(trial.version)?;
-    let cameras = store::cameras::count_in_trial(&mut tx, trial_id).await?;
-    if cameras > 0 {
+    let attached = store::trials::dependents(&mut tx, trial_id).await?;
+    if !attached.is_empty() {
+        let what: Vec<String> = attached
+            .iter()
+            .map(|(k, n)| format!("{n} {k}(s)"))
+            .collect();
         return Err(ApiError::Conflict(format!(
-            "trial {trial_id} still has {cameras} camera(s); delete them first"
+            "trial {trial_id} still has {}; delete them first",
+            what.join(", ")
         )));
     }
     store::trials::delete(&mut tx, trial_id).await?;

@@ -143,16 +143,6 @@ pub async fn delete(tx: &mut SqliteConnection, calibration_id: i64) -> Result<()
     Ok(())
 }
 
-/// The number of calibrations of a trial.
-pub async fn count_in_trial(tx: &mut SqliteConnection, trial_id: i64) -> Result<i64, sqlx::Error> {
-    sqlx::query_scalar!(
-        r#"SELECT count(*) AS "n!: i64" FROM calibration WHERE trial_id = $1"#,
-        trial_id
-    )
-    .fetch_one(tx)
-    .await
-}
-
 /// The number of calibrations that hold coefficients for a camera.
 pub async fn count_for_camera(
     tx: &mut SqliteConnection,

@@ -81,16 +81,6 @@ pub async fn list(
     Ok((rows, count))
 }
 
-/// The number of cameras of a trial.
-pub async fn count_in_trial(tx: &mut SqliteConnection, trial_id: i64) -> Result<i64, sqlx::Error> {
-    sqlx::query_scalar!(
-        r#"SELECT count(*) AS "n!: i64" FROM camera WHERE trial_id = $1"#,
-        trial_id
-    )
-    .fetch_one(tx)
-    .await
-}
-
 /// Writes the mutable fields of `c` and bumps its version.
 pub async fn update(tx: &mut SqliteConnection, c: &Camera) -> Result<(), sqlx::Error> {
     let now = now_ms();

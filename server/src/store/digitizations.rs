@@ -195,16 +195,6 @@ pub async fn points(
     .await
 }
 
-/// The number of digitizations of a trial.
-pub async fn count_in_trial(tx: &mut SqliteConnection, trial_id: i64) -> Result<i64, sqlx::Error> {
-    sqlx::query_scalar!(
-        r#"SELECT count(*) AS "n!: i64" FROM digitization WHERE trial_id = $1"#,
-        trial_id
-    )
-    .fetch_one(tx)
-    .await
-}
-
 /// Deletes a digitization and its clicks.
 pub async fn delete(tx: &mut SqliteConnection, digitization_id: i64) -> Result<(), sqlx::Error> {
     sqlx::query!(

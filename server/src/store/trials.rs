@@ -126,10 +126,40 @@ pub async fn update(tx: &mut SqliteConnection, t: &Trial) -> Result<(), sqlx::Er
     Ok(())
 }
 
-/// Deletes a trial (the foreign keys refuse it while cameras refer to it).
+/// What still belongs to a trial: `(kind, count)` for cameras, calibrations, digitizations
+/// and wing templates, leaving out kinds with none.
+pub async fn dependents(
+    tx: &mut SqliteConnection,
+    trial_id: i64,
+) -> Result<Vec<(&'static str, i64)>, sqlx::Error> {
+    let row = sqlx::query!(
+        r#"SELECT (SELECT count(*) FROM camera WHERE trial_id = $1) AS "cameras!: i64",
+                  (SELECT count(*) FROM calibration WHERE trial_id = $1) AS "calibrations!: i64",
+                  (SELECT count(*) FROM digitization WHERE trial_id = $1) AS "digitizations!: i64",
+                  (SELECT count(*) FROM wing_template WHERE trial_id = $1) AS "templates!: i64""#,
+        trial_id
+    )
+    .fetch_one(tx)
+    .await?;
+    Ok([
+        ("camera", row.cameras),
+        ("calibration", row.calibrations),
+        ("digitization", row.digitizations),
+        ("wing template", row.templates),
+    ]
+    .into_iter()
+    .filter(|(_, n)| *n > 0)
+    .collect())
+}
+
+/// Deletes a trial and its marker names (the foreign keys refuse it while cameras,
+/// calibrations, digitizations or templates refer to it).
 pub async fn delete(tx: &mut SqliteConnection, trial_id: i64) -> Result<(), sqlx::Error> {
+    sqlx::query!("DELETE FROM marker WHERE trial_id = $1", trial_id)
+        .execute(&mut *tx)
+        .await?;
     sqlx::query!("DELETE FROM trial WHERE trial_id = $1", trial_id)
-        .execute(tx)
+        .execute(&mut *tx)
         .await?;
     Ok(())
 }
