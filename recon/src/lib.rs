@@ -21,6 +21,7 @@
 //! - `triangulate`: DLTdv-exact and optimal triangulation, xyzres, outlier camera, epipolar lines.
 //! - `distortion`: Brown–Conrady camera profiles and undistortion.
 //! - `gapfill`: natural-cubic-spline gap filling with per-sample provenance.
+//! - `export`: OBJ, binary glTF, control-point CSV, PLY and VTK writers of a reconstruction.
 //! - `formats`: DLTdv / easyWand / Argus files, parsed from `&str` and written to `String`.
 //! - `raster`: projection of triangle meshes through a DLT and rasterization.
 //! - `subdiv`: Catmull-Clark subdivision surfaces as OpenSubdiv 3.x defines them.
@@ -30,6 +31,7 @@
 pub mod calibrate;
 pub mod camera;
 pub mod distortion;
+pub mod export;
 pub mod formats;
 pub mod gapfill;
 pub mod raster;
