@@ -29,7 +29,9 @@
 //! position is `1e-3 · R · p_mm` and every normal `R · n` with `R` = [`super::UpAxis::to_gltf`] of the
 //! trial's up axis (a rotation, so normals stay unit and winding stays counter-clockwise).
 //! The values are baked into the buffer (no root transform), so every viewer shows metres.
-//! `asset.extras` records the source units, scale and up axis. Attributes are f32 (glTF
+//! `asset.extras` records the source units, scale and up axis. A zero normal (the
+//! tessellation's mark of an undefined limit normal) is replaced by the area-weighted normal
+//! of the triangles around the vertex, because glTF requires unit normals. Attributes are f32 (glTF
 //! `FLOAT`); indices u32.
 //!
 //! # Layout of the file
@@ -120,6 +122,7 @@ pub fn glb(rec: &Reconstruction, options: &GlbOptions) -> Result<Vec<u8>, Export
             continue;
         };
         let frame = |i: usize| wing.frames[i].as_ref().expect("fitted");
+        let triangles = wing.faces.triangles();
         let to_gltf = |i: usize| -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
             let f = frame(i);
             let p = f
@@ -127,13 +130,16 @@ pub fn glb(rec: &Reconstruction, options: &GlbOptions) -> Result<Vec<u8>, Export
                 .iter()
                 .map(|p| rotate(&rotation, p).map(|c| c * METRES_PER_MM))
                 .collect();
-            let n = f.normals.iter().map(|n| rotate(&rotation, n)).collect();
+            let n = unit_normals(&f.positions, &f.normals, &triangles)
+                .iter()
+                .map(|n| rotate(&rotation, n))
+                .collect();
             (p, n)
         };
         let (base_p, base_n) = to_gltf(base);
         let position = bin.vec3(&f32s(&base_p), Some(ARRAY_BUFFER), true);
         let normal = bin.vec3(&f32s(&base_n), Some(ARRAY_BUFFER), false);
-        let indices = bin.indices(&wing.faces.triangles());
+        let indices = bin.indices(&triangles);
         let mut targets = Vec::new();
         let mut names = Vec::new();
         for &i in &fitted {
@@ -343,6 +349,52 @@ impl Bin {
         let view = self.view(&bytes, Some(ELEMENT_ARRAY_BUFFER));
         self.accessor(json!({ "bufferView": view, "componentType": UNSIGNED_INT, "count": triangles.len() * 3, "type": "SCALAR" }))
     }
+}
+
+/// The normals, with each zero one (the tessellation's mark of an undefined limit normal)
+/// replaced by the normalized area-weighted normal of the triangles around the vertex, since
+/// glTF requires unit `NORMAL`s (§3.7.2.1). A vertex in no non-degenerate triangle keeps a
+/// zero normal; [`super::Reconstruction::validate`] has no opinion on normals' lengths.
+fn unit_normals(
+    positions: &[[f64; 3]],
+    normals: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+) -> Vec<[f64; 3]> {
+    // Half a unit: far below any unit normal and far above a zero one.
+    const ZERO_NORMAL: f64 = 0.5;
+    let length = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let mut out = normals.to_vec();
+    let missing: Vec<usize> = (0..normals.len())
+        .filter(|&i| length(&normals[i]) < ZERO_NORMAL)
+        .collect();
+    if missing.is_empty() {
+        return out;
+    }
+    let mut sums = vec![[0.0; 3]; normals.len()];
+    for &[a, b, c] in triangles {
+        // Twice the area times the unit normal: the cross product of two edges.
+        let (u, v) = (
+            sub(&positions[b], &positions[a]),
+            sub(&positions[c], &positions[a]),
+        );
+        let n = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
+        for i in [a, b, c] {
+            for k in 0..3 {
+                sums[i][k] += n[k];
+            }
+        }
+    }
+    for i in missing {
+        let l = length(&sums[i]);
+        if l > 0.0 {
+            out[i] = sums[i].map(|c| c / l);
+        }
+    }
+    out
 }
 
 fn bounds3(data: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {

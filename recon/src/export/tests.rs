@@ -592,6 +592,31 @@ mod glb {
         }
     }
 
+    /// A zero (undefined) limit normal becomes the adjacent triangles' normal; the fixture
+    /// is a flat-chord wing bent along the span, so compare with the limit normal itself.
+    #[test]
+    fn zero_normal_is_replaced() {
+        let mut rec = fixture();
+        let f = rec.wings[0].frames[0].as_mut().unwrap();
+        let n = std::mem::replace(&mut f.normals[0], [0.0; 3]);
+        let bytes = glb(&rec, &GlbOptions::default()).unwrap();
+        let file = gltf::Gltf::from_slice(&bytes).unwrap();
+        let blob = file.blob.as_deref().unwrap();
+        let mesh = file.document.meshes().next().unwrap();
+        let prim = mesh.primitives().next().unwrap();
+        let reader = prim.reader(|_| Some(blob));
+        let got = reader.read_normals().unwrap().next().unwrap();
+        let len = got
+            .iter()
+            .map(|c| f64::from(*c).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert_relative_eq!(len, 1.0, epsilon = 1e-6);
+        // Within a few degrees of the true limit normal at the root corner.
+        let dot = f64::from(got[0]) * n[0] + f64::from(got[1]) * n[2] - f64::from(got[2]) * n[1];
+        assert!(dot > 0.99, "dot = {dot}");
+    }
+
     /// With no fitted wing the file is still a valid, empty glTF.
     #[test]
     fn nothing_fitted() {
