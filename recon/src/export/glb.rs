@@ -89,15 +89,16 @@ pub struct GlbOptions {
 /// Metres, +Y up (converted from mm and the trial's up axis); time in seconds.
 ///
 /// # Errors
-/// [`ExportError`] from [`Reconstruction::validate`]; [`ExportError::FrameOutOfRange`] when
+/// [`ExportError`] from [`Reconstruction::validate`]; [`ExportError::FrameRange`] when
 /// the range is empty or reaches past the last frame.
 pub fn glb(rec: &Reconstruction, options: &GlbOptions) -> Result<Vec<u8>, ExportError> {
     rec.validate()?;
     let count = rec.frame_count();
     let range = options.frames.clone().unwrap_or(0..count);
     if range.start >= range.end || range.end > count {
-        return Err(ExportError::FrameOutOfRange {
-            frame: range.end.max(range.start + 1) - 1,
+        return Err(ExportError::FrameRange {
+            start: range.start,
+            end: range.end,
             count,
         });
     }

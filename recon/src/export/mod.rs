@@ -193,6 +193,13 @@ pub enum ExportError {
     /// A requested frame (index into the frames, not trial number) does not exist.
     #[error("frame index {frame} is out of range (there are {count} frames)")]
     FrameOutOfRange { frame: usize, count: usize },
+    /// A requested frame range (indices into the frames) is empty or reaches past the end.
+    #[error("frame range {start}..{end} is empty or beyond the {count} frames")]
+    FrameRange {
+        start: usize,
+        end: usize,
+        count: usize,
+    },
     /// Two wings share a name (the name is the group, mesh and CSV key).
     #[error("two wings are named {wing:?}")]
     DuplicateName { wing: String },

@@ -587,7 +587,7 @@ mod glb {
         for bad in [3..3, 2..5] {
             assert!(matches!(
                 glb(&rec, &GlbOptions { frames: Some(bad) }),
-                Err(ExportError::FrameOutOfRange { count: 4, .. })
+                Err(ExportError::FrameRange { count: 4, .. })
             ));
         }
     }
