@@ -556,7 +556,8 @@ impl Template {
         } else {
             f64::INFINITY
         };
-        if !(cond <= MAX_CONDITION) {
+        // Written so that a NaN condition number is refused too.
+        if cond.is_nan() || cond > MAX_CONDITION {
             return Err(TemplateError::IllConditioned { cond });
         }
         let n = self.vertices.len();

@@ -28,8 +28,8 @@ pub(crate) fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 }
 
-/// > 0 when `p` lies strictly inside the circumcircle of the counter-clockwise triangle
-/// (a, b, c) (Shewchuk's `incircle`).
+/// Positive when `p` lies strictly inside the circumcircle of the counter-clockwise
+/// triangle (a, b, c) (Shewchuk's `incircle`).
 fn incircle(a: [f64; 2], b: [f64; 2], c: [f64; 2], p: [f64; 2]) -> f64 {
     let row = |q: [f64; 2]| {
         let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
