@@ -212,10 +212,14 @@ impl Planform {
     /// The wing's template on `markers` (as made by [`Planform::markers`], whose names it
     /// keeps): a hinge column (leading and trailing point of the root chord), one
     /// column per marker station (its markers, plus the trailing-edge point when it lies more
-    /// than 0.8 mm behind the last marker) and the apex, zipped by [`Template::from_columns`].
+    /// than 0.8 mm behind the last marker) and the apex, zipped by [`Template::from_columns`],
+    /// then solved by [`Template::into_interpolating`] so that each marker is the **limit
+    /// point** of its control vertex on the flat wing (and each outline vertex's limit point
+    /// is its outline point).
     ///
     /// # Errors
-    /// Only if `markers` is empty or repeats a name (see [`Template::from_columns`]).
+    /// Only if `markers` is empty or repeats a name (see [`Template::from_columns`]), or the
+    /// solve folds a face ([`Template::into_interpolating`]); the built-in planforms do neither.
     pub fn template(&self, name: &str, markers: &[MarkerSpot]) -> Result<Template, TemplateError> {
         let (root, tip) = Self::root_and_tip(markers);
         let point = |xi: f64, eta: f64, marker: Option<String>| CageVertex {
@@ -243,6 +247,6 @@ impl Planform {
             columns.push(col);
         }
         columns.push(vec![point(self.span_mm, 0.0, None)]);
-        Template::from_columns(name, &columns, &root, &tip)
+        Template::from_columns(name, &columns, &root, &tip)?.into_interpolating()
     }
 }

@@ -84,20 +84,24 @@ mod planform {
         }
     }
 
-    /// Each template marker's vertex sits at the marker on the flat wing.
+    /// Each template marker is the limit point of its control vertex on the flat wing
+    /// (1e-9 mm: the solve's rounding is ≈ 1e-13 mm, see `template` module docs).
     #[test]
-    fn template_vertices_are_the_markers() {
+    fn template_limit_points_are_the_markers() {
         for w in &trial().wings {
             w.template.validate().unwrap();
             assert_eq!(w.template.markers.len(), w.markers.len());
-            for m in &w.markers {
-                let v = w.template.vertices[w.template.marker_vertex(&m.name).unwrap()];
-                assert_relative_eq!(v[0], m.xi_mm, epsilon = 1e-12);
+            let limits = w.template.limit_marker_positions().unwrap();
+            for (k, (m, l)) in w.markers.iter().zip(&limits).enumerate() {
+                // `limits` follows the template's marker order, which is the planform's.
+                assert_eq!(w.template.markers[k].name, m.name);
+                assert_relative_eq!(l[0], m.xi_mm, epsilon = 1e-9);
                 assert_relative_eq!(
-                    v[1],
+                    l[1],
                     w.planform.leading_edge_y(m.xi_mm) + m.eta_mm,
-                    epsilon = 1e-12
+                    epsilon = 1e-9
                 );
+                assert_eq!(l[2], 0.0);
             }
         }
     }
