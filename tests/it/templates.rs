@@ -11,7 +11,7 @@ fn strip(name: &str) -> Value {
     json!({
         "name": name, "units": "mm", "boundary": "edge-and-corner",
         "vertices": [[0,0,0],[5.3,0,0],[10.6,0,0],[0,3.6,0],[5.3,3.6,0],[10.6,3.6,0]],
-        "faces": [[0,3,4,1],[1,4,5,2]],
+        "faces": [[0,1,4,3],[1,2,5,4]],
         "edge_tags": {"leading": [[1,0],[2,1]], "trailing": [[3,4],[4,5]],
                       "root": [[0,3]], "tip": [[5,2]]},
         "markers": [{"name":"pt1","vertex":0},{"name":"pt2","vertex":3},
