@@ -56,7 +56,10 @@ async fn templates_round_trip_and_are_validated() {
         .await
         .unwrap();
     let p = problem(res, 409).await;
-    assert!(p["detail"].as_str().unwrap().contains("2 wing template(s)"), "{p}");
+    assert!(
+        p["detail"].as_str().unwrap().contains("2 wing template(s)"),
+        "{p}"
+    );
 
     let list = json(app.admin(Method::GET, &path).send().await.unwrap()).await;
     assert_eq!(list["count"], 2);
@@ -116,4 +119,86 @@ async fn templates_round_trip_and_are_validated() {
     assert_eq!(res.status(), 204);
     let res = app.admin(Method::GET, &location).send().await.unwrap();
     problem(res, 404).await;
+}
+
+/// Templates can also be built from marker clicks (the cage's limit points pass through the
+/// markers) or uploaded as OBJ plus JSON tags; a click set too small to span a wing is refused.
+#[tokio::test]
+async fn templates_from_clicks_and_from_obj() {
+    let app = TestApp::spawn().await;
+    let (_, trial_id) = app.study_and_trial().await;
+    let path = format!("/api/v1/trials/{trial_id}/templates");
+    // The paper's grid: 5.3 mm span-wise, 3.6 mm chord-wise; 4 stations × 3 rows.
+    let mut markers = Vec::new();
+    for i in 0..4 {
+        for j in 0..3 {
+            markers.push(json!({"name": format!("pt{}", i * 3 + j + 1),
+                                "xy_mm": [5.3 * i as f64, 3.6 * j as f64]}));
+        }
+    }
+    let res = app
+        .admin(Method::POST, &path)
+        .json(
+            &json!({"from_markers": {"name": "forewing-left", "markers": markers,
+                                       "root_marker": "pt2", "tip_marker": "pt11"}}),
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        res.status(),
+        201,
+        "{}",
+        res.text().await.unwrap_or_default()
+    );
+    let t = json(res).await;
+    assert_eq!(t["template"]["markers"].as_array().unwrap().len(), 12);
+    assert!(
+        !t["template"]["edge_tags"]["leading"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+
+    let obj = "v 0 0 0\nv 5.3 0 0\nv 10.6 0 0\nv 0 3.6 0\nv 5.3 3.6 0\nv 10.6 3.6 0\nf 1 2 5 4\nf 2 3 6 5\n";
+    let doc = strip("forewing-right");
+    let tags = json!({"name": "forewing-right", "edge_tags": doc["edge_tags"], "markers": doc["markers"],
+                      "root_marker": "pt1", "tip_marker": "pt3"});
+    let res = app
+        .admin(Method::POST, &path)
+        .json(&json!({"obj": obj, "tags": tags}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        res.status(),
+        201,
+        "{}",
+        res.text().await.unwrap_or_default()
+    );
+    assert_eq!(
+        json(res).await["template"]["vertices"][5],
+        json!([10.6, 3.6, 0.0])
+    );
+
+    let res = app
+        .admin(Method::POST, &path)
+        .json(
+            &json!({"from_markers": {"name": "x", "root_marker": "a", "tip_marker": "b",
+            "markers": [{"name": "a", "xy_mm": [0, 0]}, {"name": "b", "xy_mm": [1, 0]}]}}),
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        problem(res, 422).await["errors"][0]["field"],
+        "from_markers"
+    );
+    let res = app
+        .admin(Method::POST, &path)
+        .json(&json!({"obj": obj}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(problem(res, 422).await["errors"][0]["field"], "body");
 }

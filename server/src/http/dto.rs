@@ -1212,11 +1212,59 @@ pub struct WingTemplateDto {
     pub updated_at: String,
 }
 
-/// A new template, or a template's new content.
+/// A new template, or a template's new content. Give exactly one of `template` (METHOD.md's
+/// JSON), `obj` with `tags` (a control mesh as OBJ text, and the rest as JSON), or
+/// `from_markers` (marker clicks on a top-down image: Nodus builds a cage whose limit points
+/// pass through them, the paper's way).
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TemplatePut {
-    pub template: TemplateDoc,
+    pub template: Option<TemplateDoc>,
+    /// OBJ text: `v x y z` (mm, wing plane) and `f` lines; OpenSubdiv `t` tags allowed.
+    pub obj: Option<String>,
+    /// With `obj`: name, boundary, edge tags, markers, root and tip marker.
+    pub tags: Option<TemplateTagsDoc>,
+    pub from_markers: Option<FromMarkers>,
+}
+
+/// The parts of a template an OBJ upload does not hold.
+#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TemplateTagsDoc {
+    #[schema(min_length = 1, max_length = 100)]
+    pub name: String,
+    pub units: Option<String>,
+    pub boundary: Option<BoundaryDto>,
+    pub edge_tags: EdgeTagsDto,
+    pub markers: Vec<TemplateMarkerDto>,
+    pub root_marker: String,
+    pub tip_marker: String,
+}
+
+/// A marker clicked on a top-down image, in the wing frame (x root → tip, y leading →
+/// trailing edge, mm).
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct MarkerClick {
+    pub name: String,
+    pub xy_mm: [f64; 2],
+}
+
+/// A template to build from marker clicks.
+#[derive(Debug, Clone, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FromMarkers {
+    #[schema(min_length = 1, max_length = 100)]
+    pub name: String,
+    #[schema(min_items = 3)]
+    pub markers: Vec<MarkerClick>,
+    pub root_marker: String,
+    pub tip_marker: String,
+    /// The wing's outline (mm), where it reaches beyond the markers; extra cage vertices are
+    /// added only where needed to follow it.
+    pub outline: Option<Vec<[f64; 2]>>,
+    #[serde(default)]
+    pub boundary: BoundaryDto,
 }
 
 /// Where a digitization stands. Operators move their own forward (`new` → `in_progress` →

@@ -23,20 +23,57 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(templates_get, templates_replace, templates_delete))
 }
 
-/// The checked recon template and its stored JSON.
-fn checked(doc: &TemplateDoc) -> ApiResult<String> {
-    let value = serde_json::to_value(doc).map_err(anyhow::Error::from)?;
-    let t: recon::template::Template =
-        serde_json::from_value(value).map_err(|e| ApiError::invalid("template", e.to_string()))?;
-    t.validate()
-        .map_err(|e| ApiError::invalid("template", e.to_string()))?;
-    if doc.name.trim().is_empty() || doc.name.chars().count() > 100 {
+/// The template a request describes, built and validated by recon, and its stored JSON.
+fn checked(req: &TemplatePut) -> ApiResult<(String, String)> {
+    use recon::template::Template;
+    let given = [
+        req.template.is_some(),
+        req.obj.is_some(),
+        req.from_markers.is_some(),
+    ];
+    if given.iter().filter(|g| **g).count() != 1 || req.obj.is_some() != req.tags.is_some() {
         return Err(ApiError::invalid(
-            "template.name",
-            "must be 1 to 100 characters",
+            "body",
+            "give exactly one of template, obj with tags, and from_markers",
         ));
     }
-    Ok(serde_json::to_string(&t).map_err(anyhow::Error::from)?)
+    let (t, field) = if let Some(doc) = &req.template {
+        let value = serde_json::to_value(doc).map_err(anyhow::Error::from)?;
+        let t: Template = serde_json::from_value(value)
+            .map_err(|e| ApiError::invalid("template", e.to_string()))?;
+        (t.validate().map(|()| t), "template")
+    } else if let (Some(obj), Some(tags)) = (&req.obj, &req.tags) {
+        let tags = serde_json::to_string(tags).map_err(anyhow::Error::from)?;
+        (Template::from_obj(obj, &tags), "obj")
+    } else {
+        let m = req.from_markers.as_ref().expect("one form is given");
+        let clicks: Vec<(String, [f64; 2])> = m
+            .markers
+            .iter()
+            .map(|c| (c.name.clone(), c.xy_mm))
+            .collect();
+        let boundary =
+            serde_json::from_value(serde_json::to_value(m.boundary).map_err(anyhow::Error::from)?)
+                .map_err(anyhow::Error::from)?;
+        let built = Template::from_markers(
+            &m.name,
+            &clicks,
+            &m.root_marker,
+            &m.tip_marker,
+            m.outline.as_deref(),
+            boundary,
+        );
+        (built, "from_markers")
+    };
+    let t = t.map_err(|e| ApiError::invalid(field, e.to_string()))?;
+    if t.name.trim().is_empty() || t.name.chars().count() > 100 {
+        return Err(ApiError::invalid(
+            field,
+            "the name must be 1 to 100 characters",
+        ));
+    }
+    let json = serde_json::to_string(&t).map_err(anyhow::Error::from)?;
+    Ok((t.name, json))
 }
 
 fn to_dto(row: store::templates::WingTemplate) -> ApiResult<WingTemplateDto> {
@@ -86,7 +123,8 @@ async fn templates_list(
     Ok(Json(Paginated::new(results, count, &page, &uri)?))
 }
 
-/// Adds a wing template to a trial (admins); 422 names what makes it invalid.
+/// Adds a wing template to a trial (admins): as METHOD.md JSON, as OBJ plus JSON tags, or
+/// built from marker clicks; 422 names what makes it invalid.
 #[utoipa::path(post, path = "/trials/{trial_id}/templates", tag = "templates",
     params(("trial_id" = i64, Path, description = "The trial's id")),
     request_body = TemplatePut,
@@ -103,12 +141,12 @@ async fn templates_create(
     AppPath(trial_id): AppPath<i64>,
     AppJson(req): AppJson<TemplatePut>,
 ) -> ApiResult<Response> {
-    let json = checked(&req.template)?;
+    let (name, json) = checked(&req)?;
     let mut tx = state.db.begin_write().await?;
     if store::trials::get(&mut *tx, trial_id).await?.is_none() {
         return Err(ApiError::not_found("trial", trial_id));
     }
-    let id = store::templates::insert(&mut tx, trial_id, &req.template.name, &json).await?;
+    let id = store::templates::insert(&mut tx, trial_id, &name, &json).await?;
     let row = store::templates::get(&mut *tx, id)
         .await?
         .ok_or_else(|| ApiError::not_found("template", id))?;
@@ -159,13 +197,13 @@ async fn templates_replace(
     if_match: IfMatch,
     AppJson(req): AppJson<TemplatePut>,
 ) -> ApiResult<Response> {
-    let json = checked(&req.template)?;
+    let (name, json) = checked(&req)?;
     let mut tx = state.db.begin_write().await?;
     let row = store::templates::get(&mut *tx, template_id)
         .await?
         .ok_or_else(|| ApiError::not_found("template", template_id))?;
     if_match.check(row.version)?;
-    store::templates::update(&mut tx, template_id, &req.template.name, &json).await?;
+    store::templates::update(&mut tx, template_id, &name, &json).await?;
     let row = store::templates::get(&mut *tx, template_id)
         .await?
         .ok_or_else(|| ApiError::not_found("template", template_id))?;
