@@ -25,6 +25,7 @@
 //! - `formats`: DLTdv / easyWand / Argus files, parsed from `&str` and written to `String`.
 //! - `raster`: projection of triangle meshes through a DLT and rasterization.
 //! - `subdiv`: Catmull-Clark subdivision surfaces as OpenSubdiv 3.x defines them.
+//! - `measure`: least-squares plane, plane–mesh sections, twist, camber and stroke timing.
 //! - `synth`: synthetic dragonfly trials with known ground truth.
 //! - `template`: wing templates, the control meshes surfaces are fitted from.
 
@@ -34,6 +35,7 @@ pub mod distortion;
 pub mod export;
 pub mod formats;
 pub mod gapfill;
+pub mod measure;
 pub mod raster;
 pub mod subdiv;
 pub mod synth;

@@ -1,0 +1,247 @@
+//! Plane–mesh sections: the curve χ ∩ Π of a cut plane χ and a triangulated surface Π, as
+//! ordered polylines whose open ends are identified by boundary tags (`research/geometry.md`
+//! §5, steps 1–6).
+//!
+//! # Algorithm
+//! 1. Signed distance once per vertex, s_i = n̂·(x_i − p₀) (mm), so neighbouring triangles
+//!    agree bit for bit.
+//! 2. Sign by symbolic perturbation: σ_i = + if s_i ≥ 0, else −. A vertex exactly on χ counts
+//!    as +, so crossings happen only on edges with σ_i ≠ σ_j and the vertex-, edge- and
+//!    face-in-plane cases need no special code; a vertex on χ yields crossing points at the
+//!    vertex itself (t = 0), whose zero-length segments are dropped when the points are
+//!    listed.
+//! 3. One point per crossing edge {i, j}, computed in the canonical order i < j:
+//!    t = s_i/(s_i − s_j), p = x_i + t(x_j − x_i).
+//! 4. Each triangle with mixed signs has exactly two crossing edges and gives one segment
+//!    between them.
+//! 5. Segments are chained through their shared edges (topology, never coordinate welding):
+//!    an edge with one incident triangle is on the mesh boundary, so chains start there and
+//!    end on another boundary edge (an open curve), and what is left are closed loops.
+//!
+//! # Ends
+//! The ends of an open curve are the boundary edges it starts and ends on, with their tags
+//! from [`BoundaryTags`]. [`Section::between`] picks the curve running from one role to
+//! another (e.g. leading → trailing) and orients it.
+//!
+//! # Units
+//! mm throughout.
+
+use std::collections::HashMap;
+
+use nalgebra::Vector3;
+
+use super::boundary::{BoundaryTags, Side};
+
+/// A cut plane χ: the points x with n̂·(x − point) = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CutPlane {
+    /// A point of χ (mm).
+    pub point: [f64; 3],
+    /// The unit normal n̂ (normalised by [`CutPlane::new`]).
+    pub normal: [f64; 3],
+}
+
+impl CutPlane {
+    /// The plane through `point` with normal direction `normal` (any non-zero length).
+    ///
+    /// # Panics
+    /// If `normal` is zero.
+    pub fn new(point: [f64; 3], normal: [f64; 3]) -> Self {
+        let n = Vector3::from(normal);
+        let len = n.norm();
+        assert!(len > 0.0, "a cut plane needs a non-zero normal");
+        Self {
+            point,
+            normal: (n / len).into(),
+        }
+    }
+
+    fn signed_distance(&self, p: [f64; 3]) -> f64 {
+        (Vector3::from(p) - Vector3::from(self.point)).dot(&Vector3::from(self.normal))
+    }
+}
+
+/// An open end of a section curve: the boundary edge it lies on and that edge's tag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct End {
+    /// The mesh edge (vertex pair, smaller index first).
+    pub edge: [usize; 2],
+    /// Its tag, if the edge is tagged.
+    pub side: Option<Side>,
+}
+
+/// One connected piece of χ ∩ Π.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    /// The polyline's points in order (mm), without consecutive duplicates. A closed curve
+    /// does not repeat its first point.
+    pub points: Vec<[f64; 3]>,
+    /// The first and last point's boundary edges; `None` for a closed loop.
+    pub ends: Option<[End; 2]>,
+}
+
+impl Curve {
+    /// The polyline's length (mm), closing segment included for a loop.
+    pub fn length_mm(&self) -> f64 {
+        let p = &self.points;
+        let mut len: f64 = p
+            .windows(2)
+            .map(|w| (Vector3::from(w[1]) - Vector3::from(w[0])).norm())
+            .sum();
+        if self.ends.is_none() && p.len() > 1 {
+            len += (Vector3::from(p[0]) - Vector3::from(p[p.len() - 1])).norm();
+        }
+        len
+    }
+
+    fn reversed(mut self) -> Self {
+        self.points.reverse();
+        if let Some([a, b]) = self.ends {
+            self.ends = Some([b, a]);
+        }
+        self
+    }
+}
+
+/// All pieces of χ ∩ Π.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Section {
+    pub curves: Vec<Curve>,
+}
+
+impl Section {
+    /// The longest open curve with one end tagged `from` and the other `to`, oriented from
+    /// → to; `None` if there is none (the cut misses the wing or leaves through other sides).
+    pub fn between(&self, from: Side, to: Side) -> Option<Curve> {
+        self.curves
+            .iter()
+            .filter_map(|c| {
+                let [a, b] = c.ends?;
+                match (a.side, b.side) {
+                    (Some(x), Some(y)) if x == from && y == to => Some(c.clone()),
+                    (Some(x), Some(y)) if x == to && y == from => Some(c.clone().reversed()),
+                    _ => None,
+                }
+            })
+            .max_by(|a, b| a.length_mm().total_cmp(&b.length_mm()))
+    }
+}
+
+fn key(a: usize, b: usize) -> (usize, usize) {
+    (a.min(b), a.max(b))
+}
+
+/// χ ∩ Π for the surface `triangles` over `positions` (module docs), with ends tagged from
+/// `tags`. Non-manifold edges (more than two triangles) end chains rather than branching.
+///
+/// # Panics
+/// If a triangle refers to a vertex beyond `positions`.
+pub fn section(
+    positions: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+    plane: &CutPlane,
+    tags: &BoundaryTags,
+) -> Section {
+    let s: Vec<f64> = positions
+        .iter()
+        .map(|&p| plane.signed_distance(p))
+        .collect();
+    let plus = |i: usize| s[i] >= 0.0;
+
+    // Segments as pairs of crossing-edge keys; each edge's incident segments.
+    let mut segments: Vec<[(usize, usize); 2]> = Vec::new();
+    let mut incident: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    let mut edge_triangles: HashMap<(usize, usize), usize> = HashMap::new();
+    for &[a, b, c] in triangles {
+        for (i, j) in [(a, b), (b, c), (c, a)] {
+            *edge_triangles.entry(key(i, j)).or_insert(0) += 1;
+        }
+        let crossing: Vec<(usize, usize)> = [(a, b), (b, c), (c, a)]
+            .into_iter()
+            .filter(|&(i, j)| plus(i) != plus(j))
+            .map(|(i, j)| key(i, j))
+            .collect();
+        if let [e0, e1] = crossing[..] {
+            let id = segments.len();
+            segments.push([e0, e1]);
+            incident.entry(e0).or_default().push(id);
+            incident.entry(e1).or_default().push(id);
+        }
+    }
+
+    let point = |(i, j): (usize, usize)| -> [f64; 3] {
+        // A vertex on χ is its own crossing point, bit for bit, whichever end it is.
+        if s[i] == 0.0 {
+            return positions[i];
+        }
+        if s[j] == 0.0 {
+            return positions[j];
+        }
+        let t = s[i] / (s[i] - s[j]);
+        let (xi, xj) = (Vector3::from(positions[i]), Vector3::from(positions[j]));
+        (xi + (xj - xi) * t).into()
+    };
+    let is_boundary = |e: &(usize, usize)| edge_triangles.get(e).copied() == Some(1);
+
+    let mut used = vec![false; segments.len()];
+    let mut curves = Vec::new();
+    // Walk from edge `e` along unused segment `seg`; returns the edges visited in order.
+    let walk = |mut e: (usize, usize), mut seg: usize, used: &mut Vec<bool>| {
+        let mut keys = vec![e];
+        loop {
+            used[seg] = true;
+            let [e0, e1] = segments[seg];
+            e = if e0 == e { e1 } else { e0 };
+            keys.push(e);
+            let next = incident[&e].iter().copied().find(|&t| !used[t]);
+            match next {
+                Some(t) if incident[&e].len() == 2 => seg = t,
+                _ => break,
+            }
+        }
+        keys
+    };
+
+    // Open curves first, from boundary edges in a deterministic order.
+    let mut starts: Vec<(usize, usize)> = incident.keys().copied().filter(is_boundary).collect();
+    starts.sort_unstable();
+    for e in starts {
+        let Some(&seg) = incident[&e].iter().find(|&&t| !used[t]) else {
+            continue;
+        };
+        let keys = walk(e, seg, &mut used);
+        let last = *keys.last().expect("a walk visits at least two edges");
+        let end = |k: (usize, usize)| End {
+            edge: [k.0, k.1],
+            side: tags.get(k.0, k.1),
+        };
+        curves.push(Curve {
+            points: dedup(keys.iter().map(|&k| point(k))),
+            ends: Some([end(e), end(last)]),
+        });
+    }
+    // Closed loops.
+    for seg in 0..segments.len() {
+        if used[seg] {
+            continue;
+        }
+        let mut keys = walk(segments[seg][0], seg, &mut used);
+        keys.pop(); // back at the start
+        let mut points = dedup(keys.iter().map(|&k| point(k)));
+        if points.len() > 1 && points.first() == points.last() {
+            points.pop();
+        }
+        curves.push(Curve { points, ends: None });
+    }
+    Section { curves }
+}
+
+fn dedup(points: impl Iterator<Item = [f64; 3]>) -> Vec<[f64; 3]> {
+    let mut out: Vec<[f64; 3]> = Vec::new();
+    for p in points {
+        if out.last() != Some(&p) {
+            out.push(p);
+        }
+    }
+    out
+}
