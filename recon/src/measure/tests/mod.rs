@@ -6,6 +6,7 @@ mod metrics;
 mod plane;
 mod section;
 mod stroke;
+mod synth_truth;
 mod table;
 
 use super::{BoundaryTags, Side};
