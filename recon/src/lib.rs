@@ -22,6 +22,7 @@
 //! - `distortion`: Brown–Conrady camera profiles and undistortion.
 //! - `gapfill`: natural-cubic-spline gap filling with per-sample provenance.
 //! - `export`: OBJ, binary glTF, control-point CSV, PLY and VTK writers of a reconstruction.
+//! - `fit`: per-frame deformable fit of a template to 3D markers (thin-plate, Huber) and rigid baselines.
 //! - `formats`: DLTdv / easyWand / Argus files, parsed from `&str` and written to `String`.
 //! - `raster`: projection of triangle meshes through a DLT and rasterization.
 //! - `subdiv`: Catmull-Clark subdivision surfaces as OpenSubdiv 3.x defines them.
@@ -33,6 +34,7 @@ pub mod calibrate;
 pub mod camera;
 pub mod distortion;
 pub mod export;
+pub mod fit;
 pub mod formats;
 pub mod gapfill;
 pub mod measure;

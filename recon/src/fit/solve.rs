@@ -1,0 +1,180 @@
+//! The per-frame deformable fit: rigid alignment, then Huber-weighted (IRLS) linear least
+//! squares with the thin-plate prior, repeated until the surface stops moving.
+//!
+//! # Formulation (geometry.md §2.3, METHOD.md "Wing templates and surfaces")
+//! With the visible markers V, marker limit rows a_j, the rest cage P̄ and its rigid alignment
+//! `P̂ = R P̄ + t` (weighted Kabsch of the template markers `A P̄` onto the markers), solve for
+//! the displacement D = P − P̂:
+//!
+//! ```text
+//! min_D  Σ_{j∈V} w_j ‖a_jᵀ(P̂ + D) − m_j‖²  +  λ S Σ_c D_cᵀ Q D_c  +  ε ‖D‖²
+//! (Aᵀ W A + G) D = Aᵀ W (M − A P̂),     G = λ S Q + ε I   (rows of V only; 3 right-hand sides)
+//! ```
+//!
+//! The x, y, z columns share the matrix, so one Cholesky per iteration serves all three (the
+//! precomputed one when every marker is visible with weight 1).
+//!
+//! # Iteration
+//! 1. Kabsch with the current weights → P̂; 2. solve → P; 3. residuals r_j = ‖a_jᵀP − m_j‖;
+//! 4. Huber weights `w_j = 1` if r_j ≤ k, else `k / r_j` (IRLS for ρ = Huber); repeat while
+//! the largest control-vertex move exceeds the tolerance (1e-6 mm), at most `max_iterations`.
+//! Because Q annihilates changes of rigid alignment (module `prior`), steps 1–2 only interact
+//! through ε, and the loop is in effect IRLS: a clean frame converges in 2 iterations.
+//!
+//! # Units
+//! Markers and control points mm (world); residuals mm; λ dimensionless.
+
+use nalgebra::{Cholesky, DMatrix, Vector3};
+
+use super::model::{FitModel, limit_row};
+use super::rigid::{RigidError, RigidTransform, kabsch};
+use super::{FitError, FrameFit};
+
+impl FitModel {
+    /// Fits the template to one frame's markers (`markers[j]` is template marker j, `None`
+    /// when not triangulated). Missing markers are simply absent rows.
+    ///
+    /// # Units
+    /// Markers mm (world); the returned control points are mm (world), the residuals mm.
+    ///
+    /// # Errors
+    /// [`FitError::MarkerCount`] if `markers` does not have one entry per template marker;
+    /// [`FitError::NonFinite`] for a NaN or infinite coordinate;
+    /// [`FitError::TooFewMarkers`] with fewer than `options.min_markers` visible;
+    /// [`FitError::Collinear`] if the visible markers lie on a line;
+    /// [`FitError::Singular`] if the normal equations cannot be factored.
+    pub fn fit(&self, markers: &[Option<Vector3<f64>>]) -> Result<FrameFit, FitError> {
+        let vis = self.visible(markers)?;
+        let n = self.control_count();
+        let opts = &self.options;
+        let src: Vec<Vector3<f64>> = vis.iter().map(|&j| self.rest_markers[j]).collect();
+        let dst: Vec<Vector3<f64>> = vis.iter().map(|&j| markers[j].expect("visible")).collect();
+        let mut w = vec![1.0; vis.len()];
+        let mut control: Vec<Vector3<f64>> = Vec::new();
+        let mut alignment = RigidTransform::identity();
+        let mut residuals = vec![0.0; vis.len()];
+        let mut iterations = 0;
+        let mut converged = false;
+        let mut factor: Option<Cholesky<f64, nalgebra::Dyn>> = None;
+        let mut factor_weights: Vec<f64> = Vec::new();
+        while iterations < opts.max_iterations {
+            iterations += 1;
+            alignment = kabsch(&src, &dst, &w).map_err(|e| match e {
+                RigidError::TooFewPoints { got } => FitError::TooFewMarkers {
+                    visible: got,
+                    required: opts.min_markers,
+                },
+                RigidError::Collinear { spread_mm } => FitError::Collinear { spread_mm },
+            })?;
+            let aligned: Vec<Vector3<f64>> =
+                self.rest.iter().map(|p| alignment.apply(p)).collect();
+            // Right-hand side Aᵀ W (M − A P̂), N × 3.
+            let mut rhs = DMatrix::zeros(n, 3);
+            for (k, &j) in vis.iter().enumerate() {
+                let r = dst[k] - limit_row(&self.a, j, &aligned);
+                for c in 0..n {
+                    let a = self.a[(j, c)];
+                    if a != 0.0 {
+                        for d in 0..3 {
+                            rhs[(c, d)] += w[k] * a * r[d];
+                        }
+                    }
+                }
+            }
+            let all_unit = vis.len() == self.marker_count() && w.iter().all(|&x| x == 1.0);
+            let d = if all_unit {
+                self.full.solve(&rhs)
+            } else {
+                // Weights only change when a residual crosses k; reuse the factor otherwise.
+                if factor.is_none() || factor_weights != w {
+                    let mut m = self.g.clone();
+                    for (k, &j) in vis.iter().enumerate() {
+                        let row = self.a.row(j);
+                        m.ger(w[k], &row.transpose(), &row.transpose(), 1.0);
+                    }
+                    factor = Some(Cholesky::new(m).ok_or(FitError::Singular)?);
+                    factor_weights.clone_from(&w);
+                }
+                factor.as_ref().expect("set above").solve(&rhs)
+            };
+            let next: Vec<Vector3<f64>> = aligned
+                .iter()
+                .enumerate()
+                .map(|(c, p)| p + Vector3::new(d[(c, 0)], d[(c, 1)], d[(c, 2)]))
+                .collect();
+            let change = if control.is_empty() {
+                f64::INFINITY
+            } else {
+                control
+                    .iter()
+                    .zip(&next)
+                    .map(|(a, b)| (a - b).norm())
+                    .fold(0.0, f64::max)
+            };
+            if std::env::var_os("FIT_TRACE").is_some() {
+                eprintln!("it {iterations} change {change:.3e} w {:?}", w);
+            }
+            control = next;
+            for (k, &j) in vis.iter().enumerate() {
+                residuals[k] = (limit_row(&self.a, j, &control) - dst[k]).norm();
+            }
+            if change < opts.tolerance_mm {
+                converged = true;
+                break;
+            }
+            for (wk, &r) in w.iter_mut().zip(&residuals) {
+                *wk = huber_weight(r, opts.huber_k_mm);
+            }
+        }
+        let mut residuals_mm = vec![None; self.marker_count()];
+        let mut weights = vec![None; self.marker_count()];
+        for (k, &j) in vis.iter().enumerate() {
+            residuals_mm[j] = Some(residuals[k]);
+            weights[j] = Some(w[k]);
+        }
+        let rms_residual_mm =
+            (residuals.iter().map(|r| r * r).sum::<f64>() / residuals.len() as f64).sqrt();
+        Ok(FrameFit {
+            predicted: self.marker_limits(&control),
+            control,
+            alignment,
+            residuals_mm,
+            weights,
+            rms_residual_mm,
+            visible: vis.len(),
+            iterations,
+            converged,
+        })
+    }
+
+    /// Indices of the visible markers, after checking count, finiteness and the minimum.
+    pub(crate) fn visible(&self, markers: &[Option<Vector3<f64>>]) -> Result<Vec<usize>, FitError> {
+        if markers.len() != self.marker_count() {
+            return Err(FitError::MarkerCount {
+                expected: self.marker_count(),
+                got: markers.len(),
+            });
+        }
+        let mut vis = Vec::with_capacity(markers.len());
+        for (j, m) in markers.iter().enumerate() {
+            if let Some(m) = m {
+                if !m.iter().all(|x| x.is_finite()) {
+                    return Err(FitError::NonFinite { marker: j });
+                }
+                vis.push(j);
+            }
+        }
+        if vis.len() < self.options.min_markers {
+            return Err(FitError::TooFewMarkers {
+                visible: vis.len(),
+                required: self.options.min_markers,
+            });
+        }
+        Ok(vis)
+    }
+}
+
+/// The IRLS weight of Huber's ρ with threshold `k`: 1 inside, k/r outside (∞ disables it).
+pub(crate) fn huber_weight(r: f64, k: f64) -> f64 {
+    if r <= k { 1.0 } else { k / r }
+}

@@ -1,0 +1,478 @@
+//! Tests of the per-frame fit (issue 5, items 4–6).
+
+use std::sync::OnceLock;
+
+use approx::assert_relative_eq;
+use nalgebra::{Rotation3, Vector2, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use super::*;
+use crate::synth::{self, SynthOptions, Trial};
+use crate::triangulate::{Mode, triangulate_point};
+
+/// A short trial (12 frames, half a wing-beat apart in phase coverage) shared by the tests.
+fn trial() -> &'static Trial {
+    static T: OnceLock<Trial> = OnceLock::new();
+    T.get_or_init(|| {
+        synth::generate(&SynthOptions {
+            seed: 7,
+            frames: Some(12),
+            operators: 0,
+            // Spread 12 frames over a whole wing-beat (1000/42 ≈ 24 frames): every other one.
+            frame_rate_hz: 500.0,
+            ..SynthOptions::default()
+        })
+        .unwrap()
+    })
+}
+
+fn models() -> &'static Vec<FitModel> {
+    static M: OnceLock<Vec<FitModel>> = OnceLock::new();
+    M.get_or_init(|| {
+        trial()
+            .wings
+            .iter()
+            .map(|w| FitModel::new(&w.template, FitOptions::default()).unwrap())
+            .collect()
+    })
+}
+
+/// True markers of wing `wi` at frame `f`, all present.
+fn true_markers(wi: usize, f: usize) -> Vec<Option<Vector3<f64>>> {
+    trial().frames[f].wings[wi]
+        .markers
+        .iter()
+        .map(|&m| Some(m))
+        .collect()
+}
+
+/// Markers triangulated from true projections plus N(0, σ²) px per image coordinate in every
+/// camera that sees the marker (`Trial::visible`); `None` with fewer than 2 views. This
+/// emulates an operator's click noise without the synthetic operators' bias and gross errors.
+fn noisy_markers(sigma_px: f64, seed: u64) -> &'static Vec<Vec<Vec<Option<Vector3<f64>>>>> {
+    static N: OnceLock<Vec<Vec<Vec<Option<Vector3<f64>>>>>> = OnceLock::new();
+    assert!(sigma_px == 0.7 && seed == 1, "one cached noisy set");
+    N.get_or_init(|| {
+        let t = trial();
+        let dlts: Vec<_> = t.cameras.iter().map(|c| c.dlt_dltdv()).collect();
+        let nc = dlts.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, sigma_px).unwrap();
+        (0..t.wings.len())
+            .map(|wi| {
+                let nm = t.wings[wi].markers.len();
+                (0..t.frames.len())
+                    .map(|f| {
+                        (0..nm)
+                            .map(|m| {
+                                let uvs: Vec<Option<Vector2<f64>>> = (0..nc)
+                                    .map(|c| {
+                                        let k = (f * nm + m) * nc + c;
+                                        let uv = t.projections[wi][k]?;
+                                        t.visible[wi][k].then(|| {
+                                            uv + Vector2::new(
+                                                noise.sample(&mut rng),
+                                                noise.sample(&mut rng),
+                                            )
+                                        })
+                                    })
+                                    .collect();
+                                triangulate_point(&dlts, &uvs, Mode::Optimal)
+                                    .ok()
+                                    .map(|x| x.xyz())
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect()
+    })
+}
+
+/// Distance (mm) from `p` to the exact true surface of wing `wi` at frame `f`: Gauss–Newton on
+/// the analytic deformed planform (ξ ∈ [0, R], η = e·c(ξ), e ∈ [0, 1]), started from the nearest
+/// dense-grid vertex. Points beyond the true outline get their distance to the outline.
+fn distance_to_truth(wi: usize, f: usize, p: &Vector3<f64>) -> f64 {
+    let t = trial();
+    let (w, wf) = (&t.wings[wi], &t.frames[f].wings[wi]);
+    let r = w.planform.span_mm;
+    let surf = |xi: f64, e: f64| {
+        let c = w.planform.chord(xi);
+        wf.hinge_world
+            + wf.axes_world
+                * synth::deformation::deformed_point(&w.planform, &w.deform, &wf.deform, xi, e * c)
+    };
+    let (nu, nv) = (synth::SURFACE_NU, synth::SURFACE_NV);
+    let k0 = (0..wf.surface.len())
+        .min_by(|&a, &b| (wf.surface[a] - p).norm().total_cmp(&(wf.surface[b] - p).norm()))
+        .unwrap();
+    let mut xi = r * (k0 / nv) as f64 / (nu - 1) as f64;
+    let mut e = (k0 % nv) as f64 / (nv - 1) as f64;
+    let h = 1e-6;
+    for _ in 0..30 {
+        let s = surf(xi, e);
+        let dxi = (surf((xi + h).min(r), e) - surf((xi - h).max(0.0), e))
+            / ((xi + h).min(r) - (xi - h).max(0.0));
+        let de = (surf(xi, (e + h).min(1.0)) - surf(xi, (e - h).max(0.0)))
+            / ((e + h).min(1.0) - (e - h).max(0.0));
+        let j = nalgebra::Matrix3x2::from_columns(&[dxi, de]);
+        let Some(step) = (j.transpose() * j)
+            .try_inverse()
+            .map(|m| m * j.transpose() * (p - s))
+        else {
+            break;
+        };
+        let (nxi, ne) = ((xi + step[0]).clamp(0.0, r), (e + step[1]).clamp(0.0, 1.0));
+        let moved = (nxi - xi).abs() + (ne - e).abs() * 10.0;
+        (xi, e) = (nxi, ne);
+        if moved < 1e-10 {
+            break;
+        }
+    }
+    (surf(xi, e) - p).norm()
+}
+
+/// RMS distance (mm) from the level-3 limit tessellation of `control` to the true surface.
+fn surface_rms(model: &FitModel, wi: usize, f: usize, control: &[Vector3<f64>]) -> f64 {
+    static TESS: OnceLock<Vec<crate::subdiv::Tessellator>> = OnceLock::new();
+    let tess = TESS.get_or_init(|| models().iter().map(|m| m.tessellator(3).unwrap()).collect());
+    let _ = model;
+    let pts: Vec<[f64; 3]> = control.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let positions = tess[wi].stencils().positions(&pts);
+    let s2: f64 = positions
+        .iter()
+        .map(|q| distance_to_truth(wi, f, &Vector3::from(*q)).powi(2))
+        .sum();
+    (s2 / positions.len() as f64).sqrt()
+}
+
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+/// A known rotation (30° about a skew axis) and translation.
+fn motion() -> RigidTransform {
+    RigidTransform {
+        rotation: *Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(Vector3::new(1.0, -2.0, 0.5)),
+            0.52,
+        )
+        .matrix(),
+        translation: Vector3::new(12.0, -40.0, 7.5),
+    }
+}
+
+mod rigid {
+    use super::*;
+
+    /// Kabsch recovers a known rotation and translation exactly (to rounding) from 5 points.
+    #[test]
+    fn kabsch_recovers_a_known_motion() {
+        let src = [
+            Vector3::new(0.0, 0.0, 0.0),
+            Vector3::new(10.0, 0.0, 0.0),
+            Vector3::new(0.0, 5.0, 0.0),
+            Vector3::new(3.0, 2.0, 1.0),
+            Vector3::new(-4.0, 7.0, -2.0),
+        ];
+        let m = motion();
+        let dst: Vec<_> = src.iter().map(|p| m.apply(p)).collect();
+        let got = kabsch(&src, &dst, &[1.0; 5]).unwrap();
+        assert_relative_eq!(got.rotation, m.rotation, epsilon = 1e-12);
+        assert_relative_eq!(got.translation, m.translation, epsilon = 1e-10);
+    }
+
+    /// Coplanar points (a flat template) still give a proper rotation, not a reflection.
+    #[test]
+    fn planar_points_give_a_proper_rotation() {
+        let src: Vec<_> = (0..6)
+            .map(|k| Vector3::new(k as f64 * 3.0, (k % 3) as f64 * 2.0, 0.0))
+            .collect();
+        let m = motion();
+        let dst: Vec<_> = src.iter().map(|p| m.apply(p)).collect();
+        let got = kabsch(&src, &dst, &[1.0; 6]).unwrap();
+        assert_relative_eq!(got.rotation.determinant(), 1.0, epsilon = 1e-12);
+        assert_relative_eq!(got.rotation, m.rotation, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn collinear_points_are_refused() {
+        let src: Vec<_> = (0..4).map(|k| Vector3::new(k as f64, 0.0, 0.0)).collect();
+        assert!(matches!(
+            kabsch(&src, &src, &[1.0; 4]),
+            Err(RigidError::Collinear { .. })
+        ));
+    }
+}
+
+mod prior {
+    use super::*;
+
+    /// The thin-plate energy of any affine displacement of the flat template is ~0 (relative
+    /// to a bending displacement of the same size), so rigid re-alignment is free.
+    #[test]
+    fn affine_displacements_cost_nothing() {
+        for m in models() {
+            let q = &m.q;
+            let n = m.control_count();
+            let rest = m.rest_control();
+            let affine = nalgebra::DVector::from_iterator(
+                n,
+                rest.iter().map(|p| 0.3 + 0.02 * p.x - 0.05 * p.y),
+            );
+            let bend = nalgebra::DVector::from_iterator(
+                n,
+                rest.iter().map(|p| 0.3 * (p.x / 10.0).powi(2) + 0.2 * (p.y / 5.0).powi(2)),
+            );
+            let e_aff = (affine.transpose() * q * &affine)[0];
+            let e_bend = (bend.transpose() * q * &bend)[0];
+            // Rounding only: Q is assembled from ~10⁴ terms of size ~1.
+            assert!(e_aff < 1e-10 * e_bend, "affine {e_aff} vs bend {e_bend}");
+        }
+    }
+}
+
+mod model {
+    use super::*;
+
+    /// The rest cage's marker limit points are the template's marker positions.
+    #[test]
+    fn rest_cage_interpolates_the_template_markers() {
+        for (m, w) in models().iter().zip(&trial().wings) {
+            let lim = m.marker_limits(m.rest_control());
+            for (j, tm) in w.template.markers.iter().enumerate() {
+                let v = Vector3::from(w.template.vertices[tm.vertex]);
+                assert_relative_eq!(lim[j], v, epsilon = 1e-9);
+                assert_relative_eq!(m.rest_markers()[j], v, epsilon = 1e-9);
+            }
+            // Still flat.
+            assert!(m.rest_control().iter().all(|p| p.z.abs() < 1e-12));
+        }
+    }
+
+    #[test]
+    fn invalid_lambda_is_refused() {
+        let t = &trial().wings[0].template;
+        let r = FitModel::new(
+            t,
+            FitOptions {
+                lambda: 0.0,
+                ..FitOptions::default()
+            },
+        );
+        assert!(matches!(
+            r,
+            Err(FitError::InvalidOption { name: "lambda", .. })
+        ));
+    }
+}
+
+mod fit {
+    use super::*;
+
+    fn moved_markers(m: &FitModel) -> Vec<Option<Vector3<f64>>> {
+        m.rest_markers()
+            .iter()
+            .map(|p| Some(motion().apply(p)))
+            .collect()
+    }
+
+    /// A rigidly moved template is fitted exactly: zero residuals, control points = the moved
+    /// rest cage (no deformation), converged in 2 iterations (the second confirms the first).
+    #[test]
+    fn rigidly_moved_template_is_fitted_exactly() {
+        for m in models() {
+            let fit = m.fit(&moved_markers(m)).unwrap();
+            assert!(fit.converged);
+            assert_eq!(fit.iterations, 2);
+            assert_eq!(fit.visible, m.marker_count());
+            assert!(fit.rms_residual_mm < 1e-9, "{}", fit.rms_residual_mm);
+            for (p, r) in fit.control.iter().zip(m.rest_control()) {
+                assert_relative_eq!(*p, motion().apply(r), epsilon = 1e-9);
+            }
+        }
+    }
+
+    /// Missing markers are absent rows: the rigidly moved template is still recovered exactly
+    /// with 6 of 16 markers dropped, and the missing ones are predicted.
+    #[test]
+    fn missing_markers_are_absent_rows() {
+        let m = &models()[2];
+        let mut mk = moved_markers(m);
+        for j in [1, 4, 7, 9, 12, 15] {
+            mk[j] = None;
+        }
+        let fit = m.fit(&mk).unwrap();
+        assert_eq!(fit.visible, m.marker_count() - 6);
+        assert!(fit.residuals_mm[4].is_none() && fit.weights[4].is_none());
+        for (j, p) in m.rest_markers().iter().enumerate() {
+            assert_relative_eq!(fit.predicted[j], motion().apply(p), epsilon = 1e-8);
+        }
+    }
+
+    /// Fewer than 4 visible markers: a typed refusal, never a fit.
+    #[test]
+    fn too_few_markers_are_refused() {
+        let m = &models()[0];
+        let mut mk = moved_markers(m);
+        for x in mk.iter_mut().skip(3) {
+            *x = None;
+        }
+        assert_eq!(
+            m.fit(&mk),
+            Err(FitError::TooFewMarkers {
+                visible: 3,
+                required: 4
+            })
+        );
+        assert!(matches!(
+            m.fit(&mk[..5]),
+            Err(FitError::MarkerCount { .. })
+        ));
+    }
+
+    /// One marker displaced by 3 mm along the normal: Huber down-weights it, and the surface
+    /// elsewhere stays closer to the truth than with plain least squares.
+    #[test]
+    fn huber_downweights_a_gross_outlier() {
+        let (wi, f, bad) = (2, 3, 6);
+        let w = &trial().wings[wi];
+        let mut mk = true_markers(wi, f);
+        let normal = trial().frames[f].wings[wi].marker_normals[bad];
+        mk[bad] = mk[bad].map(|p| p + 3.0 * normal);
+        let huber = FitModel::new(&w.template, FitOptions::default()).unwrap();
+        let plain = FitModel::new(
+            &w.template,
+            FitOptions {
+                huber_k_mm: f64::INFINITY,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        let (fh, fp) = (huber.fit(&mk).unwrap(), plain.fit(&mk).unwrap());
+        assert!(fh.converged, "{} iterations", fh.iterations);
+        let weight = fh.weights[bad].unwrap();
+        let others = |fit: &FrameFit| {
+            let truth = &trial().frames[f].wings[wi].markers;
+            let e: Vec<f64> = (0..truth.len())
+                .filter(|&j| j != bad)
+                .map(|j| (fit.predicted[j] - truth[j]).norm())
+                .collect();
+            rms(&e)
+        };
+        let (sh, sp) = (
+            surface_rms(&huber, wi, f, &fh.control),
+            surface_rms(&plain, wi, f, &fp.control),
+        );
+        eprintln!(
+            "outlier weight {weight:.3}, residual huber {:.3} plain {:.3} mm; others {:.4} vs {:.4} mm; surface {sh:.4} vs {sp:.4} mm",
+            fh.residuals_mm[bad].unwrap(),
+            fp.residuals_mm[bad].unwrap(),
+            others(&fh),
+            others(&fp)
+        );
+        assert!(weight < 0.5, "weight {weight}");
+        assert!(sh < sp, "surface {sh} vs {sp}");
+    }
+}
+
+/// The issue's quality targets on the synthetic trial (4 wings × 12 frames over one wing-beat).
+mod quality {
+    use super::*;
+
+    fn frames(wi: usize) -> Vec<Vec<Option<Vector3<f64>>>> {
+        (0..trial().frames.len()).map(|f| true_markers(wi, f)).collect()
+    }
+
+    /// Surface RMS of the deformable fit and both baselines, per wing, over all frames:
+    /// (deformable, paper, best-fit).
+    fn surface_errors(markers: &dyn Fn(usize, usize) -> Vec<Option<Vector3<f64>>>) -> [f64; 3] {
+        let mut e = [Vec::new(), Vec::new(), Vec::new()];
+        for (wi, m) in models().iter().enumerate() {
+            for f in 0..trial().frames.len() {
+                let mk = markers(wi, f);
+                let Ok(fit) = m.fit(&mk) else { continue };
+                e[0].push(surface_rms(m, wi, f, &fit.control));
+                if let Ok(p) = m.rigid(Baseline::Paper, &mk) {
+                    e[1].push(surface_rms(m, wi, f, &p.control));
+                }
+                e[2].push(surface_rms(m, wi, f, &m.rigid(Baseline::BestFit, &mk).unwrap().control));
+            }
+        }
+        e.map(|v| rms(&v))
+    }
+
+    /// Noise-free markers: the deformable surface (level-3 limit tessellation, every vertex's
+    /// distance to the exact true surface) within 0.05 mm RMS; rigid baselines far worse.
+    #[test]
+    fn noise_free_surface_within_0_05_mm() {
+        let [d, p, b] = surface_errors(&|wi, f| true_markers(wi, f));
+        eprintln!("noise-free surface RMS: deformable {d:.4} mm, paper {p:.4} mm, best-fit {b:.4} mm");
+        assert!(d < 0.05, "deformable {d}");
+        assert!(p > 3.0 * d && b > 3.0 * d, "baselines {p} {b} vs {d}");
+    }
+
+    /// 0.7 px click noise, triangulated: within 0.15 mm RMS.
+    #[test]
+    fn noisy_surface_within_0_15_mm() {
+        let noisy = noisy_markers(0.7, 1);
+        let mut e3 = Vec::new();
+        for wi in 0..4 {
+            for f in 0..trial().frames.len() {
+                for (m, t) in noisy[wi][f].iter().zip(&trial().frames[f].wings[wi].markers) {
+                    if let Some(m) = m {
+                        e3.push((m - t).norm());
+                    }
+                }
+            }
+        }
+        let [d, p, b] = surface_errors(&|wi, f| noisy[wi][f].clone());
+        eprintln!(
+            "0.7 px: marker 3D error RMS {:.4} mm; surface RMS deformable {d:.4} mm, paper {p:.4} mm, best-fit {b:.4} mm",
+            rms(&e3)
+        );
+        assert!(d < 0.15, "deformable {d}");
+        assert!(p > 2.0 * d && b > 2.0 * d, "baselines {p} {b} vs {d}");
+    }
+
+    /// Leave-one-marker-out on noise-free markers: held-out marker within 0.3 mm RMS.
+    #[test]
+    fn leave_one_marker_out_within_0_3_mm() {
+        let mut all = Vec::new();
+        for (wi, m) in models().iter().enumerate() {
+            let r = leave_one_out(m, &frames(wi), None).unwrap();
+            eprintln!("LOO wing {wi}: rms {:.4} max {:.4} mm ({} held out, {} skipped)", r.rms_mm, r.max_mm, r.count, r.skipped);
+            all.push(r.rms_mm);
+        }
+        let total = rms(&all);
+        eprintln!("LOO all wings: {total:.4} mm");
+        assert!(total < 0.3, "LOO {total}");
+    }
+
+    /// λ by leave-one-marker-out cross-validation on the noisy markers: the default is within
+    /// 10 % of the best LOO RMS on the grid.
+    #[test]
+    fn lambda_default_is_near_the_cv_optimum() {
+        let lambdas = [1e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1];
+        let noisy = noisy_markers(0.7, 1);
+        let mut total = vec![0.0; lambdas.len()];
+        let mut clean = vec![0.0; lambdas.len()];
+        for wi in 0..4 {
+            let t = &trial().wings[wi].template;
+            let s = cross_validate_lambda(t, FitOptions::default(), &noisy[wi], &lambdas).unwrap();
+            let c = cross_validate_lambda(t, FitOptions::default(), &frames(wi), &lambdas).unwrap();
+            for k in 0..lambdas.len() {
+                total[k] += s[k].rms_mm.powi(2) / 4.0;
+                clean[k] += c[k].rms_mm.powi(2) / 4.0;
+            }
+        }
+        for k in 0..lambdas.len() {
+            eprintln!("λ {:8.0e}: LOO RMS noisy {:.4} mm, noise-free {:.4} mm", lambdas[k], total[k].sqrt(), clean[k].sqrt());
+        }
+        let best = total.iter().copied().fold(f64::INFINITY, f64::min).sqrt();
+        let k = lambdas.iter().position(|&l| l == DEFAULT_LAMBDA).expect("default on the grid");
+        assert!(total[k].sqrt() < 1.1 * best, "default {} vs best {best}", total[k].sqrt());
+    }
+}
