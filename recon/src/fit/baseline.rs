@@ -65,13 +65,15 @@ pub(crate) fn paper_markers(t: &Template) -> Option<PaperMarkers> {
             })
     };
     let nearest = |pt: [f64; 2]| -> Option<usize> {
-        (0..t.markers.len()).filter(|&j| j != root).min_by(|&i, &j| {
-            let d = |k: usize| {
-                let v = t.vertices[t.markers[k].vertex];
-                (v[0] - pt[0]).hypot(v[1] - pt[1])
-            };
-            d(i).total_cmp(&d(j))
-        })
+        (0..t.markers.len())
+            .filter(|&j| j != root)
+            .min_by(|&i, &j| {
+                let d = |k: usize| {
+                    let v = t.vertices[t.markers[k].vertex];
+                    (v[0] - pt[0]).hypot(v[1] - pt[1])
+                };
+                d(i).total_cmp(&d(j))
+            })
     };
     let leading_75 = nearest(crossing(&t.edge_tags.leading, 0.75, true)?)?;
     let trailing_50 = nearest(crossing(&t.edge_tags.trailing, 0.5, false)?)?;

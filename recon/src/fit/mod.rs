@@ -62,7 +62,7 @@ use crate::subdiv::TopologyError;
 use crate::template::TemplateError;
 
 /// The default thin-plate weight λ (dimensionless; see the module docs and `cv`).
-pub const DEFAULT_LAMBDA: f64 = 1e-3;
+pub const DEFAULT_LAMBDA: f64 = 0.1;
 /// Default Huber threshold k, mm: 2.5 σ for σ ≈ 0.1 mm, the per-coordinate triangulation
 /// error of 0.7 px clicks at 0.195 mm/px seen by 2–3 cameras (geometry.md §2.3: k ≈ 2.5σ).
 pub const DEFAULT_HUBER_K_MM: f64 = 0.25;
@@ -111,13 +111,13 @@ impl FitOptions {
         if !(self.lambda > 0.0 && self.lambda.is_finite()) {
             return bad("lambda", "must be a finite number > 0");
         }
-        if !(self.huber_k_mm > 0.0) {
+        if self.huber_k_mm.is_nan() || self.huber_k_mm <= 0.0 {
             return bad("huber_k_mm", "must be > 0 (infinity disables Huber)");
         }
         if self.min_markers < 3 {
             return bad("min_markers", "must be at least 3 (rigid alignment)");
         }
-        if !(self.tolerance_mm > 0.0) {
+        if self.tolerance_mm.is_nan() || self.tolerance_mm <= 0.0 {
             return bad("tolerance_mm", "must be > 0");
         }
         if self.max_iterations == 0 {

@@ -40,6 +40,7 @@ pub struct FitModel {
     /// m × N marker limit stencils.
     pub(crate) a: DMatrix<f64>,
     /// The unscaled thin-plate matrix Q.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub(crate) q: DMatrix<f64>,
     /// λ S Q + ε I.
     pub(crate) g: DMatrix<f64>,
@@ -77,17 +78,20 @@ impl FitModel {
             .position
             .select(&marker_rows)
             .to_dense();
-        let tp = thin_plate(
-            refiner.level(PRIOR_LEVEL).topology(),
-            &refiner.limit_stencils(PRIOR_LEVEL)?,
-            &template.vertices,
-        );
-        let mean_diag = tp.q.diagonal().mean();
+        let topo = refiner.level(PRIOR_LEVEL).topology();
+        let lim = refiner.limit_stencils(PRIOR_LEVEL)?;
+        // Q measured on the raw template gives the rest cage; Q is then re-measured on the
+        // rest cage so that its null space is exactly the affine maps of P̄ (the rigid
+        // re-alignments of the rest cage, module `prior`).
+        let q0 = thin_plate(topo, &lim, &template.vertices);
         let m0: Vec<Vector3<f64>> = marker_rows
             .iter()
             .map(|&v| Vector3::from(template.vertices[v]))
             .collect();
-        let rest = rest_cage(&a, &tp.q, mean_diag, &template.vertices, &m0)?;
+        let rest = rest_cage(&a, &q0.q, q0.q.diagonal().mean(), &template.vertices, &m0)?;
+        let rest_flat: Vec<[f64; 3]> = rest.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let tp = thin_plate(topo, &lim, &rest_flat);
+        let mean_diag = tp.q.diagonal().mean();
         let scale = options.lambda * tp.area_mm2;
         let g = &tp.q * scale + DMatrix::identity(n, n) * (RIDGE * scale * mean_diag);
         let full = Cholesky::new(a.transpose() * &a + &g).ok_or(FitError::Singular)?;

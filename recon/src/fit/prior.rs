@@ -84,6 +84,7 @@ pub(crate) fn thin_plate(topo: &Topology, lim: &LimitStencils, flat: &[[f64; 3]]
     let lim_rows: Vec<_> = lim.position.rows().collect();
     let mut q = DMatrix::zeros(n_ctrl, n_ctrl);
     let mut g = DVector::zeros(n_ctrl);
+    #[allow(clippy::needless_range_loop)] // i indexes area, the topology and xy alike
     for i in 0..nv {
         if area[i] <= 0.0 {
             continue;
@@ -139,13 +140,17 @@ fn hessian_rows(i: usize, nb: &[usize], xy: &[[f64; 3]]) -> Option<[Vec<f64>; 3]
     // Reject neighbourhoods that barely determine the quadratic (points on a conic).
     let ev = btb.symmetric_eigenvalues();
     let (lo, hi) = (ev.min(), ev.max());
-    if !(lo > 1e-10 * hi) {
+    if lo.is_nan() || lo <= 1e-10 * hi {
         return None;
     }
     let inv = btb.try_inverse()?;
     // Coefficient k = Σ_j (inv · b_j)_k · d_j; rows 3, 4, 5 are the second derivatives in the
     // scaled coordinates, divided by h² for mm.
-    let mut rows = [vec![0.0; nb.len()], vec![0.0; nb.len()], vec![0.0; nb.len()]];
+    let mut rows = [
+        vec![0.0; nb.len()],
+        vec![0.0; nb.len()],
+        vec![0.0; nb.len()],
+    ];
     for (col, &j) in nb.iter().enumerate() {
         let c = inv * basis(j);
         for (r, k) in rows.iter_mut().zip(3..6) {

@@ -127,7 +127,9 @@ pub fn kabsch(
     // Umeyama eq. 39: flip the axis of the smallest singular value if V Uᵀ is a reflection.
     // nalgebra's SVD does not sort singular values, so find the smallest one.
     let s = svd.singular_values;
-    let k = (0..3).min_by(|&a, &b| s[a].total_cmp(&s[b])).expect("3 values");
+    let k = (0..3)
+        .min_by(|&a, &b| s[a].total_cmp(&s[b]))
+        .expect("3 values");
     let mut d = Matrix3::identity();
     if (v * u.transpose()).determinant() < 0.0 {
         d[(k, k)] = -1.0;

@@ -15,11 +15,15 @@
 //! precomputed one when every marker is visible with weight 1).
 //!
 //! # Iteration
-//! 1. Kabsch with the current weights → P̂; 2. solve → P; 3. residuals r_j = ‖a_jᵀP − m_j‖;
-//! 4. Huber weights `w_j = 1` if r_j ≤ k, else `k / r_j` (IRLS for ρ = Huber); repeat while
-//! the largest control-vertex move exceeds the tolerance (1e-6 mm), at most `max_iterations`.
-//! Because Q annihilates changes of rigid alignment (module `prior`), steps 1–2 only interact
-//! through ε, and the loop is in effect IRLS: a clean frame converges in 2 iterations.
+//! 1. Kabsch with the current weights → P̂;
+//! 2. solve → P;
+//! 3. residuals r_j = ‖a_jᵀP − m_j‖;
+//! 4. Huber weights `w_j = 1` if r_j ≤ k, else `k / r_j` (IRLS for ρ = Huber);
+//!
+//! repeated while the largest control-vertex move exceeds the tolerance (1e-6 mm), at most
+//! `max_iterations`. Because Q annihilates changes of rigid alignment (module `prior`), steps
+//! 1–2 only interact through ε, and the loop is in effect IRLS: a clean frame converges in 2
+//! iterations.
 //!
 //! # Units
 //! Markers and control points mm (world); residuals mm; λ dimensionless.
@@ -66,8 +70,7 @@ impl FitModel {
                 },
                 RigidError::Collinear { spread_mm } => FitError::Collinear { spread_mm },
             })?;
-            let aligned: Vec<Vector3<f64>> =
-                self.rest.iter().map(|p| alignment.apply(p)).collect();
+            let aligned: Vec<Vector3<f64>> = self.rest.iter().map(|p| alignment.apply(p)).collect();
             // Right-hand side Aᵀ W (M − A P̂), N × 3.
             let mut rhs = DMatrix::zeros(n, 3);
             for (k, &j) in vis.iter().enumerate() {
@@ -111,9 +114,6 @@ impl FitModel {
                     .map(|(a, b)| (a - b).norm())
                     .fold(0.0, f64::max)
             };
-            if std::env::var_os("FIT_TRACE").is_some() {
-                eprintln!("it {iterations} change {change:.3e} w {:?}", w);
-            }
             control = next;
             for (k, &j) in vis.iter().enumerate() {
                 residuals[k] = (limit_row(&self.a, j, &control) - dst[k]).norm();
