@@ -6,9 +6,21 @@
 //! Frames that cannot be fitted without j (too few markers left) are skipped and counted.
 //!
 //! # The default λ (recorded numbers)
-//! See `fit::tests::quality::lambda_default_is_near_the_cv_optimum`, which prints the table;
-//! on the synthetic trial (seed 7, 12 frames, 4 wings, 0.7 px clicks triangulated):
-//! (filled in from the test output; see [`super::DEFAULT_LAMBDA`]).
+//! From `fit::tests::quality::lambda_default_is_near_the_cv_optimum` (synthetic trial seed 7,
+//! 6 frames over one wing-beat, 4 wings, 16 markers each; LOO RMS against the measured held-out
+//! marker, pooled over wings):
+//!
+//! | λ | LOO RMS, 0.7 px clicks triangulated (mm) | LOO RMS, noise-free (mm) |
+//! |---|---|---|
+//! | 1e-3 | 0.359 | 0.165 |
+//! | 1e-2 | 0.323 | 0.172 |
+//! | 1e-1 | 0.302 | 0.203 |
+//! | 3e-1 | 0.298 | 0.217 |
+//! | 1    | 0.295 | 0.220 |
+//!
+//! The noisy curve is flat beyond λ ≈ 0.1 (within 2.4 % of the grid's best at λ = 1) while
+//! the noise-free one rises with λ, so [`super::DEFAULT_LAMBDA`] = 0.1 is the knee: the least
+//! smoothing that is within a few per cent of the CV optimum on realistic data.
 //!
 //! # Units
 //! mm.
