@@ -121,6 +121,76 @@ async fn bundles_import_over_the_api() {
         "an operator's clicks export as the bundle wrote them"
     );
 
+    // Preview-fit a wing to frame 0, its markers triangulated from operator 1's clicks.
+    let templates = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{id}/templates"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(templates["count"], 4);
+    let tid = templates["results"][0]["id"].as_i64().unwrap();
+    let res = app
+        .admin(Method::POST, &format!("/api/v1/templates/{tid}/fit"))
+        .json(
+            &serde_json::json!({"digitization_id": digs["results"][0]["id"],
+                                  "calibration_id": cals["results"][0]["id"], "frame": 0}),
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        res.status(),
+        200,
+        "{}",
+        res.text().await.unwrap_or_default()
+    );
+    let fit = json(res).await;
+    let d = &fit["deformable"];
+    assert!(d["visible"].as_u64().unwrap() >= 4, "{d}");
+    // The clicks carry 0.7 px noise (≈ 0.1–0.15 mm in 3D at 0.195 mm/px) and occasional gross
+    // errors, which the Huber weights discount: the median residual stays within twice the
+    // noise, and the deformable fit explains the markers at least as well as the rigid one.
+    let mut res_mm: Vec<f64> = d["residuals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|r| r["residual_mm"].as_f64())
+        .collect();
+    res_mm.sort_by(f64::total_cmp);
+    let median = res_mm[res_mm.len() / 2];
+    assert!(median < 0.3, "median marker residual {median} mm");
+    let (rms, best_rms) = (
+        d["rms_residual_mm"].as_f64().unwrap(),
+        fit["best_fit"]["rms_residual_mm"].as_f64().unwrap(),
+    );
+    assert!(
+        rms <= best_rms,
+        "deformable {rms} mm vs best-fit {best_rms} mm"
+    );
+    assert!(d["converged"].as_bool().unwrap());
+    assert!(!d["surface"]["quads"].as_array().unwrap().is_empty());
+    // Too few markers: refused, not fitted.
+    let few: Vec<_> = fit["markers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .take(3)
+        .cloned()
+        .collect();
+    let res = app
+        .admin(Method::POST, &format!("/api/v1/templates/{tid}/fit"))
+        .json(&serde_json::json!({"markers": few}))
+        .send()
+        .await
+        .unwrap();
+    let p = problem(res, 422).await;
+    assert!(
+        p["errors"][0]["reason"].as_str().unwrap().contains("3"),
+        "{p}"
+    );
+
     let res = app
         .admin(Method::POST, "/api/v1/bundles?trial=seed%2011")
         .header("content-type", "application/zip")

@@ -10,7 +10,10 @@ use nodus_recon as recon;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::dto::{PageQuery, Paginated, TemplateDoc, TemplatePut, WingTemplateDto, timestamp};
+use super::dto::{
+    FitRequest, FitResponse, MarkerPosition, MarkerResidual, PageQuery, Paginated, SurfaceDto,
+    SurfaceFit, TemplateDoc, TemplatePut, WingTemplateDto, timestamp,
+};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth, IfMatch};
 use super::{AppState, created, with_etag};
@@ -21,6 +24,7 @@ pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(templates_list, templates_create))
         .routes(routes!(templates_get, templates_replace, templates_delete))
+        .routes(routes!(templates_fit))
 }
 
 /// The template a request describes, built and validated by recon, and its stored JSON.
@@ -234,4 +238,232 @@ async fn templates_delete(
     store::templates::delete(&mut tx, template_id).await?;
     tx.commit().await?;
     Ok(StatusCode::NO_CONTENT)
+}
+
+/// Most subdivision levels a preview surface may ask for (level 4 of a 16-marker cage is
+/// about 6 000 quads).
+const MAX_PREVIEW_LEVEL: usize = 4;
+
+/// Fits the template to one frame's 3D markers (a preview; whole trials are fitted as jobs):
+/// the deformable fit (rigid alignment, then least squares with the thin-plate prior and Huber
+/// weights, iterated to convergence) and the two rigid baselines, each with per-marker
+/// residuals and its tessellated limit surface. Markers are given, or triangulated from a
+/// digitization's clicks at one frame. Frames with too few visible markers are refused (422).
+#[utoipa::path(post, path = "/templates/{template_id}/fit", tag = "templates",
+    params(("template_id" = i64, Path, description = "The template's id")),
+    request_body = FitRequest,
+    responses(
+        (status = 200, description = "The fitted surfaces", body = FitResponse),
+        (status = 404, description = "No such template", body = super::error::Problem),
+    ))]
+async fn templates_fit(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(template_id): AppPath<i64>,
+    AppJson(req): AppJson<FitRequest>,
+) -> ApiResult<Json<FitResponse>> {
+    let row = store::templates::get(state.db.read(), template_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("template", template_id))?;
+    let template: recon::template::Template =
+        serde_json::from_str(&row.template_json).map_err(anyhow::Error::from)?;
+    let level = req.level.unwrap_or(2);
+    if level > MAX_PREVIEW_LEVEL {
+        return Err(ApiError::invalid(
+            "level",
+            format!("must be 0 to {MAX_PREVIEW_LEVEL}"),
+        ));
+    }
+    let markers = fit_markers(&state, &template, row.trial_id, &req).await?;
+    // The fit is CPU work of a few milliseconds: keep it off the async workers all the same.
+    let names: Vec<String> = template.markers.iter().map(|m| m.name.clone()).collect();
+    let given = markers.clone();
+    tokio::task::spawn_blocking(move || fit_frame(&template, &given, level))
+        .await
+        .map_err(anyhow::Error::from)?
+        .map(|(deformable, best_fit, paper, baseline_errors)| {
+            Json(FitResponse {
+                deformable,
+                best_fit,
+                paper,
+                baseline_errors,
+                markers: names
+                    .iter()
+                    .zip(&markers)
+                    .filter_map(|(n, m)| {
+                        m.map(|x| MarkerPosition {
+                            name: n.clone(),
+                            xyz_mm: x.into(),
+                        })
+                    })
+                    .collect(),
+            })
+        })
+}
+
+/// The template's markers in its order, from the request (given, or triangulated).
+async fn fit_markers(
+    state: &AppState,
+    template: &recon::template::Template,
+    trial_id: i64,
+    req: &FitRequest,
+) -> ApiResult<Vec<Option<nalgebra::Vector3<f64>>>> {
+    let mut out = vec![None; template.markers.len()];
+    let index = |name: &str| template.markers.iter().position(|m| m.name == name);
+    match (
+        &req.markers,
+        req.digitization_id,
+        req.calibration_id,
+        req.frame,
+    ) {
+        (Some(given), None, None, None) => {
+            for (i, m) in given.iter().enumerate() {
+                let k = index(&m.name).ok_or_else(|| {
+                    ApiError::invalid(
+                        format!("markers[{i}].name"),
+                        format!("{:?} is not a marker of this template", m.name),
+                    )
+                })?;
+                if !m.xyz_mm.iter().all(|v| v.is_finite()) {
+                    return Err(ApiError::invalid(
+                        format!("markers[{i}].xyz_mm"),
+                        "must be finite",
+                    ));
+                }
+                out[k] = Some(nalgebra::Vector3::from(m.xyz_mm));
+            }
+        }
+        (None, Some(digitization_id), Some(calibration_id), Some(frame)) => {
+            let db = state.db.read();
+            let d = store::digitizations::get(db, digitization_id)
+                .await?
+                .filter(|d| d.trial_id == trial_id)
+                .ok_or_else(|| {
+                    ApiError::invalid(
+                        "digitization_id",
+                        "not a digitization of this template's trial",
+                    )
+                })?;
+            let cal = store::calibrations::get(db, calibration_id)
+                .await?
+                .filter(|c| c.trial_id == trial_id)
+                .ok_or_else(|| {
+                    ApiError::invalid(
+                        "calibration_id",
+                        "not a calibration of this template's trial",
+                    )
+                })?;
+            let cams = store::calibrations::cameras(db, cal.calibration_id).await?;
+            let dlts = cams
+                .iter()
+                .map(|c| {
+                    serde_json::from_str::<[f64; 11]>(&c.dlt_json)
+                        .map(recon::camera::Dlt::from_coefficients)
+                        .map_err(|e| ApiError::Internal(e.into()))
+                })
+                .collect::<ApiResult<Vec<_>>>()?;
+            let clicks =
+                store::digitizations::points_in(db, d.digitization_id, frame, frame, None).await?;
+            for (k, m) in template.markers.iter().enumerate() {
+                let mut uvs = vec![None; cams.len()];
+                for p in clicks.iter().filter(|p| p.marker == m.name) {
+                    if let Some(j) = cams.iter().position(|c| c.camera_id == p.camera_id) {
+                        uvs[j] = Some(nalgebra::Vector2::new(p.u, p.v));
+                    }
+                }
+                if let Ok(t) = recon::triangulate::triangulate_point(
+                    &dlts,
+                    &uvs,
+                    recon::triangulate::Mode::Optimal,
+                ) {
+                    out[k] = Some(t.xyz());
+                }
+            }
+        }
+        _ => {
+            return Err(ApiError::invalid(
+                "body",
+                "give either markers, or digitization_id, calibration_id and frame",
+            ));
+        }
+    }
+    Ok(out)
+}
+
+type Fitted = (
+    SurfaceFit,
+    Option<SurfaceFit>,
+    Option<SurfaceFit>,
+    Vec<String>,
+);
+
+/// The deformable fit and both baselines of one frame, tessellated at `level`.
+fn fit_frame(
+    template: &recon::template::Template,
+    markers: &[Option<nalgebra::Vector3<f64>>],
+    level: usize,
+) -> ApiResult<Fitted> {
+    use recon::fit::{Baseline, FitModel, FitOptions};
+    let invalid = |e: recon::fit::FitError| ApiError::invalid("markers", e.to_string());
+    let model = FitModel::new(template, FitOptions::default()).map_err(invalid)?;
+    let tess = model.tessellator(level).map_err(invalid)?;
+    let names: Vec<&str> = template.markers.iter().map(|m| m.name.as_str()).collect();
+    let surface = |control: &[nalgebra::Vector3<f64>]| {
+        let pts: Vec<[f64; 3]> = control.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let t = tess.evaluate(&pts);
+        SurfaceDto {
+            positions: t.positions,
+            normals: t.normals,
+            quads: t.quads,
+        }
+    };
+    let rms = |r: &[Option<f64>]| {
+        let v: Vec<f64> = r.iter().flatten().copied().collect();
+        (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
+    };
+    let f = model.fit(markers).map_err(invalid)?;
+    let deformable = SurfaceFit {
+        control_mm: f.control.iter().map(|p| [p.x, p.y, p.z]).collect(),
+        residuals: names
+            .iter()
+            .zip(f.residuals_mm.iter().zip(&f.weights))
+            .map(|(n, (r, w))| MarkerResidual {
+                marker: n.to_string(),
+                residual_mm: *r,
+                weight: *w,
+            })
+            .collect(),
+        rms_residual_mm: f.rms_residual_mm,
+        visible: f.visible,
+        iterations: Some(f.iterations),
+        converged: Some(f.converged),
+        surface: surface(&f.control),
+    };
+    let mut errors = Vec::new();
+    let mut rigid = |b: Baseline| match model.rigid(b, markers) {
+        Ok(r) => Some(SurfaceFit {
+            control_mm: r.control.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            residuals: names
+                .iter()
+                .zip(&r.residuals_mm)
+                .map(|(n, res)| MarkerResidual {
+                    marker: n.to_string(),
+                    residual_mm: *res,
+                    weight: None,
+                })
+                .collect(),
+            rms_residual_mm: rms(&r.residuals_mm),
+            visible: r.visible,
+            iterations: None,
+            converged: None,
+            surface: surface(&r.control),
+        }),
+        Err(e) => {
+            errors.push(format!("{b:?}: {e}"));
+            None
+        }
+    };
+    let best_fit = rigid(Baseline::BestFit);
+    let paper = rigid(Baseline::Paper);
+    Ok((deformable, best_fit, paper, errors))
 }
