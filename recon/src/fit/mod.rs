@@ -11,7 +11,7 @@
 //! min_P Σ_{j∈V} w_j ‖a_jᵀP − m_j‖² + λ S ∫‖∇²(P − P̂)‖²_F dA + ε ‖P − P̂‖²
 //! ```
 //!
-//! with P̄ the rest cage (limit points through the template's markers), the thin-plate energy
+//! with P̄ the template's cage (its marker limit points `A P̄` are the template's markers), the thin-plate energy
 //! of the displacement measured on the flat limit surface (module `prior`), S the wing's flat
 //! area (mm², making λ dimensionless), ε a 1e-6 relative ridge, and w_j Huber IRLS weights;
 //! alignment, solve and re-weighting repeat until no control vertex moves by ≥ 1e-6 mm.
@@ -19,7 +19,7 @@
 //! # Layout
 //! - `rigid`: weighted Kabsch/Umeyama.
 //! - `prior`: the thin-plate matrix Q on control-vertex displacements.
-//! - `model`: [`FitModel::new`], everything fixed per template (A, Q, rest cage, Cholesky).
+//! - `model`: [`FitModel::new`], everything fixed per template (A, Q, Cholesky).
 //! - `solve`: [`FitModel::fit`], the per-frame IRLS.
 //! - `baseline`: the rigid `paper` and `best-fit` baselines ([`FitModel::rigid`]).
 //! - `cv`: leave-one-marker-out prediction and the choice of λ.

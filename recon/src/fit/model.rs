@@ -9,12 +9,11 @@
 //!   limit-surface area (mm², so λ is dimensionless) and the ridge `ε = RIDGE · λ S · mean diag Q`
 //!   (geometry.md §2.3: ε ≈ 1e-6 α removes the affine null space of Q when < 3 independent
 //!   markers constrain it; it biases the fit by ~1e-6 relative).
-//! - The **rest cage** P̄: the control vertices whose marker limit points are exactly the
-//!   template's marker positions (the cage vertex positions of the marker vertices, i.e. the
-//!   flat-wing markers), changing the template least in thin-plate energy:
-//!   `min (P̄ − P₀)ᵀ(Q + ε₀I)(P̄ − P₀)` s.t. `A P̄ = M₀`, a small KKT solve. (`Template` puts
-//!   each marker vertex *at* its marker, so the raw cage's limit points lie slightly inside the
-//!   markers; geometry.md §2.3 "rest template".) Kabsch aligns `A P̄ = M₀` to the markers.
+//! - The **rest cage** P̄ is the template's cage as given, and the Kabsch source is the
+//!   template's marker limit points `A P̄`. Templates made by `Template::into_interpolating`
+//!   (marker clicks, the synthetic planforms) already have `A P̄` = the clicked markers
+//!   (geometry.md §2.3 "rest template"); for any other template `A P̄` is what the template
+//!   says, and the fit deforms from there.
 //! - The Cholesky factor of `AᵀA + G` (all markers visible, unit weights), reused by every
 //!   frame with all markers visible and no Huber down-weighting; any other frame re-factors the
 //!   N × N system (N ≈ 25–40: microseconds).
@@ -60,7 +59,7 @@ impl FitModel {
     /// # Errors
     /// [`FitError::Template`] if the template is invalid, [`FitError::Topology`] if its mesh is
     /// not a manifold Catmull–Clark cage, [`FitError::InvalidOption`] for out-of-range options,
-    /// [`FitError::Singular`] if the markers do not determine the rest cage (e.g. collinear).
+    /// [`FitError::Singular`] if the normal equations cannot be factored.
     pub fn new(template: &Template, options: FitOptions) -> Result<FitModel, FitError> {
         options.validate()?;
         template.validate()?;
@@ -78,20 +77,13 @@ impl FitModel {
             .position
             .select(&marker_rows)
             .to_dense();
-        let topo = refiner.level(PRIOR_LEVEL).topology();
-        let lim = refiner.limit_stencils(PRIOR_LEVEL)?;
-        // Q measured on the raw template gives the rest cage; Q is then re-measured on the
-        // rest cage so that its null space is exactly the affine maps of P̄ (the rigid
-        // re-alignments of the rest cage, module `prior`).
-        let q0 = thin_plate(topo, &lim, &template.vertices);
-        let m0: Vec<Vector3<f64>> = marker_rows
-            .iter()
-            .map(|&v| Vector3::from(template.vertices[v]))
-            .collect();
-        let rest = rest_cage(&a, &q0.q, q0.q.diagonal().mean(), &template.vertices, &m0)?;
-        let rest_flat: Vec<[f64; 3]> = rest.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let tp = thin_plate(topo, &lim, &rest_flat);
+        let tp = thin_plate(
+            refiner.level(PRIOR_LEVEL).topology(),
+            &refiner.limit_stencils(PRIOR_LEVEL)?,
+            &template.vertices,
+        );
         let mean_diag = tp.q.diagonal().mean();
+        let rest: Vec<Vector3<f64>> = template.vertices.iter().map(|&v| v.into()).collect();
         let scale = options.lambda * tp.area_mm2;
         let g = &tp.q * scale + DMatrix::identity(n, n) * (RIDGE * scale * mean_diag);
         let full = Cholesky::new(a.transpose() * &a + &g).ok_or(FitError::Singular)?;
@@ -133,7 +125,7 @@ impl FitModel {
         self.a.ncols()
     }
 
-    /// The rest cage P̄ (mm, template frame): its marker limit points are the template's markers.
+    /// The rest cage P̄ (mm, template frame): the template's control vertices.
     pub fn rest_control(&self) -> &[Vector3<f64>] {
         &self.rest
     }
@@ -179,36 +171,4 @@ pub(crate) fn limit_row(a: &DMatrix<f64>, j: usize, control: &[Vector3<f64>]) ->
         }
     }
     s
-}
-
-/// The rest cage of the module docs, by the KKT system
-/// `[[Q + ε₀I, Aᵀ], [A, 0]] [D; μ] = [0; M₀ − A P₀]`, P̄ = P₀ + D.
-fn rest_cage(
-    a: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    mean_diag: f64,
-    p0: &[[f64; 3]],
-    m0: &[Vector3<f64>],
-) -> Result<Vec<Vector3<f64>>, FitError> {
-    let (m, n) = (a.nrows(), a.ncols());
-    let mut k = DMatrix::zeros(n + m, n + m);
-    k.view_mut((0, 0), (n, n))
-        .copy_from(&(q + DMatrix::identity(n, n) * (RIDGE * mean_diag)));
-    k.view_mut((0, n), (n, m)).copy_from(&a.transpose());
-    k.view_mut((n, 0), (m, n)).copy_from(a);
-    let mut rhs = DMatrix::zeros(n + m, 3);
-    for j in 0..m {
-        let p: Vector3<f64> = (0..n).map(|c| a[(j, c)] * Vector3::from(p0[c])).sum();
-        let r = m0[j] - p;
-        for d in 0..3 {
-            rhs[(n + j, d)] = r[d];
-        }
-    }
-    let sol = k.lu().solve(&rhs).ok_or(FitError::Singular)?;
-    if sol.iter().any(|x| !x.is_finite()) {
-        return Err(FitError::Singular);
-    }
-    Ok((0..n)
-        .map(|c| Vector3::from(p0[c]) + Vector3::new(sol[(c, 0)], sol[(c, 1)], sol[(c, 2)]))
-        .collect())
 }

@@ -246,18 +246,19 @@ mod prior {
 mod model {
     use super::*;
 
-    /// The rest cage's marker limit points are the template's marker positions.
+    /// The Kabsch source is the template's marker limit points, which for the synthetic
+    /// (limit-interpolating) templates are the flat-wing marker positions (ξ, y_LE + η, 0).
     #[test]
-    fn rest_cage_interpolates_the_template_markers() {
+    fn rest_markers_are_the_flat_markers() {
         for (m, w) in models().iter().zip(&trial().wings) {
-            let lim = m.marker_limits(m.rest_control());
-            for (j, tm) in w.template.markers.iter().enumerate() {
-                let v = Vector3::from(w.template.vertices[tm.vertex]);
-                assert_relative_eq!(lim[j], v, epsilon = 1e-9);
-                assert_relative_eq!(m.rest_markers()[j], v, epsilon = 1e-9);
+            for (j, spot) in w.markers.iter().enumerate() {
+                let flat = Vector3::new(
+                    spot.xi_mm,
+                    w.planform.leading_edge_y(spot.xi_mm) + spot.eta_mm,
+                    0.0,
+                );
+                assert_relative_eq!(m.rest_markers()[j], flat, epsilon = 1e-9);
             }
-            // Still flat.
-            assert!(m.rest_control().iter().all(|p| p.z.abs() < 1e-12));
         }
     }
 
@@ -448,7 +449,7 @@ mod quality {
     /// Noise-free markers: the deformable surface (level-3 limit tessellation, every vertex's
     /// distance to the exact true surface) within 0.05 mm RMS; rigid baselines far worse.
     #[test]
-    #[ignore = "target not met: 0.33 mm (paper 0.43, best-fit 0.36); see the issue-5 fit report"]
+    #[ignore = "target not met: 0.177 mm (paper 0.286, best-fit 0.215); see the issue-5 fit report"]
     fn noise_free_surface_within_0_05_mm() {
         let [d, p, b] = surface_errors(&|wi, f| true_markers(wi, f));
         eprintln!(
@@ -460,7 +461,7 @@ mod quality {
 
     /// 0.7 px click noise, triangulated: within 0.15 mm RMS.
     #[test]
-    #[ignore = "target not met: 1.62 mm (paper 0.36, best-fit 1.51); see the issue-5 fit report"]
+    #[ignore = "target not met: 1.46 mm (paper 0.26, best-fit 1.47; includes frames with hidden markers); see the issue-5 fit report"]
     fn noisy_surface_within_0_15_mm() {
         let noisy = noisy_markers(0.7, 1);
         let mut e3 = Vec::new();
