@@ -22,7 +22,7 @@ use nodus_recon as recon;
 use serde_json::Value;
 
 use crate::blobs::Blobs;
-use crate::http::dto::CalibrationReportDto;
+use crate::report::CalibrationReportDto;
 use crate::store::{self, Db};
 
 /// The bundle schema this importer reads.

@@ -11,6 +11,7 @@
 //! - `accounts`: user and token operations shared by the API and the CLI.
 //! - `blobs`: content-addressed image files under the data directory.
 //! - `bundle`: importing synthetic trial bundles (CLI, API, and the first-start demo).
+//! - `report`: the stored and served form of calibration reports.
 //! - `auth`: roles, token and session secrets, password hashing.
 
 pub mod accounts;
@@ -20,6 +21,7 @@ pub mod bundle;
 pub mod cli;
 pub mod config;
 pub mod http;
+pub mod report;
 pub mod store;
 
 use std::future::Future;
