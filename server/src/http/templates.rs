@@ -344,35 +344,28 @@ async fn fit_markers(
                         "not a digitization of this template's trial",
                     )
                 })?;
-            let cal = store::calibrations::get(db, calibration_id)
-                .await?
-                .filter(|c| c.trial_id == trial_id)
-                .ok_or_else(|| {
-                    ApiError::invalid(
+            // The same loading as the calibration routes, lens profiles included.
+            let cal = match super::calibrations::load(state, calibration_id).await {
+                Ok(c) if c.row.trial_id == trial_id => c,
+                Ok(_) | Err(ApiError::NotFound(_)) => {
+                    return Err(ApiError::invalid(
                         "calibration_id",
                         "not a calibration of this template's trial",
-                    )
-                })?;
-            let cams = store::calibrations::cameras(db, cal.calibration_id).await?;
-            let dlts = cams
-                .iter()
-                .map(|c| {
-                    serde_json::from_str::<[f64; 11]>(&c.dlt_json)
-                        .map(recon::camera::Dlt::from_coefficients)
-                        .map_err(|e| ApiError::Internal(e.into()))
-                })
-                .collect::<ApiResult<Vec<_>>>()?;
+                    ));
+                }
+                Err(e) => return Err(e),
+            };
             let clicks =
                 store::digitizations::points_in(db, d.digitization_id, frame, frame, None).await?;
             for (k, m) in template.markers.iter().enumerate() {
-                let mut uvs = vec![None; cams.len()];
+                let mut uvs = vec![None; cal.cams.len()];
                 for p in clicks.iter().filter(|p| p.marker == m.name) {
-                    if let Some(j) = cams.iter().position(|c| c.camera_id == p.camera_id) {
-                        uvs[j] = Some(nalgebra::Vector2::new(p.u, p.v));
+                    if let Some(j) = cal.cams.iter().position(|c| c.camera_id == p.camera_id) {
+                        uvs[j] = Some(cal.undistorted(j, nalgebra::Vector2::new(p.u, p.v)));
                     }
                 }
                 if let Ok(t) = recon::triangulate::triangulate_point(
-                    &dlts,
+                    &cal.dlts,
                     &uvs,
                     recon::triangulate::Mode::Optimal,
                 ) {
