@@ -132,6 +132,30 @@ pub struct Template {
     pub markers: Vec<TemplateMarker>,
     pub root_marker: String,
     pub tip_marker: String,
+    /// Whether the wing in the world is the **mirror image** of this template, i.e. its dorsal
+    /// side is −z. The template frame (x root → tip, y leading → trailing, faces
+    /// counter-clockwise from +z) is right-handed with +z dorsal for a left wing, but for a
+    /// right wing drawn in the same frame x × y points ventral: the fit only rotates, so that
+    /// template's +z ends up on the ventral side. A mirrored template's tessellations are
+    /// flipped ([`crate::subdiv::Tessellation::flipped`]) before they are measured, exported
+    /// or displaced, so that Ω's normal, twist and camber signs, mesh normals and corrugation
+    /// heights are dorsal-positive on both sides. The synthetic generator marks its right
+    /// wings mirrored. Absent in JSON = `false`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirrored: bool,
+}
+
+impl Template {
+    /// +1 when the template's +z is dorsal in the world, −1 when it is [`Template::mirrored`].
+    pub fn dorsal_sign(&self) -> f64 {
+        if self.mirrored { -1.0 } else { 1.0 }
+    }
+
+    /// This template marked [`Template::mirrored`] (builder form).
+    pub fn with_mirrored(mut self, mirrored: bool) -> Self {
+        self.mirrored = mirrored;
+        self
+    }
 }
 
 /// The JSON that accompanies an uploaded OBJ control mesh ([`Template::from_obj`]): the
@@ -149,6 +173,9 @@ pub struct TemplateTags {
     pub markers: Vec<TemplateMarker>,
     pub root_marker: String,
     pub tip_marker: String,
+    /// See [`Template::mirrored`].
+    #[serde(default)]
+    pub mirrored: bool,
 }
 
 /// Why a template is not usable. Every variant names the offending element (vertex, face and
@@ -337,6 +364,7 @@ impl Template {
             markers,
             root_marker: root_marker.to_owned(),
             tip_marker: tip_marker.to_owned(),
+            mirrored: false,
         };
         t.validate()?;
         Ok(t)
@@ -474,6 +502,7 @@ impl Template {
                 .collect(),
             root_marker: root_marker.to_owned(),
             tip_marker: tip_marker.to_owned(),
+            mirrored: false,
         };
         template.validate()?;
         template.into_interpolating()
@@ -526,6 +555,7 @@ impl Template {
             markers: tags.markers,
             root_marker: tags.root_marker,
             tip_marker: tags.tip_marker,
+            mirrored: tags.mirrored,
         };
         t.validate()?;
         Ok(t)

@@ -571,7 +571,7 @@ mod quality {
     /// Noise-free markers: the deformable surface (level-3 limit tessellation, every vertex's
     /// distance to the exact true surface) within 0.05 mm RMS; rigid baselines far worse.
     #[test]
-    #[ignore = "target not met: 0.177 mm (paper 0.286, best-fit 0.215); the template's control-space floor is 0.077 mm (test control_space_floor), so 0.05 mm needs finer templates"]
+    #[ignore = "target not met: 0.180 mm (paper 0.281, best-fit 0.213); the template's control-space floor is 0.076 mm (test control_space_floor), and the thin-plate prior at λ = 0.1 leaves 0.12 mm residuals on exact markers (0.04 mm at λ = 1e-3, surface 0.11 mm)"]
     fn noise_free_surface_within_0_05_mm() {
         let ([d, b], [dp, p], [n, np, refused]) = surface_errors(&|wi, f| true_markers(wi, f));
         eprintln!(
@@ -585,7 +585,7 @@ mod quality {
     /// (frames whose visible markers constrain the placement poorly are refused, module docs of
     /// `fit`, "Poorly constrained frames").
     #[test]
-    #[ignore = "target not met: 0.194 mm (best-fit 0.210 on the same 17 accepted wing-frames; 0.177 vs paper 0.261 on 12): the triangulated markers themselves err by 0.21 mm RMS, on top of the 0.077 mm template floor"]
+    #[ignore = "target not met: 0.194 mm (best-fit 0.210 on the same 17 accepted wing-frames; 0.175 vs paper 0.258 on 12): the triangulated markers themselves err by 0.21 mm RMS, on top of the 0.076 mm template floor"]
     fn noisy_surface_within_0_15_mm() {
         let noisy = noisy_markers(0.7, 1);
         let mut e3 = Vec::new();

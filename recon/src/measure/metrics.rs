@@ -8,8 +8,13 @@
 //!   end (oriented leading → trailing).
 //! - Span-wise: L′, T′ = the projections onto Ω of C₅₀'s leading and trailing ends (C₅₀ is
 //!   always computed, whether or not 0.5 is a chord-wise station). χ^s_k is normal to L′T′
-//!   through L′ + k·(T′ − L′) (k = 0.1 near the leading edge); S^s_k runs root → tip, and the
-//!   span P_k = tip end − root end.
+//!   through L′ + k·(T′ − L′) (k = 0.1 near the leading edge); S^s_k is the longest piece of
+//!   the section whose ends both lie on tagged boundary edges, ordered along AB, and the span
+//!   P_k = tip-side end − root-side end. On a rectangular plate the ends are the root and tip
+//!   edges; on a tapered wing (a root chord narrower than C₅₀, as every insect wing has) a
+//!   cut behind the root chord enters through the trailing edge near the root, and one near
+//!   the leading edge may leave through the tip's leading edge, so any tagged side is taken
+//!   (untagged ends still give [`Missing::NoEnds`]).
 //!
 //! Because A, B (or L′, T′) lie in Ω, the cut normal lies in Ω, so Ω's normal n lies in every
 //! χ_k, and l_k = Ω ∩ χ_k has direction n × (cut normal).
@@ -231,7 +236,14 @@ pub fn measure_wing(
                 Some([l, t]) => {
                     let lt = v(t) - v(l);
                     let cut = CutPlane::new((v(l) + lt * k).into(), lt.into());
-                    measure_cut(surface, &plane, cut, Side::Root, Side::Tip)
+                    let sec = section(surface.positions, surface.triangles, &cut, surface.tags);
+                    if sec.curves.is_empty() {
+                        Err(Missing::NoSection)
+                    } else {
+                        sec.across(ab.into())
+                            .ok_or(Missing::NoEnds)
+                            .and_then(|curve| cut_metrics(&plane, cut, curve.points))
+                    }
                 }
             },
         })
@@ -264,7 +276,15 @@ pub fn measure_cut(
         return Err(Missing::NoSection);
     }
     let curve = sec.between(from, to).ok_or(Missing::NoEnds)?;
-    let pts = curve.points;
+    cut_metrics(plane, cut, curve.points)
+}
+
+/// Length, twist and camber (module docs) of the section `pts` of `cut`, ordered from its
+/// start end, relative to Ω.
+///
+/// # Errors
+/// [`Missing::DegenerateChord`] if the ends coincide.
+fn cut_metrics(plane: &Plane, cut: CutPlane, pts: Vec<[f64; 3]>) -> Result<CutMetrics, Missing> {
     let (start, end) = (v(pts[0]), v(pts[pts.len() - 1]));
     let chord = end - start;
     let length = chord.norm();

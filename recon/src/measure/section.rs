@@ -125,6 +125,27 @@ impl Section {
             })
             .max_by(|a, b| a.length_mm().total_cmp(&b.length_mm()))
     }
+
+    /// The longest open curve whose two ends both lie on tagged boundary edges, whatever
+    /// their sides, oriented so that it runs along `direction` (its last point minus its first
+    /// has a non-negative component along `direction`); `None` if there is none. Span-wise
+    /// cuts use it: on a tapered wing a cut behind the narrow root chord enters and leaves
+    /// through the trailing edge, and its root-side end is the start.
+    pub fn across(&self, direction: [f64; 3]) -> Option<Curve> {
+        let d = Vector3::from(direction);
+        self.curves
+            .iter()
+            .filter(|c| matches!(c.ends, Some([a, b]) if a.side.is_some() && b.side.is_some()))
+            .max_by(|a, b| a.length_mm().total_cmp(&b.length_mm()))
+            .map(|c| {
+                let (first, last) = (c.points[0], c.points[c.points.len() - 1]);
+                if (Vector3::from(last) - Vector3::from(first)).dot(&d) < 0.0 {
+                    c.clone().reversed()
+                } else {
+                    c.clone()
+                }
+            })
+    }
 }
 
 fn key(a: usize, b: usize) -> (usize, usize) {

@@ -75,7 +75,7 @@ pub fn export_view_of(
                             Surfaces::BestFit => rigid_control(&f.best_fit),
                         };
                         control.map(|control| {
-                            let t = tess.evaluate(control);
+                            let t = tess.evaluate(control).flipped_if(input.template.mirrored);
                             quads.get_or_insert_with(|| t.quads.clone());
                             WingFrame::from_tessellation(&t, control.clone())
                         })
@@ -87,7 +87,9 @@ pub fn export_view_of(
                         .iter()
                         .map(|p| [p.x, p.y, p.z])
                         .collect();
-                    tess.evaluate(&rest).quads
+                    tess.evaluate(&rest)
+                        .flipped_if(input.template.mirrored)
+                        .quads
                 });
                 Ok(WingTrack {
                     name: w.name.clone(),

@@ -86,8 +86,8 @@ pub(crate) fn errors_against_truth(
 }
 
 #[test]
-#[ignore = "fit-limited: measured noise-free chord-wise twist RMS 3.65°, camber ratio RMS 0.031 \
-            (864 cuts, seed 7, 24 frames); span-wise cuts all missing (NoEnds) on both surfaces"]
+#[ignore = "fit-limited: measured noise-free chord-wise twist RMS 2.45°, camber ratio RMS 0.031 \
+            (864 cuts, seed 7, 24 frames); span-wise 864 cuts, twist 0.72°, camber 0.011"]
 fn noise_free_projections_recover_the_true_metrics() {
     let b = trial_bundle();
     let rec = run(&b, TRUTH_XYPTS);
@@ -342,10 +342,11 @@ fn a_rigidly_moved_flat_template_measures_flat() {
 /// errors): twist within 2° RMS and camber ratio within 0.02 RMS per chord-wise cut over the
 /// stroke, against the dense-surface truth.
 #[test]
-#[ignore = "fit-limited: measured twist RMS 3.57°, camber ratio RMS 0.031 (op1, seed 7, \
-            24 frames); the noise-free projections give 3.65° / 0.031, so the template fit, \
-            not the clicks, sets the error (click noise alone adds ≈ 0.3° twist, 0.0005 \
-            camber ratio: aggregate tests)"]
+#[ignore = "fit-limited: measured twist RMS 2.79°, camber ratio RMS 0.030 (op1, seed 7, \
+            24 frames); the noise-free projections give 2.45° / 0.031, so the template fit, \
+            not the clicks, sets the error: the thin-plate prior at λ = 0.1 leaves 0.12 mm \
+            residuals on exact markers and recovers about half of the true twist gradient and \
+            almost none of the camber (2–3 markers per chord)"]
 fn operator_clicks_recover_twist_and_camber_within_the_issue_tolerance() {
     let b = trial_bundle();
     let rec = run(&b, &digitization_path("op1"));
@@ -355,4 +356,34 @@ fn operator_clicks_recover_twist_and_camber_within_the_issue_tolerance() {
     assert!(n >= 4 * 20 * 8, "{n}");
     assert!(twist < 2.0, "twist RMS {twist}°");
     assert!(camber < 0.02, "camber ratio RMS {camber}");
+}
+
+/// Both sides are measured dorsal-up: the synthetic right wings' templates are mirrored
+/// (`Template::mirrored`), and with noise-free markers every wing's least-squares plane
+/// normal agrees with the true surface's within 5° (measured ≤ 3.7°), on the right wings as
+/// on the left (a flipped normal would be ≈ 180° off and negate every twist and camber).
+#[test]
+fn right_wings_are_measured_dorsal_up() {
+    let b = trial_bundle();
+    let rec = run(&b, TRUTH_XYPTS);
+    let truth = synth::truth::true_metrics(&b.trial, &rec.options.stations);
+    let mut right = 0;
+    for ((w, tw), model) in rec.wings.iter().zip(&truth).zip(&b.trial.wings) {
+        assert_eq!(model.template.mirrored, model.id.side() < 0.0, "{}", w.name);
+        for (f, tf) in w.frames.iter().zip(tw) {
+            let (Some(m), Ok(t)) = (&f.metrics, tf) else {
+                continue;
+            };
+            let cos = nalgebra::Vector3::from(m.plane.normal)
+                .dot(&nalgebra::Vector3::from(t.plane.normal));
+            let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
+            assert!(
+                angle < 5.0,
+                "{}: normal {angle:.1}° from the truth's",
+                w.name
+            );
+            right += usize::from(model.template.mirrored);
+        }
+    }
+    assert!(right >= 2 * 20, "{right} right-wing frames compared");
 }

@@ -219,7 +219,10 @@ impl<'a> Prepared<'a> {
         };
         let (root, tip) = (marker(&t.root_marker)?, marker(&t.tip_marker)?);
         let tessellator = model.tessellator(options.level).map_err(template_error)?;
-        let rest = tessellator.evaluate(&to_arrays(model.rest_control()));
+        // Dorsal winding for both sides (a mirrored template's +z is ventral).
+        let rest = tessellator
+            .evaluate(&to_arrays(model.rest_control()))
+            .flipped_if(t.mirrored);
         let tags = BoundaryTags::carry(&rest.quads, model.control_count(), &t.edge_tags).map_err(
             |source| PipelineError::Boundary {
                 wing: input.name.clone(),

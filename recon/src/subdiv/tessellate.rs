@@ -23,6 +23,25 @@ pub struct Tessellation {
 }
 
 impl Tessellation {
+    /// The same surface seen from its other side: every quad's winding reversed
+    /// ([a, b, c, d] → [a, d, c, b], so the 0–2 diagonal of [`Tessellation::triangles`] is
+    /// kept) and every normal negated. Used for a [`crate::template::Template::mirrored`]
+    /// template, whose +z is ventral, so that the normals point dorsal.
+    pub fn flipped(mut self) -> Self {
+        for q in &mut self.quads {
+            q.swap(1, 3);
+        }
+        for n in &mut self.normals {
+            *n = [-n[0], -n[1], -n[2]];
+        }
+        self
+    }
+
+    /// [`Tessellation::flipped`] when `flip`, else unchanged.
+    pub fn flipped_if(self, flip: bool) -> Self {
+        if flip { self.flipped() } else { self }
+    }
+
     /// Each quad split along its 0–2 diagonal into two counter-clockwise triangles.
     pub fn triangles(&self) -> Vec<[usize; 3]> {
         self.quads

@@ -404,7 +404,10 @@ pub fn generate(opts: &SynthOptions) -> Result<Trial, SynthError> {
             first_marker += markers.len();
             let template = planform
                 .template(id.name(), &markers)
-                .expect("built-in planforms make valid templates");
+                .expect("built-in planforms make valid templates")
+                // The right wings live in the left wing's template frame mirrored into the
+                // world (module `kinematics`), so their templates' +z is ventral.
+                .with_mirrored(id.side() < 0.0);
             WingModel {
                 id,
                 planform,

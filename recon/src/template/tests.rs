@@ -563,6 +563,7 @@ mod validate {
             ],
             root_marker: "pt1".into(),
             tip_marker: "pt2".into(),
+            mirrored: false,
         }
     }
 
@@ -767,6 +768,51 @@ mod validate {
                 first: "leading",
                 second: "tip"
             })
+        );
+    }
+}
+
+mod mirrored_and_zip {
+    use super::super::*;
+
+    fn column(x: f64, ys: &[f64]) -> Vec<CageVertex> {
+        ys.iter()
+            .enumerate()
+            .map(|(k, &y)| CageVertex {
+                xy: [x, y],
+                marker: (k == 0).then(|| format!("m{x}")),
+            })
+            .collect()
+    }
+
+    /// `mirrored` survives JSON (and is left out when false), and a mirrored template's
+    /// tessellation flipped for measuring has the opposite normals and winding.
+    #[test]
+    fn mirrored_round_trips_and_flips_the_surface() {
+        let cols = [column(0.0, &[0.0, 2.0, 4.0]), column(3.0, &[0.0, 2.0, 4.0])];
+        let t = Template::from_columns("z", &cols, "m0", "m3").unwrap();
+        assert!(!serde_json::to_string(&t).unwrap().contains("mirrored"));
+        let m = t.clone().with_mirrored(true);
+        let json = serde_json::to_string(&m).unwrap();
+        assert!(json.contains("\"mirrored\":true"));
+        let back: Template = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(m.dorsal_sign(), -1.0);
+        let refiner = crate::subdiv::Refiner::new(m.level().unwrap(), 1);
+        let tess = crate::subdiv::Tessellator::new(&refiner, 1).unwrap();
+        let rest = tess.evaluate(&m.vertices);
+        let flipped = rest.clone().flipped_if(m.mirrored);
+        for (a, b) in rest.normals.iter().zip(&flipped.normals) {
+            assert!(a[2] > 0.99 && b[2] < -0.99);
+        }
+        assert_eq!(
+            flipped.quads[0],
+            [
+                rest.quads[0][0],
+                rest.quads[0][3],
+                rest.quads[0][2],
+                rest.quads[0][1]
+            ]
         );
     }
 }

@@ -154,7 +154,10 @@ fn run_displace(args: Args) -> anyhow::Result<()> {
     };
 
     let (uv, tessellator) = RestUv::new(&template, args.level)?;
-    let rest = tessellator.evaluate(&template.vertices);
+    // Dorsal normals on both sides: a mirrored (right-wing) template's +z is ventral.
+    let rest = tessellator
+        .evaluate(&template.vertices)
+        .flipped_if(template.mirrored);
     let heights = vertex_heights(&uv, &map);
     let mesh = displace(&rest, &uv, &heights)?;
 

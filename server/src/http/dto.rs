@@ -1035,6 +1035,11 @@ pub struct TemplateDoc {
     pub markers: Vec<TemplateMarkerDto>,
     pub root_marker: String,
     pub tip_marker: String,
+    /// The wing in the world is the mirror image of this template (its dorsal side is −z):
+    /// a right wing drawn in the left wing's frame. Its surfaces are flipped before they are
+    /// measured, exported or displaced, so that signs stay dorsal-positive. Default false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirrored: bool,
 }
 
 /// A stored wing template.
@@ -1076,6 +1081,11 @@ pub struct TemplateTagsDoc {
     pub markers: Vec<TemplateMarkerDto>,
     pub root_marker: String,
     pub tip_marker: String,
+    /// The wing in the world is the mirror image of this template (its dorsal side is −z):
+    /// a right wing drawn in the left wing's frame. Its surfaces are flipped before they are
+    /// measured, exported or displaced, so that signs stay dorsal-positive. Default false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirrored: bool,
 }
 
 /// A marker clicked on a top-down image, in the wing frame (x root → tip, y leading →
@@ -1102,6 +1112,11 @@ pub struct FromMarkers {
     pub outline: Option<Vec<[f64; 2]>>,
     #[serde(default)]
     pub boundary: BoundaryDto,
+    /// The wing in the world is the mirror image of this template (its dorsal side is −z):
+    /// a right wing drawn in the left wing's frame. Its surfaces are flipped before they are
+    /// measured, exported or displaced, so that signs stay dorsal-positive. Default false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub mirrored: bool,
 }
 
 /// Where a digitization stands. Operators move their own forward (`new` → `in_progress` →

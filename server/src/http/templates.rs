@@ -66,7 +66,8 @@ fn checked(req: &TemplatePut) -> ApiResult<(String, String)> {
             &m.tip_marker,
             m.outline.as_deref(),
             boundary,
-        );
+        )
+        .map(|t| t.with_mirrored(m.mirrored));
         (built, "from_markers")
     };
     let t = t.map_err(|e| ApiError::invalid(field, e.to_string()))?;
@@ -403,7 +404,7 @@ fn fit_frame(
     let names: Vec<&str> = template.markers.iter().map(|m| m.name.as_str()).collect();
     let surface = |control: &[nalgebra::Vector3<f64>]| {
         let pts: Vec<[f64; 3]> = control.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let t = tess.evaluate(&pts);
+        let t = tess.evaluate(&pts).flipped_if(template.mirrored);
         SurfaceDto {
             positions: t.positions,
             normals: t.normals,

@@ -320,3 +320,35 @@ fn rigid_motion_and_scaling_leave_the_metrics_unchanged() {
     }
     assert!(compared >= 9, "{compared} cuts compared");
 }
+
+/// A tapered flat plate, chord c(u) = C·(0.2 + 3.2u(1 − u)) behind a straight leading edge:
+/// span-wise cuts behind the root chord (k ≥ 0.3) enter and leave through the trailing edge,
+/// and are still measured, root side first, with zero twist and camber and the span of the
+/// trailing-edge crossings: c(u) ≥ kC ⇔ u(1 − u) ≥ (k − 0.2)/3.2, so |P_k| = R·√(1 − 4(k −
+/// 0.2)/3.2). The trailing edge is piecewise linear between the 81 columns, which moves each
+/// crossing by less than a column (R/80 ≈ 0.4 mm, ≈ 0.1 mm where the edge is steep): 0.5 mm.
+#[test]
+fn tapered_plate_spanwise_cuts_leave_through_the_trailing_edge() {
+    let chord = |u: f64| CHORD * (0.2 + 3.2 * u * (1.0 - u));
+    let m = grid(81, 9, false, |u, v| [u * SPAN, -chord(u) * v, 0.0]);
+    let w = measure(&m, [0.0; 3], [SPAN, 0.0, 0.0], &Stations::default());
+    for cut in &w.spanwise {
+        let r = cut
+            .result
+            .as_ref()
+            .unwrap_or_else(|e| panic!("k {}: {e}", cut.station));
+        assert!(r.twist_deg.abs() < 1e-9 && r.camber_ratio.abs() < 1e-9);
+        assert!(r.start()[0] < r.end()[0], "root side first");
+        let k = cut.station;
+        let expect = if k <= 0.2 {
+            SPAN
+        } else {
+            SPAN * (1.0 - 4.0 * (k - 0.2) / 3.2).sqrt()
+        };
+        assert!(
+            (r.length_mm - expect).abs() < 0.5,
+            "k {k}: {} vs {expect}",
+            r.length_mm
+        );
+    }
+}
