@@ -27,17 +27,20 @@
 //! - [`control`]: tidy CSV of the control points, one row per wing, frame and control vertex.
 //! - [`ply`]: ASCII PLY of one frame with normals and a per-face wing index.
 //! - [`vtk`]: legacy VTK polydata (ASCII) of one frame, for ParaView.
+//! - [`series`]: per-frame file names and ParaView's `.series` index of an animated series.
 
 pub mod control;
 pub mod glb;
 pub mod obj;
 pub mod ply;
+pub mod series;
 pub mod vtk;
 
 pub use control::control_points_csv;
 pub use glb::{GlbOptions, glb};
 pub use obj::obj_frame;
 pub use ply::ply_frame;
+pub use series::{frame_file_name, series_json};
 pub use vtk::vtk_frame;
 
 /// An animated multi-wing reconstruction of one trial, as the exporters read it.

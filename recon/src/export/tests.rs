@@ -646,3 +646,50 @@ fn deterministic() {
         assert_eq!(vtk_frame(&a, f), vtk_frame(&b, f));
     }
 }
+
+/// A per-wing series: the index lists exactly the frames the wing is fitted in, named by
+/// trial frame number, at t = i / rate; the one-wing view keeps everything but the other
+/// wings, so its OBJ equals the wing's group in the full OBJ.
+#[test]
+fn a_wing_series_names_its_fitted_frames_with_their_times() {
+    let rec = fixture();
+    let hind = rec.only_wing("hindwing-left").unwrap();
+    assert!(rec.only_wing("nope").is_none());
+    assert_eq!(hind.wings.len(), 1);
+    assert_eq!((hind.first_frame, hind.frame_rate_hz), (100, 1000.0));
+    // Not fitted at frame index 1 (fixture).
+    assert_eq!(hind.fitted_frames(), vec![0, 2, 3]);
+    assert_eq!(rec.fitted_frames(), vec![0, 1, 2, 3]);
+    assert_eq!(frame_file_name("hw", 102, "vtk"), "hw_000102.vtk");
+    let text = series_json(&hind, "hw", "vtk", &hind.fitted_frames()).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(doc["file-series-version"], "1.0");
+    let files = doc["files"].as_array().unwrap();
+    let names: Vec<&str> = files.iter().map(|f| f["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["hw_000100.vtk", "hw_000102.vtk", "hw_000103.vtk"]);
+    let times: Vec<f64> = files.iter().map(|f| f["time"].as_f64().unwrap()).collect();
+    assert_eq!(times, [0.0, 0.002, 0.003]);
+    assert_eq!(
+        series_json(&hind, "hw", "vtk", &[4]),
+        Err(ExportError::FrameOutOfRange { frame: 4, count: 4 })
+    );
+    // The one-wing OBJ is the hind wing's group of the full OBJ, renumbered from 1.
+    let one = obj_frame(&hind, 2).unwrap();
+    let full = obj_frame(&rec, 2).unwrap();
+    let vertex_lines = |t: &str| t.lines().filter(|l| l.starts_with("v ")).count();
+    let hind_vertices = hind.wings[0].vertex_count();
+    assert_eq!(vertex_lines(&one), hind_vertices);
+    assert_eq!(
+        vertex_lines(&full),
+        hind_vertices + rec.wings[0].vertex_count()
+    );
+    let group = full.split("o hindwing-left\n").nth(1).unwrap();
+    let one_group = one.split("o hindwing-left\n").nth(1).unwrap();
+    let vs = |t: &str| {
+        t.lines()
+            .filter(|l| l.starts_with("v "))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(vs(group), vs(one_group));
+}

@@ -47,7 +47,7 @@ use crate::triangulate::Mode;
 
 pub use markers::{PointSample, PointTrack};
 pub use meshes::{Surfaces, export_view, export_view_of};
-pub use output::{PLANES_HEADER, Reconstruction, SCHEMA};
+pub use output::{MARKERS_HEADER, PLANES_HEADER, Reconstruction, SCHEMA};
 pub use wing::{
     DeformableFit, FrameFitOutcome, RigidOutcome, StrokeOutcome, WingFrameResult,
     WingReconstruction,

@@ -9,6 +9,11 @@
 //! - [`Reconstruction::planes_csv`]: Ω per wing and measured frame ([`PLANES_HEADER`]):
 //!   centroid X₀ (mm), dorsal normal n, in-plane axes e₁ (root → tip) and e₂, the eigenvalues
 //!   λ₁ ≥ λ₂ ≥ λ₃ of M/A (mm²), flatness λ₃/λ₂ and area (mm²).
+//! - [`Reconstruction::markers_csv`]: every point's track ([`MARKERS_HEADER`]), one row per
+//!   point and frame: position (mm, empty when missing), provenance (`observed`,
+//!   `interpolated`, `missing`), DLTdv residual (px, observed samples only), the number of
+//!   cameras that clicked it, and with ≥ 3 cameras the 0-based camera whose removal lowers the
+//!   residual most.
 //!
 //! Frame numbers are 1-based: frame = index + `first_frame`.
 
@@ -42,6 +47,19 @@ pub const PLANES_HEADER: [&str; 19] = [
     "lambda3_mm2",
     "flatness",
     "area_mm2",
+];
+
+/// The markers CSV header (module docs).
+pub const MARKERS_HEADER: [&str; 9] = [
+    "point",
+    "frame",
+    "x_mm",
+    "y_mm",
+    "z_mm",
+    "provenance",
+    "residual_px",
+    "cameras",
+    "outlier_camera",
 ];
 
 /// One operator's reconstruction of a trial.
@@ -146,6 +164,38 @@ impl Reconstruction {
                     .chain([p.flatness(), p.area_mm2]);
                 rec.extend(nums.map(|x| format!("{}", x + 0.0)));
                 w.write_record(&rec).expect("in memory");
+            }
+        }
+        String::from_utf8(w.into_inner().expect("in memory")).expect("UTF-8")
+    }
+
+    /// Every point's triangulated track (module docs): one row per point (column order) and
+    /// frame (ascending).
+    pub fn markers_csv(&self) -> String {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record(MARKERS_HEADER).expect("in memory");
+        let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{}", x + 0.0));
+        for p in &self.points {
+            for (i, s) in p.samples.iter().enumerate() {
+                let xyz = s.xyz_mm.map(|v| v.map(|c| format!("{}", c + 0.0)));
+                let [x, y, z] = xyz.unwrap_or_default();
+                let provenance = match s.provenance {
+                    Provenance::Observed => "observed",
+                    Provenance::Interpolated => "interpolated",
+                    Provenance::Missing => "missing",
+                };
+                w.write_record([
+                    p.name.clone(),
+                    (i + self.first_frame).to_string(),
+                    x,
+                    y,
+                    z,
+                    provenance.to_owned(),
+                    opt(s.residual_px),
+                    s.cameras.to_string(),
+                    s.outlier_camera.map_or(String::new(), |c| c.to_string()),
+                ])
+                .expect("in memory");
             }
         }
         String::from_utf8(w.into_inner().expect("in memory")).expect("UTF-8")

@@ -356,3 +356,65 @@ fn operator_clicks_recover_twist_and_camber_within_the_issue_tolerance() {
     assert!(twist < 2.0, "twist RMS {twist}°");
     assert!(camber < 0.02, "camber ratio RMS {camber}");
 }
+
+/// The markers table has one row per point and frame, in trial frame numbers, with empty
+/// cells where a value is absent: built by hand, so every field's text is known.
+#[test]
+fn the_markers_table_lists_every_point_and_frame_with_provenance() {
+    use crate::gapfill::Provenance;
+    let sample = |xyz: Option<[f64; 3]>, provenance, residual_px, cameras, outlier| PointSample {
+        xyz_mm: xyz,
+        provenance,
+        residual_px,
+        cameras,
+        outlier_camera: outlier,
+    };
+    let points = vec![
+        PointTrack {
+            name: "root".into(),
+            samples: vec![
+                sample(
+                    Some([1.0, -0.0, 2.5]),
+                    Provenance::Observed,
+                    Some(0.25),
+                    3,
+                    Some(2),
+                ),
+                sample(
+                    Some([1.5, 0.5, 2.0]),
+                    Provenance::Interpolated,
+                    None,
+                    1,
+                    None,
+                ),
+            ],
+        },
+        PointTrack {
+            name: "tip, left".into(),
+            samples: vec![
+                sample(None, Provenance::Missing, None, 0, None),
+                sample(
+                    Some([4.0, 5.0, 6.0]),
+                    Provenance::Observed,
+                    Some(1.0),
+                    2,
+                    None,
+                ),
+            ],
+        },
+    ];
+    let rec = Reconstruction::new(PipelineOptions::default(), 2, points, Vec::new());
+    let csv = rec.markers_csv();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], MARKERS_HEADER.join(","));
+    // 2 points × 2 frames; frames are 1-based (first_frame = 1); −0 is written as 0.
+    assert_eq!(
+        &lines[1..],
+        [
+            "root,1,1,0,2.5,observed,0.25,3,2",
+            "root,2,1.5,0.5,2,interpolated,,1,",
+            "\"tip, left\",1,,,,missing,,0,",
+            "\"tip, left\",2,4,5,6,observed,1,2,",
+        ]
+    );
+}
