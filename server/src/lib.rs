@@ -12,6 +12,7 @@
 //! - `accounts`: user and token operations shared by the API and the CLI.
 //! - `blobs`: content-addressed image files under the data directory.
 //! - `imaging`: decoding uploaded frames and masks, PNGs for browsers, display adjustments.
+//! - `exports`: export archives (one zip of a reconstruction's tables, meshes and figures).
 //! - `bundle`: importing synthetic trial bundles (CLI, API, and the first-start demo).
 //! - `figures`: the paper's Figs 6–9 (camber lines, camber ratio, twist, distance to Ω) as
 //!   SVG and PNG.
@@ -24,6 +25,7 @@ pub mod blobs;
 pub mod bundle;
 pub mod cli;
 pub mod config;
+pub mod exports;
 pub mod figures;
 pub mod http;
 pub mod imaging;

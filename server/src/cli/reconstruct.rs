@@ -12,7 +12,10 @@
 //! - `reconstruction.json`: the whole [`Reconstruction`] (schema `nodus-reconstruction/1`);
 //! - `meshes/reconstruction.glb`: every wing over the whole trial (binary glTF, morph-target
 //!   animation, metres, +Y up); `meshes/frameNNNNNN.obj` for each `--obj-frame N` (mm, world);
-//! - figures: see [`write_figures`].
+//! - figures: see [`write_figures`];
+//! - with `--zip FILE`, also the export archive the server's export job makes
+//!   ([`crate::exports::write_zip`]: tables, JSON, per-wing meshes of every surface kind and
+//!   format, glTF, figures and a README naming the input files).
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -68,6 +71,9 @@ pub struct Args {
     /// Output directory.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Also write the export archive (the server's export zip) to this file.
+    #[arg(long, value_name = "FILE.zip")]
+    pub zip: Option<PathBuf>,
 }
 
 /// A signed world axis.
@@ -158,14 +164,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &mut NoProgress,
     )?;
 
+    let json = serde_json::to_string(&rec)?.into_bytes();
+    let archive = match &args.zip {
+        Some(_) => Some(zip_archive(&rec, &json, &wings, &args)?),
+        None => None,
+    };
     let mut outputs: Vec<(PathBuf, Vec<u8>)> = vec![
         ("metrics.csv".into(), rec.metrics_csv().into_bytes()),
         ("stroke.csv".into(), rec.stroke_csv().into_bytes()),
         ("planes.csv".into(), rec.planes_csv().into_bytes()),
-        (
-            "reconstruction.json".into(),
-            serde_json::to_string(&rec)?.into_bytes(),
-        ),
+        ("reconstruction.json".into(), json),
     ];
     outputs.extend(meshes(&rec, &wings, &args)?);
     outputs.extend(write_figures(&rec, &wings)?);
@@ -174,10 +182,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     std::fs::create_dir_all(args.out.join("figures"))
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let outputs: Vec<(PathBuf, &[u8])> = outputs
+    let mut outputs: Vec<(PathBuf, &[u8])> = outputs
         .iter()
         .map(|(p, b)| (args.out.join(p), b.as_slice()))
         .collect();
+    if let (Some(path), Some(bytes)) = (&args.zip, &archive) {
+        outputs.push((path.clone(), bytes.as_slice()));
+    }
     write_bytes_all_or_nothing(&outputs)?;
     for w in &rec.wings {
         eprintln!(
@@ -194,6 +205,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The export archive of `rec` (what the server's export job writes, with the input files as
+/// provenance and no accuracy: the command line has no expert masks).
+fn zip_archive(
+    rec: &Reconstruction,
+    json: &[u8],
+    wings: &[WingInput],
+    args: &Args,
+) -> anyhow::Result<Vec<u8>> {
+    use crate::exports::{ExportInput, ExportOptions, write_zip};
+    let mut provenance = vec![
+        ("DLT coefficients".to_owned(), args.coefs.display().to_string()),
+        ("clicks (xypts)".to_owned(), args.xypts.display().to_string()),
+    ];
+    if let Some(p) = &args.profiles {
+        provenance.push(("camera profiles".to_owned(), p.display().to_string()));
+    }
+    for (w, p) in wings.iter().zip(&args.templates) {
+        provenance.push((format!("wing template {}", w.name), p.display().to_string()));
+    }
+    provenance.push((
+        "pipeline options".to_owned(),
+        serde_json::to_string(&rec.options)?,
+    ));
+    let input = ExportInput {
+        title: format!("the reconstruction of {}", args.xypts.display()),
+        rec,
+        result_json: json,
+        wings: Ok(wings),
+        frame_rate_hz: args.frame_rate,
+        provenance,
+        stale_reasons: Vec::new(),
+        accuracy: Err("`nodus reconstruct` has no expert masks to score against".into()),
+    };
+    let (cursor, _) = write_zip(
+        &input,
+        &ExportOptions::default(),
+        std::io::Cursor::new(Vec::new()),
+        &mut |_, _| std::ops::ControlFlow::Continue(()),
+    )?;
+    Ok(cursor.into_inner())
 }
 
 /// The GLB of the whole trial and the requested OBJ frames (paths relative to DIR).

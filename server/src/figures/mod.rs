@@ -133,7 +133,7 @@ impl WingFigures {
 
 /// A wing name as a file-name part: ASCII letters, digits, `-`, `_` and `.` kept, anything
 /// else `_`.
-fn file_part(name: &str) -> String {
+pub fn file_part(name: &str) -> String {
     let s: String = name
         .chars()
         .map(|c| {

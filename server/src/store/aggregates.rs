@@ -2,7 +2,7 @@
 
 use sqlx::SqliteConnection;
 
-use super::now_ms;
+use super::{Window, now_ms};
 
 /// A row of `aggregate`.
 #[derive(Debug, Clone)]
@@ -76,4 +76,31 @@ pub async fn members(
     )
     .fetch_all(conn)
     .await
+}
+
+/// A page of a trial's aggregates by id, and their count.
+pub async fn list_in(
+    conn: &mut SqliteConnection,
+    trial_id: i64,
+    w: Window,
+) -> Result<(Vec<Aggregate>, i64), sqlx::Error> {
+    let rows = sqlx::query_as!(
+        Aggregate,
+        r#"SELECT aggregate_id AS "aggregate_id!: i64", trial_id, inputs_key, job_id,
+                  result_sha256, created_at
+           FROM aggregate WHERE trial_id = $1
+           ORDER BY aggregate_id LIMIT $2 OFFSET $3"#,
+        trial_id,
+        w.limit,
+        w.offset
+    )
+    .fetch_all(&mut *conn)
+    .await?;
+    let count = sqlx::query_scalar!(
+        r#"SELECT count(*) AS "n!: i64" FROM aggregate WHERE trial_id = $1"#,
+        trial_id
+    )
+    .fetch_one(&mut *conn)
+    .await?;
+    Ok((rows, count))
 }

@@ -23,6 +23,7 @@ pub mod aggregates;
 pub mod calibrations;
 pub mod cameras;
 pub mod digitizations;
+pub mod exports;
 pub mod frames;
 pub mod health;
 pub mod images;

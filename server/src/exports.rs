@@ -1,0 +1,512 @@
+//! Export archives: everything one reconstruction has, as one zip (issue 7 item 3). The
+//! server's `export` job and `nodus reconstruct --zip` both call [`write_zip`].
+//!
+//! # Layout of the archive
+//! - `README.txt`: what each file is, units, the input versions and the Nodus version, and
+//!   whether the reconstruction was stale when exported (with the reasons); a list of every
+//!   file with its size closes it.
+//! - `reconstruction.json`: the whole result (`nodus-reconstruction/1`), byte for byte as
+//!   stored.
+//! - `metrics.csv`, `stroke.csv`, `planes.csv`, `markers.csv`: the pipeline's tables
+//!   (`nodus_recon::pipeline::output`).
+//! - per wing `<w>` (the name as a file-name part) and surface kind `<s>` (`deformable`,
+//!   `paper`, `best-fit`):
+//!   - `wings/<w>/control-<s>.csv`: the control points of every frame with that surface;
+//!   - `wings/<w>/<s>/<w>_NNNNNN.obj|.ply|.vtk`: the surface of trial frame NNNNNN, one file a
+//!     frame (frames without the surface have none), with `<w>.vtk.series` and
+//!     `<w>.ply.series` indices that ParaView opens as one time-varying dataset
+//!     (`nodus_recon::export::series`); Blender imports the numbered OBJ files as a sequence,
+//!     or better the animated glTF below;
+//!   - `wings/<w>/fig6.svg` … `fig9.svg`: the paper's figures (deformable fit only);
+//! - `wings-<s>.glb`: every wing of surface kind `<s>` over the whole trial, one morph target a
+//!   frame, animated at the trial's frame rate (metres, +Y up; Blender and three.js play it);
+//! - `accuracy/accuracy.csv`, `accuracy/accuracy.json`: scores against the trial's expert
+//!   masks (per view, and Table 2), when the trial has masks.
+//!
+//! # Determinism
+//! Entries carry the zip epoch (1980-01-01) as their time and are written in a fixed order,
+//! so equal inputs and options give byte-identical archives (and one content-addressed blob).
+
+use std::io::{Seek, Write};
+use std::ops::ControlFlow;
+
+use nodus_recon::export::{self as rexport, GlbOptions};
+use nodus_recon::pipeline::{self, Reconstruction, Surfaces, WingInput};
+use serde::{Deserialize, Serialize};
+use zip::write::SimpleFileOptions;
+
+use crate::figures;
+
+/// Which surfaces of each frame are exported.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum SurfaceKind {
+    /// The per-frame deformable fit.
+    Deformable,
+    /// The `paper` rigid baseline.
+    Paper,
+    /// The `best-fit` rigid baseline.
+    BestFit,
+}
+
+impl SurfaceKind {
+    /// All kinds, in archive order.
+    pub const ALL: [SurfaceKind; 3] = [
+        SurfaceKind::Deformable,
+        SurfaceKind::Paper,
+        SurfaceKind::BestFit,
+    ];
+
+    /// The name used in file names and options.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SurfaceKind::Deformable => "deformable",
+            SurfaceKind::Paper => "paper",
+            SurfaceKind::BestFit => "best-fit",
+        }
+    }
+
+    /// The pipeline's selector.
+    pub fn surfaces(self) -> Surfaces {
+        match self {
+            SurfaceKind::Deformable => Surfaces::Deformable,
+            SurfaceKind::Paper => Surfaces::Paper,
+            SurfaceKind::BestFit => Surfaces::BestFit,
+        }
+    }
+}
+
+/// A mesh file format.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    PartialOrd,
+    Ord,
+    Hash,
+    Serialize,
+    Deserialize,
+    utoipa::ToSchema,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshFormat {
+    /// Wavefront OBJ per frame.
+    Obj,
+    /// ASCII PLY per frame.
+    Ply,
+    /// Legacy VTK polydata per frame.
+    Vtk,
+    /// Binary glTF of the whole trial (animated).
+    Glb,
+}
+
+impl MeshFormat {
+    /// All formats, in archive order.
+    pub const ALL: [MeshFormat; 4] = [
+        MeshFormat::Obj,
+        MeshFormat::Ply,
+        MeshFormat::Vtk,
+        MeshFormat::Glb,
+    ];
+
+    /// The file extension.
+    pub fn ext(self) -> &'static str {
+        match self {
+            MeshFormat::Obj => "obj",
+            MeshFormat::Ply => "ply",
+            MeshFormat::Vtk => "vtk",
+            MeshFormat::Glb => "glb",
+        }
+    }
+}
+
+/// What an archive holds. The default is everything.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ExportOptions {
+    /// Surface kinds of the meshes and control points (ascending, distinct).
+    pub surfaces: Vec<SurfaceKind>,
+    /// Mesh formats (ascending, distinct); empty: no meshes (control points stay).
+    pub formats: Vec<MeshFormat>,
+    /// Figs 6–9 per wing.
+    pub figures: bool,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        Self {
+            surfaces: SurfaceKind::ALL.to_vec(),
+            formats: MeshFormat::ALL.to_vec(),
+            figures: true,
+        }
+    }
+}
+
+impl ExportOptions {
+    /// The same options in canonical form (sorted, deduplicated), so equal choices compare
+    /// and key equal.
+    pub fn canonical(mut self) -> Self {
+        self.surfaces.sort_unstable();
+        self.surfaces.dedup();
+        self.formats.sort_unstable();
+        self.formats.dedup();
+        self
+    }
+}
+
+/// The accuracy scores, as written.
+#[derive(Debug, Clone)]
+pub struct AccuracyFiles {
+    pub csv: String,
+    pub json: Vec<u8>,
+}
+
+/// Everything an archive is made from.
+pub struct ExportInput<'a> {
+    /// The archive's title (e.g. `reconstruction 12`).
+    pub title: String,
+    pub rec: &'a Reconstruction,
+    /// The stored result JSON (written unchanged as `reconstruction.json`).
+    pub result_json: &'a [u8],
+    /// The wing templates the reconstruction was made with; `Err(reason)` when they cannot be
+    /// had (a template changed since): then no meshes, control points or figures.
+    pub wings: Result<&'a [WingInput], String>,
+    /// The glTF animation's rate and the series' time axis (Hz).
+    pub frame_rate_hz: f64,
+    /// Input versions for the README, as (what, which) lines.
+    pub provenance: Vec<(String, String)>,
+    /// Why the reconstruction is stale (empty: current).
+    pub stale_reasons: Vec<String>,
+    /// `Ok(None)`: the trial has no expert masks; `Err(reason)`: they could not be scored.
+    pub accuracy: Result<Option<AccuracyFiles>, String>,
+}
+
+/// One file of an archive.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, utoipa::ToSchema)]
+pub struct Entry {
+    /// Path inside the archive.
+    pub name: String,
+    /// Uncompressed size.
+    pub size_bytes: u64,
+}
+
+/// Why an archive was not made.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("cancelled")]
+    Cancelled,
+    #[error("writing the archive: {0}")]
+    Zip(#[from] zip::result::ZipError),
+    #[error("writing the archive: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("{0}")]
+    Content(String),
+}
+
+/// Writes the archive of `input` with `options` into `sink` (module docs) and returns its
+/// entries in archive order. `progress(fraction, message)` is called between files;
+/// `ControlFlow::Break` stops with [`ExportError::Cancelled`].
+///
+/// # Errors
+/// [`ExportError`].
+pub fn write_zip<W: Write + Seek>(
+    input: &ExportInput,
+    options: &ExportOptions,
+    sink: W,
+    progress: &mut dyn FnMut(f64, &str) -> ControlFlow<()>,
+) -> Result<(W, Vec<Entry>), ExportError> {
+    let mut zip = Archive {
+        w: zip::ZipWriter::new(sink),
+        entries: Vec::new(),
+    };
+    let mut notes: Vec<String> = Vec::new();
+    let mut step = |f: f64, m: &str| match progress(f, m) {
+        ControlFlow::Continue(()) => Ok(()),
+        ControlFlow::Break(()) => Err(ExportError::Cancelled),
+    };
+    step(0.0, "tables")?;
+    let rec = input.rec;
+    zip.add("reconstruction.json", input.result_json)?;
+    zip.add("metrics.csv", rec.metrics_csv().as_bytes())?;
+    zip.add("stroke.csv", rec.stroke_csv().as_bytes())?;
+    zip.add("planes.csv", rec.planes_csv().as_bytes())?;
+    zip.add("markers.csv", rec.markers_csv().as_bytes())?;
+
+    match input.wings {
+        Err(ref reason) => notes.push(format!(
+            "No meshes, control points or figures: {reason}. The tables and \
+             reconstruction.json are complete."
+        )),
+        Ok(wings) => {
+            let kinds = &options.surfaces;
+            for (k, &kind) in kinds.iter().enumerate() {
+                let view =
+                    pipeline::export_view_of(rec, wings, input.frame_rate_hz, kind.surfaces())
+                        .map_err(|e| ExportError::Content(e.to_string()))?;
+                let share = 0.8 / kinds.len().max(1) as f64;
+                for (i, track) in view.wings.iter().enumerate() {
+                    let done = 0.05 + share * (k as f64 + i as f64 / view.wings.len() as f64);
+                    step(done, &format!("{} surfaces of {}", kind.as_str(), track.name))?;
+                    let one = view
+                        .only_wing(&track.name)
+                        .ok_or_else(|| ExportError::Content("a wing vanished".into()))?;
+                    wing_files(&mut zip, &one, kind, &options.formats, &mut notes)?;
+                }
+                if options.formats.contains(&MeshFormat::Glb) {
+                    match rexport::glb(&view, &GlbOptions::default()) {
+                        Ok(bytes) => zip.add(&format!("wings-{}.glb", kind.as_str()), &bytes)?,
+                        Err(e) => notes.push(format!(
+                            "No wings-{}.glb: {e} (no frame has this surface).",
+                            kind.as_str()
+                        )),
+                    }
+                }
+            }
+            if options.figures {
+                step(0.85, "figures")?;
+                figure_files(&mut zip, rec, wings, &mut notes)?;
+            }
+        }
+    }
+    step(0.95, "accuracy")?;
+    match &input.accuracy {
+        Ok(Some(a)) => {
+            zip.add("accuracy/accuracy.csv", a.csv.as_bytes())?;
+            zip.add("accuracy/accuracy.json", &a.json)?;
+        }
+        Ok(None) => notes.push("No accuracy files: the trial has no expert masks.".into()),
+        Err(reason) => notes.push(format!("No accuracy files: {reason}.")),
+    }
+    let readme = readme(input, options, &notes, &zip.entries);
+    zip.add("README.txt", readme.as_bytes())?;
+    step(1.0, "done")?;
+    let Archive { w, entries } = zip;
+    Ok((w.finish()?, entries))
+}
+
+struct Archive<W: Write + Seek> {
+    w: zip::ZipWriter<W>,
+    entries: Vec<Entry>,
+}
+
+impl<W: Write + Seek> Archive<W> {
+    fn add(&mut self, name: &str, bytes: &[u8]) -> Result<(), ExportError> {
+        let opts = SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .last_modified_time(zip::DateTime::default())
+            .unix_permissions(0o644)
+            .large_file(bytes.len() as u64 >= u32::MAX as u64);
+        self.w.start_file(name, opts)?;
+        self.w.write_all(bytes)?;
+        self.entries.push(Entry {
+            name: name.to_owned(),
+            size_bytes: bytes.len() as u64,
+        });
+        Ok(())
+    }
+}
+
+/// One wing's control points and per-frame meshes of one surface kind.
+fn wing_files<W: Write + Seek>(
+    zip: &mut Archive<W>,
+    one: &rexport::Reconstruction,
+    kind: SurfaceKind,
+    formats: &[MeshFormat],
+    notes: &mut Vec<String>,
+) -> Result<(), ExportError> {
+    let track = &one.wings[0];
+    let w = figures::file_part(&track.name);
+    let s = kind.as_str();
+    let content = |e: rexport::ExportError| ExportError::Content(e.to_string());
+    let frames = one.fitted_frames();
+    if frames.is_empty() {
+        notes.push(format!("Wing {}: no frame has a {s} surface.", track.name));
+        return Ok(());
+    }
+    let csv = rexport::control_points_csv(one).map_err(content)?;
+    zip.add(&format!("wings/{w}/control-{s}.csv"), csv.as_bytes())?;
+    for &format in formats {
+        let ext = format.ext();
+        let write: fn(&rexport::Reconstruction, usize) -> Result<String, rexport::ExportError> =
+            match format {
+                MeshFormat::Obj => rexport::obj_frame,
+                MeshFormat::Ply => rexport::ply_frame,
+                MeshFormat::Vtk => rexport::vtk_frame,
+                MeshFormat::Glb => continue,
+            };
+        for &i in &frames {
+            let text = write(one, i).map_err(content)?;
+            let name = rexport::frame_file_name(&w, one.first_frame + i, ext);
+            zip.add(&format!("wings/{w}/{s}/{name}"), text.as_bytes())?;
+        }
+        if format != MeshFormat::Obj {
+            let series = rexport::series_json(one, &w, ext, &frames).map_err(content)?;
+            zip.add(&format!("wings/{w}/{s}/{w}.{ext}.series"), series.as_bytes())?;
+        }
+    }
+    Ok(())
+}
+
+/// Figs 6–9 (SVG) of every wing with a stroke analysis.
+fn figure_files<W: Write + Seek>(
+    zip: &mut Archive<W>,
+    rec: &Reconstruction,
+    wings: &[WingInput],
+    notes: &mut Vec<String>,
+) -> Result<(), ExportError> {
+    let made = figures::from_reconstruction(rec, wings)
+        .map_err(|e| ExportError::Content(format!("figures: {e}")))?;
+    for (wing, reason) in &made.skipped {
+        notes.push(format!("Wing {wing}: no figures ({reason})."));
+    }
+    let draw = |e: figures::FigureError| ExportError::Content(format!("figures: {e}"));
+    for f in &made.wings {
+        let w = figures::file_part(&f.wing);
+        let svgs = [
+            ("fig6", figures::fig6::svg(&f.camber_lines).map_err(draw)?),
+            ("fig7", figures::fig7::svg(&f.camber_ratio).map_err(draw)?),
+            ("fig8", figures::fig8::svg(&f.twist).map_err(draw)?),
+            ("fig9", figures::fig9::svg(&f.distance).map_err(draw)?),
+        ];
+        for (name, svg) in svgs {
+            zip.add(&format!("wings/{w}/{name}.svg"), svg.as_bytes())?;
+        }
+    }
+    Ok(())
+}
+
+/// The README (module docs).
+fn readme(
+    input: &ExportInput,
+    options: &ExportOptions,
+    notes: &[String],
+    entries: &[Entry],
+) -> String {
+    use std::fmt::Write as _;
+    let rec = input.rec;
+    let mut o = String::new();
+    let title = format!("Nodus export of {}", input.title);
+    let _ = writeln!(o, "{title}\n{}\n", "=".repeat(title.chars().count()));
+    let _ = writeln!(
+        o,
+        "Made by Nodus {} from a reconstruction of schema {}.\n",
+        env!("CARGO_PKG_VERSION"),
+        rec.schema
+    );
+    if input.stale_reasons.is_empty() {
+        let _ = writeln!(
+            o,
+            "Status: current (every input was at the version used when this was exported).\n"
+        );
+    } else {
+        let _ = writeln!(
+            o,
+            "Status: STALE. The inputs changed after this reconstruction was made, so these \
+             files describe the inputs listed below, not the current ones:"
+        );
+        for r in &input.stale_reasons {
+            let _ = writeln!(o, "  - {r}");
+        }
+        let _ = writeln!(o, "Reconstruct again for results of the current inputs.\n");
+    }
+    let _ = writeln!(o, "Inputs");
+    for (what, which) in &input.provenance {
+        let _ = writeln!(o, "  {what}: {which}");
+    }
+    let _ = writeln!(
+        o,
+        "  frames: {} (trial frames {}–{}), {} points, interpolated fraction {:.4}",
+        rec.frames,
+        rec.first_frame,
+        rec.first_frame + rec.frames.saturating_sub(1),
+        rec.points.len(),
+        rec.interpolated_fraction
+    );
+    let kinds: Vec<&str> = options.surfaces.iter().map(|s| s.as_str()).collect();
+    let formats: Vec<&str> = options.formats.iter().map(|f| f.ext()).collect();
+    let _ = writeln!(
+        o,
+        "  export options: surfaces [{}], mesh formats [{}], figures {}\n",
+        kinds.join(", "),
+        formats.join(", "),
+        if options.figures { "yes" } else { "no" }
+    );
+    o.push_str(FILES_TEXT);
+    let _ = writeln!(
+        o,
+        "  Frame rate of the .series times and the glTF animation: {} Hz.\n",
+        input.frame_rate_hz
+    );
+    if !notes.is_empty() {
+        let _ = writeln!(o, "Not included");
+        for n in notes {
+            let _ = writeln!(o, "  - {n}");
+        }
+        o.push('\n');
+    }
+    let _ = writeln!(o, "File list (bytes, uncompressed)");
+    for e in entries {
+        let _ = writeln!(o, "  {:>12}  {}", e.size_bytes, e.name);
+    }
+    let _ = writeln!(o, "  {:>12}  README.txt", "(this file)");
+    o
+}
+
+/// What each file is, for the README.
+const FILES_TEXT: &str = "\
+Units and conventions
+  Lengths in millimetres in the calibration's world frame (glTF: metres, +Y up); angles in
+  degrees; image coordinates in pixels; frame numbers are the trial's, 1-based (row 1 of a
+  DLTdv points file is frame 1). Empty CSV cells are missing values.
+
+Files
+  reconstruction.json  The whole result (triangulated markers with provenance and residuals,
+                       per wing and frame the fit, rigid baselines, plane and metrics, stroke).
+  metrics.csv          Twist and camber per wing, frame, direction and cut (METHOD.md):
+                       twist_deg, camber_ratio, camber_position (fraction of the cut),
+                       length_mm, camber_mm.
+  stroke.csv           Per wing and analysed frame: wing-beat, t/T, half-stroke, flapping
+                       angle flap_deg.
+  planes.csv           The least-squares plane of each wing and measured frame: centroid
+                       (mm), dorsal normal, in-plane axes, eigenvalues (mm^2), flatness,
+                       area (mm^2).
+  markers.csv          Every point and frame: triangulated x, y, z (mm), provenance
+                       (observed = triangulated from clicks, interpolated = gap-filled by the
+                       spline, missing), DLTdv residual (px, observed only), cameras that
+                       clicked it, and with 3 or more cameras the 0-based camera whose removal
+                       lowers the residual most.
+  wings/<wing>/control-<surfaces>.csv
+                       Control points (mm) per frame with that surface: wing, frame, vertex
+                       (template order), x_mm, y_mm, z_mm.
+  wings/<wing>/<surfaces>/<wing>_NNNNNN.obj|.ply|.vtk
+                       The limit surface of trial frame NNNNNN tessellated at the run's level
+                       (the surface the metrics were measured on): positions (mm), unit limit
+                       normals, quads. Frames without that surface have no file.
+  wings/<wing>/<surfaces>/<wing>.vtk.series, <wing>.ply.series
+                       ParaView file-series indices (JSON: file name and time in s per frame):
+                       open one in ParaView to play the wing through time. In Blender, import
+                       the glTF below, or the numbered OBJ files as a sequence.
+  wings/<wing>/fig6.svg ... fig9.svg
+                       The paper's figures: camber lines per cut (Fig 6), camber ratio
+                       (Fig 7) and twist (Fig 8) through the stroke, distance to the plane
+                       (Fig 9).
+  wings-<surfaces>.glb Every wing over the whole trial as binary glTF 2.0: one mesh per wing,
+                       one morph target per frame, an animation at the trial's frame rate.
+  accuracy/accuracy.csv, accuracy/accuracy.json
+                       The surfaces against the trial's expert masks: per view TP, FP, FN (px)
+                       and a_t = TP/(TP+FP+FN); the JSON adds Table 2 per wing and method.
+  <surfaces> is deformable (the per-frame fit), paper or best-fit (the rigid baselines).
+";
