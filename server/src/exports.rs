@@ -259,7 +259,10 @@ pub fn write_zip<W: Write + Seek>(
                 let share = 0.8 / kinds.len().max(1) as f64;
                 for (i, track) in view.wings.iter().enumerate() {
                     let done = 0.05 + share * (k as f64 + i as f64 / view.wings.len() as f64);
-                    step(done, &format!("{} surfaces of {}", kind.as_str(), track.name))?;
+                    step(
+                        done,
+                        &format!("{} surfaces of {}", kind.as_str(), track.name),
+                    )?;
                     let one = view
                         .only_wing(&track.name)
                         .ok_or_else(|| ExportError::Content("a wing vanished".into()))?;
@@ -354,7 +357,10 @@ fn wing_files<W: Write + Seek>(
         }
         if format != MeshFormat::Obj {
             let series = rexport::series_json(one, &w, ext, &frames).map_err(content)?;
-            zip.add(&format!("wings/{w}/{s}/{w}.{ext}.series"), series.as_bytes())?;
+            zip.add(
+                &format!("wings/{w}/{s}/{w}.{ext}.series"),
+                series.as_bytes(),
+            )?;
         }
     }
     Ok(())

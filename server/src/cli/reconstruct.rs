@@ -217,8 +217,14 @@ fn zip_archive(
 ) -> anyhow::Result<Vec<u8>> {
     use crate::exports::{ExportInput, ExportOptions, write_zip};
     let mut provenance = vec![
-        ("DLT coefficients".to_owned(), args.coefs.display().to_string()),
-        ("clicks (xypts)".to_owned(), args.xypts.display().to_string()),
+        (
+            "DLT coefficients".to_owned(),
+            args.coefs.display().to_string(),
+        ),
+        (
+            "clicks (xypts)".to_owned(),
+            args.xypts.display().to_string(),
+        ),
     ];
     if let Some(p) = &args.profiles {
         provenance.push(("camera profiles".to_owned(), p.display().to_string()));

@@ -35,7 +35,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(reconstructions_get))
         .routes(routes!(reconstructions_metrics))
         .routes(routes!(reconstructions_json))
-        .routes(routes!(aggregates_create))
+        .routes(routes!(aggregates_create, aggregates_list))
         .routes(routes!(aggregates_get))
         .routes(routes!(aggregates_metrics))
         .routes(routes!(aggregates_markers))
@@ -120,7 +120,8 @@ impl TryFrom<store::jobs::Job> for JobDto {
         };
         let result_url = id_of("reconstruction_id")
             .map(|id| format!("/api/v1/reconstructions/{id}"))
-            .or_else(|| id_of("aggregate_id").map(|id| format!("/api/v1/aggregates/{id}")));
+            .or_else(|| id_of("aggregate_id").map(|id| format!("/api/v1/aggregates/{id}")))
+            .or_else(|| id_of("export_id").map(|id| format!("/api/v1/exports/{id}")));
         Ok(JobDto {
             id: j.job_id,
             kind: j.kind,
@@ -287,7 +288,7 @@ async fn reconstructions_create(
 }
 
 /// `202 Accepted` with the job and its `Location`.
-fn accepted(job: JobDto) -> ApiResult<Response> {
+pub(super) fn accepted(job: JobDto) -> ApiResult<Response> {
     let location = format!("/api/v1/jobs/{}", job.id);
     let mut res = (StatusCode::ACCEPTED, Json(job)).into_response();
     let v = HeaderValue::from_str(&location).map_err(anyhow::Error::from)?;
@@ -646,6 +647,12 @@ pub struct AggregateDto {
     pub click_spread: bool,
     /// Rows of the metrics statistics (`metrics.csv`).
     pub metric_rows: usize,
+    /// Whether the pooled reconstructions are no longer the trial's current ones: a member
+    /// is stale (an input changed since it was made), was superseded by a newer
+    /// reconstruction of its digitization, or was deleted. Pool again for current results.
+    pub stale: bool,
+    /// Why, when stale.
+    pub stale_reasons: Vec<String>,
     pub result_sha256: String,
     pub created_at: String,
 }
@@ -739,9 +746,21 @@ async fn aggregates_get(
     AppPath(aggregate_id): AppPath<i64>,
 ) -> ApiResult<Json<AggregateDto>> {
     let row = aggregate_row(&state, aggregate_id).await?;
+    Ok(Json(aggregate_dto(&state, row).await?))
+}
+
+async fn aggregate_dto(
+    state: &AppState,
+    row: store::aggregates::Aggregate,
+) -> ApiResult<AggregateDto> {
+    let aggregate_id = row.aggregate_id;
     let members = store::aggregates::members(state.db.read(), aggregate_id).await?;
-    let agg = aggregate_result(&state, &row).await?;
-    Ok(Json(AggregateDto {
+    let stale_reasons = {
+        let mut conn = state.db.read().acquire().await?;
+        crate::jobs::aggregate::stale_reasons(&mut conn, &row).await?
+    };
+    let agg = aggregate_result(state, &row).await?;
+    Ok(AggregateDto {
         id: row.aggregate_id,
         trial_id: row.trial_id,
         job_id: row.job_id,
@@ -750,9 +769,42 @@ async fn aggregates_get(
         operator_scores: serde_json::to_value(&agg.operator_scores).map_err(anyhow::Error::from)?,
         click_spread: !agg.clicks.is_empty(),
         metric_rows: agg.metrics.len(),
+        stale: !stale_reasons.is_empty(),
+        stale_reasons,
         result_sha256: row.result_sha256,
         created_at: timestamp(row.created_at),
-    }))
+    })
+}
+
+/// Lists a trial's aggregates, oldest first, each saying whether it is stale.
+#[utoipa::path(get, path = "/trials/{trial_id}/aggregates", tag = "jobs",
+    params(("trial_id" = i64, Path, description = "The trial's id"), PageQuery),
+    responses(
+        (status = 200, description = "A page of aggregates", body = Paginated<AggregateDto>),
+        (status = 404, description = "No such trial", body = super::error::Problem),
+    ))]
+async fn aggregates_list(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(trial_id): AppPath<i64>,
+    AppQuery(page): AppQuery<PageQuery>,
+    OriginalUri(uri): OriginalUri,
+) -> ApiResult<Json<Paginated<AggregateDto>>> {
+    if store::trials::get(state.db.read(), trial_id)
+        .await?
+        .is_none()
+    {
+        return Err(ApiError::not_found("trial", trial_id));
+    }
+    let (rows, count) = {
+        let mut conn = state.db.read().acquire().await?;
+        store::aggregates::list_in(&mut conn, trial_id, page.window()?).await?
+    };
+    let mut results = Vec::with_capacity(rows.len());
+    for r in rows {
+        results.push(aggregate_dto(&state, r).await?);
+    }
+    Ok(Json(Paginated::new(results, count, &page, &uri)?))
 }
 
 /// The pooled metrics: one row per wing, frame, direction, cut and metric with n, mean,

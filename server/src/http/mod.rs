@@ -17,6 +17,7 @@ pub mod cameras;
 pub mod digitizations;
 pub mod dto;
 pub mod error;
+pub mod exports;
 pub mod extract;
 pub mod frames;
 pub mod health;

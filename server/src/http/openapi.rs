@@ -12,8 +12,8 @@ use utoipa_axum::router::OpenApiRouter;
 
 use super::error::{PROBLEM_JSON, Problem};
 use super::{
-    AppState, bundles, calibrations, cameras, digitizations, frames, health, jobs, results,
-    session, studies, templates, tokens, trials, users,
+    AppState, bundles, calibrations, cameras, digitizations, exports, frames, health, jobs,
+    results, session, studies, templates, tokens, trials, users,
 };
 
 #[derive(OpenApi)]
@@ -59,6 +59,7 @@ pub fn api_router() -> (axum::Router<AppState>, Spec) {
         .merge(templates::router())
         .merge(jobs::router())
         .merge(results::router())
+        .merge(exports::router())
         .merge(frames::router());
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .merge(health::router())

@@ -206,7 +206,7 @@ async fn wings_glb(
 
 /// Serves the derived blob of `recipe` for a reconstruction, making it first with `make`
 /// (on a blocking thread, from the stored result and the templates it was made with).
-async fn derived<F>(
+pub(super) async fn derived<F>(
     state: &AppState,
     reconstruction_id: i64,
     recipe: &str,
@@ -253,15 +253,23 @@ where
 
 /// The wing templates a reconstruction was made with, as pipeline inputs; 409 if one has
 /// changed (or gone) since, because its surfaces could then not be reproduced.
-async fn templates_used(
+pub(super) async fn templates_used(
     state: &AppState,
+    r: &store::reconstructions::Reconstruction,
+) -> ApiResult<Vec<WingInput>> {
+    templates_of(&state.db, r).await
+}
+
+/// [`templates_used`] from the database alone (for jobs).
+pub(crate) async fn templates_of(
+    db: &store::Db,
     r: &store::reconstructions::Reconstruction,
 ) -> ApiResult<Vec<WingInput>> {
     let refs: Vec<TemplateRef> =
         serde_json::from_str(&r.templates_json).map_err(anyhow::Error::from)?;
     let mut wings = Vec::with_capacity(refs.len());
     for t in refs {
-        let row = store::templates::get(state.db.read(), t.id).await?;
+        let row = store::templates::get(db.read(), t.id).await?;
         let row = match row {
             Some(row) if row.version == t.version => row,
             Some(row) => {
@@ -387,6 +395,11 @@ async fn accuracy_csv(
     AppPath(reconstruction_id): AppPath<i64>,
 ) -> ApiResult<Response> {
     let a = score_all(&state, reconstruction_id).await?;
+    Ok(([(header::CONTENT_TYPE, "text/csv")], accuracy_csv_text(&a)).into_response())
+}
+
+/// The per-view scores as CSV (`accuracy.csv`).
+pub(crate) fn accuracy_csv_text(a: &AccuracyDto) -> String {
     let mut out = String::from(
         "wing,camera_id,frame,method,true_positive_px,false_positive_px,false_negative_px,accuracy,area_ratio,edge_on\n",
     );
@@ -405,7 +418,7 @@ async fn accuracy_csv(
             v.edge_on
         ));
     }
-    Ok(([(header::CONTENT_TYPE, "text/csv")], out).into_response())
+    out
 }
 
 /// A Fig 4-style classification image of one view: true positives light grey, false
@@ -423,7 +436,7 @@ async fn classification_png(
     AppPath(reconstruction_id): AppPath<i64>,
     AppQuery(q): AppQuery<ClassificationQuery>,
 ) -> ApiResult<Response> {
-    let inputs = accuracy_inputs(&state, reconstruction_id).await?;
+    let inputs = accuracy_inputs(&state.db, &state.blobs, reconstruction_id).await?;
     let png = tokio::task::spawn_blocking(move || -> ApiResult<Vec<u8>> {
         let k = inputs
             .cameras
@@ -552,10 +565,16 @@ fn rigid(r: &RigidOutcome) -> Option<Vec<[f64; 3]>> {
     }
 }
 
-async fn accuracy_inputs(state: &AppState, reconstruction_id: i64) -> ApiResult<AccuracyInputs> {
-    let r = super::jobs::get_row(state, reconstruction_id).await?;
-    let wings = templates_used(state, &r).await?;
-    let cal = super::calibrations::load_from(&state.db, r.calibration_id).await?;
+async fn accuracy_inputs(
+    db: &store::Db,
+    blobs: &crate::blobs::Blobs,
+    reconstruction_id: i64,
+) -> ApiResult<AccuracyInputs> {
+    let r = store::reconstructions::get(db.read(), reconstruction_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("reconstruction", reconstruction_id))?;
+    let wings = templates_of(db, &r).await?;
+    let cal = super::calibrations::load_from(db, r.calibration_id).await?;
     if cal.has_profiles() {
         return Err(ApiError::Conflict(
             "accuracy scoring projects through the DLT alone; calibrations with lens profiles \
@@ -566,10 +585,10 @@ async fn accuracy_inputs(state: &AppState, reconstruction_id: i64) -> ApiResult<
     let cameras: Vec<i64> = cal.cams.iter().map(|c| c.camera_id).collect();
     let dlts = (0..cameras.len()).map(|k| cal.dlt_upper_left0(k)).collect();
     let (rows, _) = {
-        let mut conn = state.db.read().acquire().await?;
+        let mut conn = db.read().acquire().await?;
         store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?
     };
-    let (blobs, result) = (state.blobs.clone(), r.result_sha256.clone());
+    let (blobs, result) = (blobs.clone(), r.result_sha256.clone());
     let cams = cameras.clone();
     tokio::task::spawn_blocking(move || -> ApiResult<AccuracyInputs> {
         let bytes = blobs.get(&result).map_err(anyhow::Error::from)?;
@@ -603,7 +622,16 @@ async fn accuracy_inputs(state: &AppState, reconstruction_id: i64) -> ApiResult<
 }
 
 async fn score_all(state: &AppState, reconstruction_id: i64) -> ApiResult<AccuracyDto> {
-    let inputs = accuracy_inputs(state, reconstruction_id).await?;
+    score(&state.db, &state.blobs, reconstruction_id).await
+}
+
+/// [`score_all`] from the database and blobs alone (for jobs).
+pub(crate) async fn score(
+    db: &store::Db,
+    blobs: &crate::blobs::Blobs,
+    reconstruction_id: i64,
+) -> ApiResult<AccuracyDto> {
+    let inputs = accuracy_inputs(db, blobs, reconstruction_id).await?;
     tokio::task::spawn_blocking(move || -> ApiResult<AccuracyDto> {
         let mut scores: Vec<FrameScore> = Vec::new();
         for w in &inputs.rec.wings {

@@ -197,3 +197,54 @@ pub async fn run(
     tx.commit().await?;
     Ok(())
 }
+
+/// Why an aggregate no longer pools its trial's current reconstructions (empty: it does),
+/// computed on read like a reconstruction's staleness: a member reconstruction was deleted,
+/// is stale itself (an input changed since it was made), or was superseded by a newer
+/// reconstruction of the same digitization.
+pub async fn stale_reasons(
+    conn: &mut SqliteConnection,
+    a: &store::aggregates::Aggregate,
+) -> Result<Vec<String>, sqlx::Error> {
+    let named: Vec<i64> = serde_json::from_str::<serde_json::Value>(&a.inputs_key)
+        .ok()
+        .and_then(|k| serde_json::from_value(k["reconstructions"].clone()).ok())
+        .unwrap_or_default();
+    let members = store::aggregates::members(&mut *conn, a.aggregate_id).await?;
+    let (all, _) =
+        store::reconstructions::list_in(&mut *conn, a.trial_id, store::Window::all()).await?;
+    let mut out = Vec::new();
+    for id in named.iter().filter(|id| !members.contains(id)) {
+        out.push(format!("reconstruction {id} was deleted"));
+    }
+    for id in &members {
+        let Some(r) = all.iter().find(|r| r.reconstruction_id == *id) else {
+            out.push(format!("reconstruction {id} was deleted"));
+            continue;
+        };
+        let Ok(made) = Inputs::of_row(r) else {
+            out.push(format!("reconstruction {id}'s inputs cannot be read"));
+            continue;
+        };
+        let now = Inputs::current(&mut *conn, r.digitization_id, Some(r.calibration_id)).await?;
+        let changes = made.changes(&now);
+        if !changes.is_empty() {
+            out.push(format!(
+                "reconstruction {id} is stale: {}",
+                changes.join("; ")
+            ));
+        }
+        if let Some(newer) = all
+            .iter()
+            .rev()
+            .find(|n| n.digitization_id == r.digitization_id && n.reconstruction_id > *id)
+        {
+            out.push(format!(
+                "reconstruction {id} was superseded by reconstruction {} of the same \
+                 digitization",
+                newer.reconstruction_id
+            ));
+        }
+    }
+    Ok(out)
+}

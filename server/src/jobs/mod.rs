@@ -25,6 +25,7 @@
 //! back to the queue without counting the attempt, and the pool waits for them to do so.
 
 pub mod aggregate;
+pub mod export;
 pub mod reconstruct;
 
 use std::ops::ControlFlow;
@@ -324,6 +325,7 @@ async fn run_one(ctx: &Context, handle: &Handle, owner: &str, job: store::jobs::
     let result = match job.kind.as_str() {
         "reconstruct" => reconstruct::run(ctx, &job, owner, control.clone()).await,
         "aggregate" => aggregate::run(ctx, &job, owner, control.clone()).await,
+        "export" => export::run(ctx, &job, owner, control.clone()).await,
         other => Err(JobError::Invalid(format!("unknown job kind {other:?}"))),
     };
     beat.abort();

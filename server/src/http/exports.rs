@@ -1,0 +1,411 @@
+//! Downloads of a reconstruction: export archives (one zip of everything, made by an `export`
+//! job, [`crate::exports`]) and single mesh files of one wing (OBJ, PLY, VTK of one frame,
+//! the control points as CSV), made on request and cached as derived blobs.
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::http::{HeaderMap, HeaderValue, header};
+use axum::response::Response;
+use nodus_recon::export as rexport;
+use nodus_recon::pipeline;
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
+
+use super::AppState;
+use super::dto::timestamp;
+use super::error::{ApiError, ApiResult};
+use super::extract::{AppPath, AppQuery, Auth, OperatorRole, parse_json};
+use super::jobs::JobDto;
+use super::results::BaselineDto;
+use crate::exports::{Entry, ExportOptions, MeshFormat, SurfaceKind};
+use crate::jobs::JobError;
+use crate::store;
+
+/// The routes of this module.
+pub fn router() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(exports_create))
+        .routes(routes!(exports_get))
+        .routes(routes!(exports_download))
+        .routes(routes!(mesh_get))
+}
+
+/// Which surfaces an export holds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, ToSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum SurfacesChoice {
+    Deformable,
+    Paper,
+    BestFit,
+    /// The deformable fit and both rigid baselines (the default).
+    #[default]
+    All,
+}
+
+/// What an export holds; every field is optional and the default is everything.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ExportRequest {
+    /// `deformable`, `paper`, `best-fit` or `all` (default).
+    pub surfaces: Option<SurfacesChoice>,
+    /// Mesh formats: any of `obj`, `ply`, `vtk` (per frame) and `glb` (animated); default all.
+    /// An empty list leaves meshes out (control points stay).
+    pub formats: Option<Vec<MeshFormat>>,
+    /// Figs 6–9 per wing as SVG (default true).
+    pub figures: Option<bool>,
+}
+
+impl ExportRequest {
+    fn options(self) -> ExportOptions {
+        let all = ExportOptions::default();
+        let surfaces = match self.surfaces.unwrap_or_default() {
+            SurfacesChoice::Deformable => vec![SurfaceKind::Deformable],
+            SurfacesChoice::Paper => vec![SurfaceKind::Paper],
+            SurfacesChoice::BestFit => vec![SurfaceKind::BestFit],
+            SurfacesChoice::All => all.surfaces,
+        };
+        ExportOptions {
+            surfaces,
+            formats: self.formats.unwrap_or(all.formats),
+            figures: self.figures.unwrap_or(all.figures),
+        }
+        .canonical()
+    }
+}
+
+/// The options an export was made with.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ExportOptionsDto {
+    pub surfaces: Vec<SurfaceKind>,
+    pub formats: Vec<MeshFormat>,
+    pub figures: bool,
+}
+
+/// A stored export archive.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ExportDto {
+    pub id: i64,
+    pub reconstruction_id: i64,
+    /// The job that made it.
+    pub job_id: i64,
+    pub options: ExportOptionsDto,
+    /// Whether the reconstruction was stale when exported (its README says so).
+    pub stale: bool,
+    /// Why, when stale.
+    pub stale_reasons: Vec<String>,
+    /// The archive's size and SHA-256 (its download's ETag).
+    pub size_bytes: i64,
+    pub sha256: String,
+    /// The archive's files, in order.
+    pub files: Vec<Entry>,
+    /// Where to download the zip.
+    pub download_url: String,
+    pub created_at: String,
+}
+
+/// Exports a reconstruction as one zip in the background: README (contents, units, input
+/// versions), `reconstruction.json`, the metrics, stroke, planes and markers tables, per wing
+/// the control points and the surfaces of every frame (OBJ, PLY, VTK with ParaView `.series`
+/// indices), an animated glTF per surface kind, Figs 6–9 (SVG) and the accuracy against the
+/// trial's expert masks when it has some. The body is optional (default: everything).
+/// Answers 202 with the job; once it succeeds, its `result_url` is the export. Asking again
+/// with the same options while nothing changed (the reconstruction's staleness, the trial's
+/// masks) returns the earlier job and its stored archive. Stale reconstructions can be
+/// exported: the README says why they are stale.
+#[utoipa::path(post, path = "/reconstructions/{reconstruction_id}/exports", tag = "jobs",
+    params(("reconstruction_id" = i64, Path, description = "The reconstruction's id")),
+    request_body = Option<ExportRequest>,
+    responses(
+        (status = 202, description = "Queued (or the earlier job with the same options and inputs)",
+         body = JobDto,
+         headers(("Location" = String, description = "The job's URL"))),
+        (status = 404, description = "No such reconstruction", body = super::error::Problem),
+        (status = 422, description = "An option is not valid", body = super::error::Problem),
+    ))]
+async fn exports_create(
+    State(state): State<AppState>,
+    auth: Auth<OperatorRole>,
+    AppPath(reconstruction_id): AppPath<i64>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> ApiResult<Response> {
+    let req: ExportRequest = if body.iter().all(u8::is_ascii_whitespace) {
+        ExportRequest::default()
+    } else {
+        let is_json = headers
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.split(';').next())
+            .is_some_and(|m| {
+                let m = m.trim().to_ascii_lowercase();
+                m == "application/json" || m.ends_with("+json")
+            });
+        if !is_json {
+            return Err(ApiError::UnsupportedMediaType(
+                "expected no body, or one with Content-Type: application/json".into(),
+            ));
+        }
+        parse_json(&body)?
+    };
+    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let payload = crate::jobs::export::plan(&state.db, &r, req.options())
+        .await
+        .map_err(|e| match e {
+            JobError::Invalid(m) => ApiError::Internal(anyhow::anyhow!(m)),
+            other => ApiError::Internal(anyhow::anyhow!(other.to_string())),
+        })?;
+    let mut tx = state.db.begin_write().await?;
+    let job_id = match store::jobs::by_key(&mut *tx, "export", &payload.key).await? {
+        Some(existing) => existing.job_id,
+        None => {
+            let json = serde_json::to_string(&payload).map_err(anyhow::Error::from)?;
+            store::jobs::insert(
+                &mut tx,
+                &store::jobs::NewJob {
+                    kind: "export",
+                    payload_json: &json,
+                    trial_id: Some(r.trial_id),
+                    priority: 0,
+                    max_attempts: 3,
+                    idempotency_key: Some(&payload.key),
+                    created_by: Some(auth.user.user_id),
+                },
+            )
+            .await?
+        }
+    };
+    let job = store::jobs::get(&mut *tx, job_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("job", job_id))?;
+    tx.commit().await?;
+    state.jobs.wake();
+    super::jobs::accepted(JobDto::try_from(job)?)
+}
+
+async fn export_row(state: &AppState, export_id: i64) -> ApiResult<store::exports::Export> {
+    store::exports::get(state.db.read(), export_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("export", export_id))
+}
+
+/// One export archive: what it holds, whether its reconstruction was stale, and where to
+/// download it.
+#[utoipa::path(get, path = "/exports/{export_id}", tag = "jobs",
+    params(("export_id" = i64, Path, description = "The export's id")),
+    responses(
+        (status = 200, description = "The export", body = ExportDto),
+        (status = 404, description = "No such export", body = super::error::Problem),
+    ))]
+async fn exports_get(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(export_id): AppPath<i64>,
+) -> ApiResult<Json<ExportDto>> {
+    let e = export_row(&state, export_id).await?;
+    let options: ExportOptions =
+        serde_json::from_str(&e.options_json).map_err(anyhow::Error::from)?;
+    let stale_reasons: Vec<String> =
+        serde_json::from_str(&e.stale_reasons_json).map_err(anyhow::Error::from)?;
+    Ok(Json(ExportDto {
+        id: e.export_id,
+        reconstruction_id: e.reconstruction_id,
+        job_id: e.job_id,
+        options: ExportOptionsDto {
+            surfaces: options.surfaces,
+            formats: options.formats,
+            figures: options.figures,
+        },
+        stale: !stale_reasons.is_empty(),
+        stale_reasons,
+        size_bytes: e.size_bytes,
+        sha256: e.zip_sha256,
+        files: serde_json::from_str(&e.files_json).map_err(anyhow::Error::from)?,
+        download_url: format!("/api/v1/exports/{}/download", e.export_id),
+        created_at: timestamp(e.created_at),
+    }))
+}
+
+/// The export's zip, with a strong ETag (its SHA-256; 304 on `If-None-Match`).
+#[utoipa::path(get, path = "/exports/{export_id}/download", tag = "jobs",
+    params(("export_id" = i64, Path, description = "The export's id"),
+           ("If-None-Match" = Option<String>, Header, description = "An ETag the client has")),
+    responses(
+        (status = 200, description = "The archive", content((Vec<u8> = "application/zip")),
+         headers(("ETag" = String, description = "The archive's SHA-256"),
+                 ("Content-Disposition" = String, description = "attachment; its file name"))),
+        (status = 304, description = "The client's copy is current"),
+        (status = 404, description = "No such export", body = super::error::Problem),
+    ))]
+async fn exports_download(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(export_id): AppPath<i64>,
+    headers: HeaderMap,
+) -> ApiResult<Response> {
+    let e = export_row(&state, export_id).await?;
+    let mut res = super::frames::blob_response(
+        &state,
+        &e.zip_sha256,
+        "application/zip",
+        "no-cache",
+        &headers,
+    )
+    .await?;
+    let name = format!(
+        "attachment; filename=\"nodus-reconstruction-{}-export-{}.zip\"",
+        e.reconstruction_id, e.export_id
+    );
+    res.headers_mut().insert(
+        header::CONTENT_DISPOSITION,
+        HeaderValue::from_str(&name).map_err(anyhow::Error::from)?,
+    );
+    Ok(res)
+}
+
+/// Which frame and surfaces a mesh file holds.
+#[derive(Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+pub struct MeshQuery {
+    /// The trial frame number (1-based, as in the tables). Required for OBJ, PLY and VTK;
+    /// for the control-point CSV it keeps only that frame (default: every frame).
+    pub frame: Option<i64>,
+    /// `deformable` (default), `paper` or `best-fit`.
+    #[param(inline)]
+    pub surfaces: Option<BaselineDto>,
+}
+
+/// One wing's surface in one frame as `{wing}.obj` (model/obj), `{wing}.ply`
+/// (application/x-ply) or `{wing}.vtk` (application/x-vtk, legacy polydata), in mm in the
+/// world frame with unit limit normals; or `{wing}-control.csv`, its control points
+/// (`wing,frame,vertex,x_mm,y_mm,z_mm`). `?surfaces=paper` or `best-fit` gives a rigid
+/// baseline. Strong ETag; 304 on `If-None-Match`.
+#[utoipa::path(get, path = "/reconstructions/{reconstruction_id}/meshes/{file}", tag = "jobs",
+    params(("reconstruction_id" = i64, Path, description = "The reconstruction's id"),
+           ("file" = String, Path, description = "`{wing}.obj`, `{wing}.ply`, `{wing}.vtk` or `{wing}-control.csv`"),
+           ("If-None-Match" = Option<String>, Header, description = "An ETag the client has"),
+           MeshQuery),
+    responses(
+        (status = 200, description = "The file", content(
+            (String = "model/obj"), (String = "application/x-ply"),
+            (String = "application/x-vtk"), (String = "text/csv")),
+         headers(("ETag" = String, description = "The file's SHA-256"))),
+        (status = 304, description = "The client's copy is current"),
+        (status = 404, description = "No such reconstruction, wing or format, or no surface at that frame", body = super::error::Problem),
+        (status = 409, description = "A wing template changed since; reconstruct again", body = super::error::Problem),
+        (status = 422, description = "The frame is missing or out of range", body = super::error::Problem),
+    ))]
+async fn mesh_get(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath((reconstruction_id, file)): AppPath<(i64, String)>,
+    AppQuery(q): AppQuery<MeshQuery>,
+    headers: HeaderMap,
+) -> ApiResult<Response> {
+    let (wing, kind) = if let Some(w) = file.strip_suffix("-control.csv") {
+        (w.to_owned(), None)
+    } else {
+        let (w, ext) = file.rsplit_once('.').unwrap_or((&file, ""));
+        let kind = match ext {
+            "obj" => MeshFormat::Obj,
+            "ply" => MeshFormat::Ply,
+            "vtk" => MeshFormat::Vtk,
+            _ => {
+                return Err(ApiError::NotFound(format!(
+                    "no mesh file {file:?}: the files are {{wing}}.obj, {{wing}}.ply, \
+                     {{wing}}.vtk and {{wing}}-control.csv"
+                )));
+            }
+        };
+        (w.to_owned(), Some(kind))
+    };
+    if kind.is_some() && q.frame.is_none() {
+        return Err(ApiError::invalid(
+            "frame",
+            "a single-frame mesh needs ?frame= (the trial frame number, 1-based)",
+        ));
+    }
+    let media = match kind {
+        Some(MeshFormat::Obj) => "model/obj",
+        Some(MeshFormat::Ply) => "application/x-ply",
+        Some(MeshFormat::Vtk) => "application/x-vtk",
+        _ => "text/csv; charset=utf-8",
+    };
+    let surfaces = match q.surfaces.unwrap_or_default() {
+        BaselineDto::Deformable => pipeline::Surfaces::Deformable,
+        BaselineDto::Paper => pipeline::Surfaces::Paper,
+        BaselineDto::BestFit => pipeline::Surfaces::BestFit,
+    };
+    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let rate = store::trials::get(state.db.read(), r.trial_id)
+        .await?
+        .map(|t| t.frame_rate_hz);
+    let frame = q.frame;
+    let recipe = format!("mesh:{surfaces:?}:{file}:{frame:?}");
+    super::results::derived(
+        &state,
+        reconstruction_id,
+        &recipe,
+        media,
+        &headers,
+        move |rec, wings| {
+            if !rec.wings.iter().any(|w| w.name == wing) {
+                return Err(ApiError::NotFound(format!(
+                    "reconstruction {reconstruction_id} has no wing {wing:?}"
+                )));
+            }
+            let index = match frame {
+                None => None,
+                Some(f) => {
+                    let first = rec.first_frame as i64;
+                    let last = first + rec.frames as i64 - 1;
+                    if f < first || f > last {
+                        return Err(ApiError::invalid(
+                            "frame",
+                            format!(
+                                "frame {f} is outside this reconstruction's frames {first}–{last}"
+                            ),
+                        ));
+                    }
+                    Some((f - first) as usize)
+                }
+            };
+            let rate = rate
+                .or(rec.options.frame_rate_hz)
+                .filter(|r| *r > 0.0)
+                .unwrap_or(1.0);
+            let view = pipeline::export_view_of(rec, wings, rate, surfaces)
+                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
+            let mut one = view
+                .only_wing(&wing)
+                .ok_or_else(|| ApiError::NotFound(format!("no wing {wing:?}")))?;
+            if let Some(i) = index
+                && one.wings[0].frames[i].is_none()
+            {
+                return Err(ApiError::NotFound(format!(
+                    "wing {wing:?} has no {surfaces:?} surface at frame {}",
+                    rec.first_frame + i
+                )));
+            }
+            let internal = |e: rexport::ExportError| ApiError::Internal(anyhow::anyhow!(e));
+            let text = match (kind, index) {
+                (Some(MeshFormat::Obj), Some(i)) => rexport::obj_frame(&one, i),
+                (Some(MeshFormat::Ply), Some(i)) => rexport::ply_frame(&one, i),
+                (Some(MeshFormat::Vtk), Some(i)) => rexport::vtk_frame(&one, i),
+                (_, Some(i)) => {
+                    // Only that frame, keeping its trial number.
+                    let track = &mut one.wings[0];
+                    track.frames = vec![track.frames[i].take()];
+                    one.first_frame += i;
+                    rexport::control_points_csv(&one)
+                }
+                (_, None) => rexport::control_points_csv(&one),
+            }
+            .map_err(internal)?;
+            Ok(text.into_bytes())
+        },
+    )
+    .await
+}

@@ -1,0 +1,278 @@
+//! The `export` job: one reconstruction as a zip archive ([`crate::exports::write_zip`]),
+//! stored as a content-addressed blob with an `export` row.
+//!
+//! An export is named by its reconstruction (immutable), its options and what else the
+//! archive's bytes depend on: the reconstruction's stale reasons (stated in the README), and
+//! the trial's expert masks (scored in the accuracy files). [`plan`] computes that key at
+//! submission, and the job computes it again before it runs: if it changed in between, the
+//! job fails (submit again) rather than store an archive its key misdescribes. The same key
+//! submitted again returns the earlier job, and so the stored export.
+
+use std::io::{Read, Seek, SeekFrom};
+use std::sync::Arc;
+
+use nodus_recon::pipeline::Reconstruction;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::reconstruct::Inputs;
+use super::{Context, Control, JobError};
+use crate::exports::{AccuracyFiles, ExportError, ExportInput, ExportOptions, write_zip};
+use crate::http::error::ApiError;
+use crate::store::{self, Db};
+
+/// The job's payload.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Payload {
+    pub reconstruction_id: i64,
+    pub options: ExportOptions,
+    /// Why the reconstruction was stale at submission (empty: current).
+    pub stale_reasons: Vec<String>,
+    /// The idempotency key (module docs).
+    pub key: String,
+}
+
+/// The payload of exporting reconstruction `r` with `options` now.
+pub async fn plan(
+    db: &Db,
+    r: &store::reconstructions::Reconstruction,
+    options: ExportOptions,
+) -> Result<Payload, JobError> {
+    let options = options.canonical();
+    let made = Inputs::of_row(r)
+        .map_err(|e| JobError::Invalid(format!("reconstruction {}: {e}", r.reconstruction_id)))?;
+    let mut conn = db.read().acquire().await?;
+    let now = Inputs::current(&mut conn, r.digitization_id, Some(r.calibration_id)).await?;
+    let stale_reasons = made.changes(&now);
+    let (masks, _) = store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?;
+    let mut h = Sha256::new();
+    for m in &masks {
+        h.update(format!(
+            "{} {} {} {}\n",
+            m.camera_id, m.wing, m.frame, m.sha256
+        ));
+    }
+    let key = serde_json::json!({
+        "reconstruction": r.reconstruction_id,
+        "options": options,
+        "stale": stale_reasons,
+        "masks": crate::blobs::hex(&h.finalize()),
+    })
+    .to_string();
+    Ok(Payload {
+        reconstruction_id: r.reconstruction_id,
+        options,
+        stale_reasons,
+        key,
+    })
+}
+
+/// Maps a handler-style error of the shared loaders: conflicts are reasons to leave a part
+/// out, the rest are failures worth a retry.
+fn reason_or_transient(e: ApiError) -> Result<String, JobError> {
+    match e {
+        ApiError::Conflict(m) | ApiError::NotFound(m) => Ok(m),
+        other => Err(JobError::Transient(other.to_string())),
+    }
+}
+
+/// Runs an `export` job to its end.
+pub async fn run(
+    ctx: &Context,
+    job: &store::jobs::Job,
+    owner: &str,
+    control: Arc<Control>,
+) -> Result<(), JobError> {
+    let p: Payload = serde_json::from_str(&job.payload_json)
+        .map_err(|e| JobError::Invalid(format!("the job's payload is not valid: {e}")))?;
+    let _ = control.step(0.0, "loading the reconstruction");
+    control.check()?;
+    let id = p.reconstruction_id;
+    let row = store::reconstructions::get(ctx.db.read(), id)
+        .await?
+        .ok_or_else(|| JobError::Invalid(format!("reconstruction {id} is gone")))?;
+    let now = plan(&ctx.db, &row, p.options.clone()).await?;
+    if now.key != p.key {
+        return Err(JobError::Invalid(
+            "the reconstruction's inputs or the trial's masks changed after the export was \
+             submitted; submit it again"
+                .into(),
+        ));
+    }
+    let wings = match crate::http::results::templates_of(&ctx.db, &row).await {
+        Ok(w) => Ok(w),
+        Err(e) => Err(reason_or_transient(e)?),
+    };
+    let _ = control.step(0.02, "scoring against the expert masks");
+    control.check()?;
+    let mask_count = {
+        let mut conn = ctx.db.read().acquire().await?;
+        store::frames::list_masks(
+            &mut conn,
+            row.trial_id,
+            store::Window {
+                limit: 1,
+                offset: 0,
+            },
+        )
+        .await?
+        .1
+    };
+    let accuracy = if mask_count == 0 {
+        Ok(None)
+    } else {
+        match crate::http::results::score(&ctx.db, &ctx.blobs, id).await {
+            Ok(a) => Ok(Some(AccuracyFiles {
+                csv: crate::http::results::accuracy_csv_text(&a),
+                json: serde_json::to_vec(&a).map_err(|e| JobError::Transient(e.to_string()))?,
+            })),
+            Err(e) => Err(reason_or_transient(e)?),
+        }
+    };
+    control.check()?;
+    let provenance = provenance(&ctx.db, &row).await?;
+    let trial = store::trials::get(ctx.db.read(), row.trial_id).await?;
+    let rate = trial.as_ref().map(|t| t.frame_rate_hz);
+
+    let (blobs, c, options) = (ctx.blobs.clone(), control.clone(), p.options.clone());
+    let stale_reasons = p.stale_reasons.clone();
+    let sha_of_result = row.result_sha256.clone();
+    let built = tokio::task::spawn_blocking(move || -> Result<_, JobError> {
+        let json = blobs.get(&sha_of_result)?;
+        let rec: Reconstruction = serde_json::from_slice(&json)
+            .map_err(|e| JobError::Invalid(format!("the stored result does not parse: {e}")))?;
+        let frame_rate_hz = rate
+            .or(rec.options.frame_rate_hz)
+            .filter(|r| *r > 0.0 && r.is_finite())
+            .unwrap_or(1.0);
+        let input = ExportInput {
+            title: format!("reconstruction {id}"),
+            rec: &rec,
+            result_json: &json,
+            wings: wings.as_deref().map_err(Clone::clone),
+            frame_rate_hz,
+            provenance,
+            stale_reasons,
+            accuracy,
+        };
+        let mut tmp = blobs.temp_file()?;
+        let mut progress = |f: f64, m: &str| c.step(0.05 + 0.9 * f, m);
+        let (_, entries) = match write_zip(&input, &options, tmp.as_file_mut(), &mut progress) {
+            Ok(x) => x,
+            Err(ExportError::Cancelled) => {
+                return Err(c.stop_reason().unwrap_or(JobError::Cancelled));
+            }
+            Err(ExportError::Content(m)) => return Err(JobError::Invalid(m)),
+            Err(e) => return Err(JobError::Transient(e.to_string())),
+        };
+        let file = tmp.as_file_mut();
+        let size = file.seek(SeekFrom::End(0))?;
+        file.seek(SeekFrom::Start(0))?;
+        let mut h = Sha256::new();
+        let mut buf = vec![0u8; 1 << 16];
+        loop {
+            let n = file.read(&mut buf)?;
+            if n == 0 {
+                break;
+            }
+            h.update(&buf[..n]);
+        }
+        let sha = crate::blobs::hex(&h.finalize());
+        let fresh = blobs.persist(tmp, &sha)?;
+        Ok((sha, size as i64, fresh, entries))
+    })
+    .await
+    .map_err(|e| JobError::Transient(format!("building the archive panicked: {e}")))??;
+    let (sha, size, fresh, entries) = built;
+    let stored = async {
+        let mut tx = ctx.db.begin_write().await?;
+        store::images::insert_blob(&mut tx, &sha, size, "application/zip").await?;
+        let options_json = serde_json::to_string(&p.options).map_err(sqlx::Error::decode)?;
+        let stale_json = serde_json::to_string(&p.stale_reasons).map_err(sqlx::Error::decode)?;
+        let files_json = serde_json::to_string(&entries).map_err(sqlx::Error::decode)?;
+        let export_id = store::exports::insert(
+            &mut tx,
+            &store::exports::NewExport {
+                reconstruction_id: id,
+                options_json: &options_json,
+                inputs_key: &p.key,
+                stale_reasons_json: &stale_json,
+                job_id: job.job_id,
+                zip_sha256: &sha,
+                size_bytes: size,
+                files_json: &files_json,
+            },
+        )
+        .await?;
+        let result = serde_json::json!({ "export_id": export_id, "size_bytes": size }).to_string();
+        if !store::jobs::succeed(&mut tx, job.job_id, owner, &result).await? {
+            return Ok(false);
+        }
+        tx.commit().await?;
+        Ok::<_, sqlx::Error>(true)
+    }
+    .await;
+    match stored {
+        Ok(true) => Ok(()),
+        Ok(false) => {
+            if fresh {
+                let _ = ctx.blobs.remove(&sha);
+            }
+            Err(JobError::LeaseLost)
+        }
+        Err(e) => {
+            if fresh {
+                let _ = ctx.blobs.remove(&sha);
+            }
+            Err(e.into())
+        }
+    }
+}
+
+/// The README's input lines of a stored reconstruction.
+async fn provenance(
+    db: &Db,
+    r: &store::reconstructions::Reconstruction,
+) -> Result<Vec<(String, String)>, JobError> {
+    let made = Inputs::of_row(r).map_err(|e| JobError::Invalid(e.to_string()))?;
+    let trial = store::trials::get(db.read(), r.trial_id).await?;
+    let operator = store::users::get(db.read(), r.operator_id).await?;
+    let mut out = vec![
+        (
+            "reconstruction".to_owned(),
+            format!("{} (job {})", r.reconstruction_id, r.job_id),
+        ),
+        (
+            "trial".to_owned(),
+            match trial {
+                Some(t) => format!("{} ({:?}, {} Hz)", t.trial_id, t.name, t.frame_rate_hz),
+                None => r.trial_id.to_string(),
+            },
+        ),
+        (
+            "digitization".to_owned(),
+            format!(
+                "{} version {} (operator {})",
+                made.digitization_id,
+                made.digitization_version,
+                operator.map_or_else(|| format!("user {}", r.operator_id), |u| u.username)
+            ),
+        ),
+        (
+            "calibration".to_owned(),
+            format!(
+                "{} version {}",
+                made.calibration_id, made.calibration_version
+            ),
+        ),
+    ];
+    for t in &made.templates {
+        out.push((
+            format!("wing template {}", t.name),
+            format!("id {} version {}", t.id, t.version),
+        ));
+    }
+    out.push(("pipeline options".to_owned(), made.options.to_string()));
+    out.push(("result SHA-256".to_owned(), r.result_sha256.clone()));
+    Ok(out)
+}
