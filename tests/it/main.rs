@@ -8,6 +8,7 @@ mod calibration;
 mod cli;
 mod crud;
 mod digitizing;
+mod exports;
 mod frames;
 mod health;
 mod jobs;
