@@ -516,3 +516,150 @@ Files
                        and a_t = TP/(TP+FP+FN); the JSON adds Table 2 per wing and method.
   <surfaces> is deformable (the per-frame fit), paper or best-fit (the rigid baselines).
 ";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reconstruction of 3 frames and one point, no wings (built from its JSON form).
+    fn tiny() -> (Reconstruction, Vec<u8>) {
+        let json = serde_json::json!({
+            "schema": "nodus-reconstruction/1", "options": {}, "first_frame": 1, "frames": 3,
+            "interpolated_fraction": 0.0, "wings": [],
+            "points": [{"name": "pt1", "samples": (0..3).map(|i| serde_json::json!({
+                "xyz_mm": [i as f64, 0.0, 1.0], "provenance": "observed", "residual_px": 0.5,
+                "cameras": 2, "outlier_camera": null})).collect::<Vec<_>>()}],
+        });
+        let bytes = serde_json::to_vec(&json).unwrap();
+        (serde_json::from_slice(&bytes).unwrap(), bytes)
+    }
+
+    fn input<'a>(rec: &'a Reconstruction, json: &'a [u8], stale: Vec<String>) -> ExportInput<'a> {
+        ExportInput {
+            title: "test".into(),
+            rec,
+            result_json: json,
+            wings: Err("wing template 7 changed".into()),
+            frame_rate_hz: 500.0,
+            provenance: vec![("digitization".into(), "3 version 2".into())],
+            stale_reasons: stale,
+            accuracy: Ok(None),
+        }
+    }
+
+    fn build(input: &ExportInput) -> (Vec<u8>, Vec<Entry>) {
+        let (c, e) = write_zip(
+            input,
+            &ExportOptions::default(),
+            std::io::Cursor::new(Vec::new()),
+            &mut |_, _| ControlFlow::Continue(()),
+        )
+        .unwrap();
+        (c.into_inner(), e)
+    }
+
+    /// Equal inputs give equal bytes (fixed times and order); the entries are the zip's
+    /// files; without templates the README says why meshes are missing; a stale
+    /// reconstruction's README gives the reasons.
+    #[test]
+    fn archives_are_deterministic_and_say_what_is_missing_and_stale() {
+        let (rec, json) = tiny();
+        let (a, entries) = build(&input(&rec, &json, Vec::new()));
+        let (b, _) = build(&input(&rec, &json, Vec::new()));
+        assert_eq!(a, b, "byte-identical archives");
+        let mut zip = zip::ZipArchive::new(std::io::Cursor::new(a)).unwrap();
+        let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
+        let listed: Vec<&str> = entries.iter().map(|e| e.name.as_str()).collect();
+        let mut sorted = names.clone();
+        sorted.sort();
+        let mut listed_sorted = listed.clone();
+        listed_sorted.sort();
+        assert_eq!(sorted, listed_sorted);
+        for want in [
+            "README.txt",
+            "reconstruction.json",
+            "markers.csv",
+            "metrics.csv",
+        ] {
+            assert!(names.iter().any(|n| n == want), "{want} in {names:?}");
+        }
+        let mut read = |name: &str| {
+            let mut s = String::new();
+            std::io::Read::read_to_string(&mut zip.by_name(name).unwrap(), &mut s).unwrap();
+            s
+        };
+        assert_eq!(read("reconstruction.json").as_bytes(), json.as_slice());
+        assert_eq!(
+            read("markers.csv").lines().count(),
+            1 + 3,
+            "header + 1 point × 3 frames"
+        );
+        let readme = read("README.txt");
+        assert!(readme.contains("Status: current"), "{readme}");
+        assert!(readme.contains("wing template 7 changed"), "{readme}");
+        assert!(readme.contains("digitization: 3 version 2"), "{readme}");
+        assert!(readme.contains(env!("CARGO_PKG_VERSION")));
+
+        let stale = vec!["digitization 3 is at version 4, was 2".to_string()];
+        let (c, _) = build(&input(&rec, &json, stale));
+        let mut zip = zip::ZipArchive::new(std::io::Cursor::new(c)).unwrap();
+        let mut readme = String::new();
+        std::io::Read::read_to_string(&mut zip.by_name("README.txt").unwrap(), &mut readme)
+            .unwrap();
+        assert!(readme.contains("Status: STALE"), "{readme}");
+        assert!(readme.contains("  - digitization 3 is at version 4, was 2"));
+    }
+
+    /// Progress rises to 1, and a Break stops the archive with `Cancelled`.
+    #[test]
+    fn progress_reports_and_cancels() {
+        let (rec, json) = tiny();
+        let inp = input(&rec, &json, Vec::new());
+        let mut seen = Vec::new();
+        let r = write_zip(
+            &inp,
+            &ExportOptions::default(),
+            std::io::Cursor::new(Vec::new()),
+            &mut |f, _| {
+                seen.push(f);
+                ControlFlow::Continue(())
+            },
+        );
+        assert!(r.is_ok());
+        assert!(seen.windows(2).all(|w| w[0] <= w[1]), "{seen:?}");
+        assert_eq!(seen.last(), Some(&1.0));
+        let r = write_zip(
+            &inp,
+            &ExportOptions::default(),
+            std::io::Cursor::new(Vec::new()),
+            &mut |f, _| {
+                if f > 0.5 {
+                    ControlFlow::Break(())
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
+        );
+        assert!(matches!(r, Err(ExportError::Cancelled)));
+    }
+
+    #[test]
+    fn options_are_canonical() {
+        let o = ExportOptions {
+            surfaces: vec![
+                SurfaceKind::BestFit,
+                SurfaceKind::Deformable,
+                SurfaceKind::BestFit,
+            ],
+            formats: vec![MeshFormat::Glb, MeshFormat::Obj],
+            figures: false,
+        }
+        .canonical();
+        assert_eq!(o.surfaces, [SurfaceKind::Deformable, SurfaceKind::BestFit]);
+        assert_eq!(o.formats, [MeshFormat::Obj, MeshFormat::Glb]);
+        assert_eq!(
+            serde_json::to_value(&o).unwrap(),
+            serde_json::json!({"surfaces": ["deformable", "best-fit"], "formats": ["obj", "glb"], "figures": false})
+        );
+    }
+}

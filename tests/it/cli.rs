@@ -116,8 +116,10 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
         .map(|w| bundle.join(format!("templates/{w}.json")))
         .collect();
     let reconstruct = |templates: &[std::path::PathBuf], out: &std::path::Path| {
+        let zip = out.with_extension("zip");
         let mut args: Vec<&std::ffi::OsStr> = vec![
-            "reconstruct".as_ref(),
+            "--zip".as_ref(),
+            zip.as_os_str(),
             "--coefs".as_ref(),
             coefs.as_os_str(),
             "--xypts".as_ref(),
@@ -131,6 +133,7 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
             args.push("--template".as_ref());
             args.push(t.as_os_str());
         }
+        args.insert(0, "reconstruct".as_ref());
         run(&args)
     };
     let r = reconstruct(&templates, &out);
@@ -182,6 +185,34 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     );
     let obj = std::fs::read_to_string(out.join("meshes/frame000002.obj")).unwrap();
     assert!(obj.contains("forewing-left"));
+    // --zip: the server's export archive, with the same tables and JSON as the directory.
+    let mut zip =
+        zip::ZipArchive::new(std::fs::File::open(out.with_extension("zip")).unwrap()).unwrap();
+    let mut entry = |name: &str| {
+        let mut s = String::new();
+        std::io::Read::read_to_string(&mut zip.by_name(name).unwrap(), &mut s).unwrap();
+        s
+    };
+    assert_eq!(entry("metrics.csv"), metrics);
+    assert_eq!(
+        entry("reconstruction.json"),
+        std::fs::read_to_string(out.join("reconstruction.json")).unwrap()
+    );
+    assert!(entry("README.txt").contains("clicks (xypts): "));
+    assert!(entry("markers.csv").starts_with("point,frame,x_mm"));
+    let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
+    for w in wings {
+        for kind in ["deformable", "paper", "best-fit"] {
+            assert!(
+                names.iter().any(
+                    |n| n.starts_with(&format!("wings/{w}/{kind}/{w}_")) && n.ends_with(".ply")
+                ),
+                "{w} has {kind} PLY frames"
+            );
+        }
+        assert!(names.contains(&format!("wings/{w}/control-deformable.csv")));
+    }
+    assert!(names.contains(&"wings-deformable.glb".to_string()));
 
     // A template whose marker is not in the point file: a clear error, no output.
     let mut t: serde_json::Value =
@@ -195,6 +226,7 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     let out2 = dir.path().join("r2");
     let r = reconstruct(&[bad], &out2);
     assert!(!r.status.success());
+    assert!(!out2.with_extension("zip").exists(), "no archive on error");
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(
         err.contains("\"nowhere\"") && err.contains("no point column"),
