@@ -148,7 +148,7 @@ async fn exports_create(
                 "expected no body, or one with Content-Type: application/json".into(),
             ));
         }
-        parse_json(&body)?
+        parse_json::<Option<ExportRequest>>(&body)?.unwrap_or_default()
     };
     let r = super::jobs::get_row(&state, reconstruction_id).await?;
     let payload = crate::jobs::export::plan(&state.db, &r, req.options())
