@@ -23,6 +23,12 @@
 //! - `accuracy/accuracy.csv`, `accuracy/accuracy.json`: scores against the trial's expert
 //!   masks (per view, and Table 2), when the trial has masks.
 //!
+//! # Aggregate archives
+//! [`write_aggregate_zip`]: `README.txt` (members, operators, staleness), `aggregate.json` (as
+//! stored), `metrics.csv` (n, mean, s.d., min, max, 95 % CI per wing, frame, direction, cut
+//! and metric), `markers.csv` (the markers' 3D spread) and per wing `wings/<w>/fig7.svg`,
+//! `fig8.svg` (camber ratio and twist with ± s.d. error bars).
+//!
 //! # Determinism
 //! Entries carry the zip epoch (1980-01-01) as their time and are written in a fixed order,
 //! so equal inputs and options give byte-identical archives (and one content-addressed blob).
@@ -394,6 +400,169 @@ fn figure_files<W: Write + Seek>(
     Ok(())
 }
 
+/// Everything an aggregate's archive is made from.
+pub struct AggregateExportInput<'a> {
+    /// The archive's title (e.g. `aggregate 3`).
+    pub title: String,
+    pub agg: &'a nodus_recon::aggregate::Aggregate,
+    /// The stored aggregate JSON (written unchanged as `aggregate.json`).
+    pub result_json: &'a [u8],
+    /// The reconstruction whose stroke timing Figs 7–8 use (the first member), if it can be
+    /// had.
+    pub timing: Option<&'a Reconstruction>,
+    /// The pooled reconstructions etc., for the README, as (what, which) lines.
+    pub provenance: Vec<(String, String)>,
+    /// Why the aggregate is stale (empty: current).
+    pub stale_reasons: Vec<String>,
+}
+
+/// Writes an aggregate's archive (module docs) into `sink`; Figs 7–8 only with `figures`.
+///
+/// # Errors
+/// [`ExportError`].
+pub fn write_aggregate_zip<W: Write + Seek>(
+    input: &AggregateExportInput,
+    figures_too: bool,
+    sink: W,
+    progress: &mut dyn FnMut(f64, &str) -> ControlFlow<()>,
+) -> Result<(W, Vec<Entry>), ExportError> {
+    let mut zip = Archive {
+        w: zip::ZipWriter::new(sink),
+        entries: Vec::new(),
+    };
+    let mut step = |f: f64, m: &str| match progress(f, m) {
+        ControlFlow::Continue(()) => Ok(()),
+        ControlFlow::Break(()) => Err(ExportError::Cancelled),
+    };
+    let mut notes = Vec::new();
+    step(0.0, "tables")?;
+    let agg = input.agg;
+    zip.add("aggregate.json", input.result_json)?;
+    zip.add("metrics.csv", agg.metrics_csv().as_bytes())?;
+    zip.add("markers.csv", agg.markers_csv().as_bytes())?;
+    if figures_too {
+        let mut wings: Vec<&str> = agg.metrics.iter().map(|m| m.wing.as_str()).collect();
+        wings.sort_unstable();
+        wings.dedup();
+        match input.timing {
+            None => {
+                notes.push("No figures: the member reconstruction that times them is gone.".into())
+            }
+            Some(timing) => {
+                let draw = |e: figures::FigureError| ExportError::Content(format!("figures: {e}"));
+                for (i, wing) in wings.iter().enumerate() {
+                    step(
+                        0.1 + 0.8 * i as f64 / wings.len() as f64,
+                        &format!("figures of {wing}"),
+                    )?;
+                    let (camber, twist) = match figures::adapt::aggregate_series(agg, timing, wing)
+                    {
+                        Ok(x) => x,
+                        Err(e) => {
+                            notes.push(format!("Wing {wing}: no figures ({e})."));
+                            continue;
+                        }
+                    };
+                    let w = figures::file_part(wing);
+                    zip.add(
+                        &format!("wings/{w}/fig7.svg"),
+                        figures::fig7::svg(&camber).map_err(draw)?.as_bytes(),
+                    )?;
+                    zip.add(
+                        &format!("wings/{w}/fig8.svg"),
+                        figures::fig8::svg(&twist).map_err(draw)?.as_bytes(),
+                    )?;
+                }
+            }
+        }
+    }
+    let readme = aggregate_readme(input, figures_too, &notes, &zip.entries);
+    zip.add("README.txt", readme.as_bytes())?;
+    step(1.0, "done")?;
+    let Archive { w, entries } = zip;
+    Ok((w.finish()?, entries))
+}
+
+fn aggregate_readme(
+    input: &AggregateExportInput,
+    figures_too: bool,
+    notes: &[String],
+    entries: &[Entry],
+) -> String {
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let title = format!("Nodus export of {}", input.title);
+    let _ = writeln!(o, "{title}\n{}\n", "=".repeat(title.chars().count()));
+    let _ = writeln!(
+        o,
+        "Made by Nodus {} from an aggregate of schema {}: {} operators' reconstructions of one \
+         trial pooled per wing, frame, direction, cut and metric.\n",
+        env!("CARGO_PKG_VERSION"),
+        input.agg.schema,
+        input.agg.operators.len()
+    );
+    status(&mut o, &input.stale_reasons, "Pool again");
+    let _ = writeln!(o, "Inputs");
+    for (what, which) in &input.provenance {
+        let _ = writeln!(o, "  {what}: {which}");
+    }
+    let _ = writeln!(o, "  operators: {}", input.agg.operators.join(", "));
+    let _ = writeln!(
+        o,
+        "  export options: figures {}\n",
+        if figures_too { "yes" } else { "no" }
+    );
+    o.push_str(AGGREGATE_FILES_TEXT);
+    if !notes.is_empty() {
+        let _ = writeln!(o, "\nNot included");
+        for n in notes {
+            let _ = writeln!(o, "  - {n}");
+        }
+    }
+    let _ = writeln!(o, "\nFile list (bytes, uncompressed)");
+    for e in entries {
+        let _ = writeln!(o, "  {:>12}  {}", e.size_bytes, e.name);
+    }
+    let _ = writeln!(o, "  {:>12}  README.txt", "(this file)");
+    o
+}
+
+/// The status paragraph: current, or stale with the reasons and what to do.
+fn status(o: &mut String, reasons: &[String], again: &str) {
+    use std::fmt::Write as _;
+    if reasons.is_empty() {
+        let _ = writeln!(
+            o,
+            "Status: current (every input was at the version used when this was exported).\n"
+        );
+    } else {
+        let _ = writeln!(
+            o,
+            "Status: STALE. The inputs changed after this was made, so these files describe \
+             the inputs listed below, not the current ones:"
+        );
+        for r in reasons {
+            let _ = writeln!(o, "  - {r}");
+        }
+        let _ = writeln!(o, "{again} for results of the current inputs.\n");
+    }
+}
+
+const AGGREGATE_FILES_TEXT: &str = "\
+Units and conventions
+  As in a reconstruction's export: mm, degrees, trial frame numbers (1-based).
+
+Files
+  aggregate.json       The whole aggregate: per-cut statistics, marker and click spread,
+                       operator outlier scores.
+  metrics.csv          Per wing, frame, direction, cut and metric: n operators, mean, s.d.,
+                       min, max and the 95 % confidence interval of the mean.
+  markers.csv          Per point and frame, the spread of the operators' 3D positions (mm).
+  wings/<wing>/fig7.svg, fig8.svg
+                       Camber ratio and twist through the stroke, mean with ± s.d. error bars,
+                       on the stroke timing of the first member reconstruction.
+";
+
 /// The README (module docs).
 fn readme(
     input: &ExportInput,
@@ -412,22 +581,7 @@ fn readme(
         env!("CARGO_PKG_VERSION"),
         rec.schema
     );
-    if input.stale_reasons.is_empty() {
-        let _ = writeln!(
-            o,
-            "Status: current (every input was at the version used when this was exported).\n"
-        );
-    } else {
-        let _ = writeln!(
-            o,
-            "Status: STALE. The inputs changed after this reconstruction was made, so these \
-             files describe the inputs listed below, not the current ones:"
-        );
-        for r in &input.stale_reasons {
-            let _ = writeln!(o, "  - {r}");
-        }
-        let _ = writeln!(o, "Reconstruct again for results of the current inputs.\n");
-    }
+    status(&mut o, &input.stale_reasons, "Reconstruct again");
     let _ = writeln!(o, "Inputs");
     for (what, which) in &input.provenance {
         let _ = writeln!(o, "  {what}: {which}");

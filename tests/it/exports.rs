@@ -213,8 +213,10 @@ async fn a_reconstruction_exports_as_one_zip_and_aggregates_go_stale() {
     .await;
 
     // Everything (no body: the defaults).
+    let started = std::time::Instant::now();
     let job = export(&app, rid, None).await;
     let meta = finished_export(&app, &job).await;
+    let took = started.elapsed();
     assert_eq!(meta["reconstruction_id"], rid);
     assert_eq!(meta["stale"], false, "{meta}");
     assert_eq!(
@@ -246,10 +248,11 @@ async fn a_reconstruction_exports_as_one_zip_and_aggregates_go_stale() {
         );
     }
     eprintln!(
-        "export: {} files, {} bytes zipped, {} bytes unzipped",
+        "export: {} files, {} bytes zipped, {} bytes unzipped, {:.1} s from submit to done",
         files.len(),
         meta["size_bytes"],
-        files.values().map(Vec::len).sum::<usize>()
+        files.values().map(Vec::len).sum::<usize>(),
+        took.as_secs_f64()
     );
 
     // README: provenance, status, the file list.
@@ -516,6 +519,52 @@ async fn a_reconstruction_exports_as_one_zip_and_aggregates_go_stale() {
     let list = body_json(get(&app, &format!("/api/v1/trials/{trial}/aggregates")).await).await;
     assert_eq!(list["count"], 1);
     assert_eq!(list["results"][0]["stale"], false);
+
+    // The aggregate exports too: its JSON and tables as served, Figs 7–8 per wing.
+    let aid = agg["id"].as_i64().unwrap();
+    let agg_export = |body: Option<Value>| {
+        let mut req = app.admin(Method::POST, &format!("/api/v1/aggregates/{aid}/exports"));
+        if let Some(b) = body {
+            req = req.json(&b);
+        }
+        async move {
+            let res = req.send().await.unwrap();
+            assert_eq!(res.status(), 202, "submit an aggregate export");
+            body_json(res).await
+        }
+    };
+    let ajob = agg_export(None).await;
+    assert_eq!(ajob["kind"], "export");
+    let ameta = finished_export(&app, &ajob).await;
+    assert_eq!(ameta["aggregate_id"], aid);
+    assert!(ameta["reconstruction_id"].is_null());
+    assert_eq!(ameta["stale"], false);
+    let afiles = download(&app, &ameta).await;
+    let served = get(&app, &format!("/api/v1/aggregates/{aid}/metrics.csv")).await;
+    assert_eq!(text(&afiles, "metrics.csv"), served.text().await.unwrap());
+    let served = get(&app, &format!("/api/v1/aggregates/{aid}/markers.csv")).await;
+    assert_eq!(text(&afiles, "markers.csv"), served.text().await.unwrap());
+    let stored: Value = serde_json::from_slice(&afiles["aggregate.json"]).unwrap();
+    assert_eq!(stored["operators"].as_array().unwrap().len(), 2);
+    assert!(
+        afiles.keys().any(|k| k.ends_with("/fig7.svg")),
+        "{:?}",
+        afiles.keys()
+    );
+    assert!(afiles.keys().any(|k| k.ends_with("/fig8.svg")));
+    assert!(text(&afiles, "README.txt").contains("Status: current"));
+    assert_eq!(
+        agg_export(Some(json!({"figures": true}))).await["id"],
+        ajob["id"]
+    );
+    problem(
+        app.admin(Method::POST, "/api/v1/aggregates/999999/exports")
+            .send()
+            .await
+            .unwrap(),
+        404,
+    )
+    .await;
 
     // ...until a member's digitization changes: its reconstruction and the aggregate are
     // stale, in the aggregate and in the trial's list.

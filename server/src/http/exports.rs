@@ -1,5 +1,5 @@
 //! Downloads of a reconstruction: export archives (one zip of everything, made by an `export`
-//! job, [`crate::exports`]) and single mesh files of one wing (OBJ, PLY, VTK of one frame,
+//! job, [`crate::exports`]; aggregates have them too) and single mesh files of one wing (OBJ, PLY, VTK of one frame,
 //! the control points as CSV), made on request and cached as derived blobs.
 
 use axum::Json;
@@ -28,6 +28,7 @@ use crate::store;
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(exports_create))
+        .routes(routes!(aggregate_exports_create))
         .routes(routes!(exports_get))
         .routes(routes!(exports_download))
         .routes(routes!(mesh_get))
@@ -88,11 +89,13 @@ pub struct ExportOptionsDto {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct ExportDto {
     pub id: i64,
-    pub reconstruction_id: i64,
+    /// What was exported: a reconstruction, or an aggregate.
+    pub reconstruction_id: Option<i64>,
+    pub aggregate_id: Option<i64>,
     /// The job that made it.
     pub job_id: i64,
     pub options: ExportOptionsDto,
-    /// Whether the reconstruction was stale when exported (its README says so).
+    /// Whether the reconstruction (aggregate) was stale when exported (its README says so).
     pub stale: bool,
     /// Why, when stale.
     pub stale_reasons: Vec<String>,
@@ -132,24 +135,7 @@ async fn exports_create(
     headers: HeaderMap,
     body: Bytes,
 ) -> ApiResult<Response> {
-    let req: ExportRequest = if body.iter().all(u8::is_ascii_whitespace) {
-        ExportRequest::default()
-    } else {
-        let is_json = headers
-            .get(header::CONTENT_TYPE)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.split(';').next())
-            .is_some_and(|m| {
-                let m = m.trim().to_ascii_lowercase();
-                m == "application/json" || m.ends_with("+json")
-            });
-        if !is_json {
-            return Err(ApiError::UnsupportedMediaType(
-                "expected no body, or one with Content-Type: application/json".into(),
-            ));
-        }
-        parse_json::<Option<ExportRequest>>(&body)?.unwrap_or_default()
-    };
+    let req: ExportRequest = optional_json(&headers, &body)?;
     let r = super::jobs::get_row(&state, reconstruction_id).await?;
     let payload = crate::jobs::export::plan(&state.db, &r, req.options())
         .await
@@ -157,20 +143,55 @@ async fn exports_create(
             JobError::Invalid(m) => ApiError::Internal(anyhow::anyhow!(m)),
             other => ApiError::Internal(anyhow::anyhow!(other.to_string())),
         })?;
+    let json = serde_json::to_string(&payload).map_err(anyhow::Error::from)?;
+    enqueue(&state, &auth, r.trial_id, &payload.key, &json).await
+}
+
+/// A body that may be absent (or `null`): the defaults; otherwise JSON.
+fn optional_json<T: serde::de::DeserializeOwned + Default>(
+    headers: &HeaderMap,
+    body: &Bytes,
+) -> ApiResult<T> {
+    if body.iter().all(u8::is_ascii_whitespace) {
+        return Ok(T::default());
+    }
+    let is_json = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .is_some_and(|m| {
+            let m = m.trim().to_ascii_lowercase();
+            m == "application/json" || m.ends_with("+json")
+        });
+    if !is_json {
+        return Err(ApiError::UnsupportedMediaType(
+            "expected no body, or one with Content-Type: application/json".into(),
+        ));
+    }
+    Ok(parse_json::<Option<T>>(body)?.unwrap_or_default())
+}
+
+/// Enqueues an export job (or finds the one with the same key) and answers 202.
+async fn enqueue(
+    state: &AppState,
+    auth: &Auth<OperatorRole>,
+    trial_id: i64,
+    key: &str,
+    payload_json: &str,
+) -> ApiResult<Response> {
     let mut tx = state.db.begin_write().await?;
-    let job_id = match store::jobs::by_key(&mut *tx, "export", &payload.key).await? {
+    let job_id = match store::jobs::by_key(&mut *tx, "export", key).await? {
         Some(existing) => existing.job_id,
         None => {
-            let json = serde_json::to_string(&payload).map_err(anyhow::Error::from)?;
             store::jobs::insert(
                 &mut tx,
                 &store::jobs::NewJob {
                     kind: "export",
-                    payload_json: &json,
-                    trial_id: Some(r.trial_id),
+                    payload_json,
+                    trial_id: Some(trial_id),
                     priority: 0,
                     max_attempts: 3,
-                    idempotency_key: Some(&payload.key),
+                    idempotency_key: Some(key),
                     created_by: Some(auth.user.user_id),
                 },
             )
@@ -183,6 +204,46 @@ async fn exports_create(
     tx.commit().await?;
     state.jobs.wake();
     super::jobs::accepted(JobDto::try_from(job)?)
+}
+
+/// What an aggregate's export holds.
+#[derive(Debug, Default, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AggregateExportRequest {
+    /// Figs 7–8 per wing with error bars (default true).
+    pub figures: Option<bool>,
+}
+
+/// Exports an aggregate as one zip in the background: README (members, operators,
+/// staleness), `aggregate.json`, the pooled metrics and marker spread tables, and per wing
+/// Figs 7–8 with error bars (SVG). Body optional. Answers 202 with the job; the same request
+/// while nothing changed returns the earlier job and its stored archive.
+#[utoipa::path(post, path = "/aggregates/{aggregate_id}/exports", tag = "jobs",
+    params(("aggregate_id" = i64, Path, description = "The aggregate's id")),
+    request_body = Option<AggregateExportRequest>,
+    responses(
+        (status = 202, description = "Queued (or the earlier job with the same options)",
+         body = JobDto,
+         headers(("Location" = String, description = "The job's URL"))),
+        (status = 404, description = "No such aggregate", body = super::error::Problem),
+        (status = 422, description = "An option is not valid", body = super::error::Problem),
+    ))]
+async fn aggregate_exports_create(
+    State(state): State<AppState>,
+    auth: Auth<OperatorRole>,
+    AppPath(aggregate_id): AppPath<i64>,
+    headers: HeaderMap,
+    body: Bytes,
+) -> ApiResult<Response> {
+    let req: AggregateExportRequest = optional_json(&headers, &body)?;
+    let a = store::aggregates::get(state.db.read(), aggregate_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("aggregate", aggregate_id))?;
+    let payload = crate::jobs::export::plan_aggregate(&state.db, &a, req.figures.unwrap_or(true))
+        .await
+        .map_err(|e| ApiError::Internal(anyhow::anyhow!(e.to_string())))?;
+    let json = serde_json::to_string(&payload).map_err(anyhow::Error::from)?;
+    enqueue(&state, &auth, a.trial_id, &payload.key, &json).await
 }
 
 async fn export_row(state: &AppState, export_id: i64) -> ApiResult<store::exports::Export> {
@@ -212,6 +273,7 @@ async fn exports_get(
     Ok(Json(ExportDto {
         id: e.export_id,
         reconstruction_id: e.reconstruction_id,
+        aggregate_id: e.aggregate_id,
         job_id: e.job_id,
         options: ExportOptionsDto {
             surfaces: options.surfaces,
@@ -254,9 +316,14 @@ async fn exports_download(
         &headers,
     )
     .await?;
+    let of = match (e.reconstruction_id, e.aggregate_id) {
+        (Some(r), _) => format!("reconstruction-{r}"),
+        (None, Some(a)) => format!("aggregate-{a}"),
+        (None, None) => "export".to_owned(),
+    };
     let name = format!(
-        "attachment; filename=\"nodus-reconstruction-{}-export-{}.zip\"",
-        e.reconstruction_id, e.export_id
+        "attachment; filename=\"nodus-{of}-export-{}.zip\"",
+        e.export_id
     );
     res.headers_mut().insert(
         header::CONTENT_DISPOSITION,

@@ -7,6 +7,9 @@
 //! submission, and the job computes it again before it runs: if it changed in between, the
 //! job fails (submit again) rather than store an archive its key misdescribes. The same key
 //! submitted again returns the earlier job, and so the stored export.
+//!
+//! An aggregate exports the same way ([`plan_aggregate`], [`AggregatePayload`]): its key is
+//! the aggregate (immutable), whether figures are included, and its stale reasons.
 
 use std::io::{Read, Seek, SeekFrom};
 use std::sync::Arc;
@@ -83,8 +86,14 @@ pub async fn run(
     owner: &str,
     control: Arc<Control>,
 ) -> Result<(), JobError> {
-    let p: Payload = serde_json::from_str(&job.payload_json)
-        .map_err(|e| JobError::Invalid(format!("the job's payload is not valid: {e}")))?;
+    let invalid =
+        |e: serde_json::Error| JobError::Invalid(format!("the job's payload is not valid: {e}"));
+    let value: serde_json::Value = serde_json::from_str(&job.payload_json).map_err(invalid)?;
+    if value.get("aggregate_id").is_some() {
+        let p: AggregatePayload = serde_json::from_value(value).map_err(invalid)?;
+        return run_aggregate(ctx, job, owner, control, p).await;
+    }
+    let p: Payload = serde_json::from_value(value).map_err(invalid)?;
     let _ = control.step(0.0, "loading the reconstruction");
     control.check()?;
     let id = p.reconstruction_id;
@@ -165,46 +174,101 @@ pub async fn run(
             Err(ExportError::Content(m)) => return Err(JobError::Invalid(m)),
             Err(e) => return Err(JobError::Transient(e.to_string())),
         };
-        let file = tmp.as_file_mut();
-        let size = file.seek(SeekFrom::End(0))?;
-        file.seek(SeekFrom::Start(0))?;
-        let mut h = Sha256::new();
-        let mut buf = vec![0u8; 1 << 16];
-        loop {
-            let n = file.read(&mut buf)?;
-            if n == 0 {
-                break;
-            }
-            h.update(&buf[..n]);
-        }
-        let sha = crate::blobs::hex(&h.finalize());
-        let fresh = blobs.persist(tmp, &sha)?;
-        Ok((sha, size as i64, fresh, entries))
+        let (sha, size, fresh) = persist(&blobs, tmp)?;
+        Ok((sha, size, fresh, entries))
     })
     .await
     .map_err(|e| JobError::Transient(format!("building the archive panicked: {e}")))??;
     let (sha, size, fresh, entries) = built;
+    let zip = Stored {
+        sha,
+        size,
+        fresh,
+        entries,
+    };
+    let options_json =
+        serde_json::to_string(&p.options).map_err(|e| JobError::Transient(e.to_string()))?;
+    store_export(
+        ctx,
+        job,
+        owner,
+        zip,
+        Some(id),
+        None,
+        &options_json,
+        &p.key,
+        &p.stale_reasons,
+    )
+    .await
+}
+
+/// An archive in the blob store.
+struct Stored {
+    sha: String,
+    size: i64,
+    /// Whether this write created the blob (so a failed commit removes it).
+    fresh: bool,
+    entries: Vec<crate::exports::Entry>,
+}
+
+/// Hashes a finished archive and moves it into the blob store: (SHA-256, size, fresh).
+fn persist(
+    blobs: &crate::blobs::Blobs,
+    mut tmp: tempfile::NamedTempFile,
+) -> Result<(String, i64, bool), JobError> {
+    let file = tmp.as_file_mut();
+    let size = file.seek(SeekFrom::End(0))?;
+    file.seek(SeekFrom::Start(0))?;
+    let mut h = Sha256::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    let sha = crate::blobs::hex(&h.finalize());
+    let fresh = blobs.persist(tmp, &sha)?;
+    Ok((sha, size as i64, fresh))
+}
+
+/// Records the archive's blob and export row and marks the job succeeded, in one
+/// transaction; removes a new blob if that fails.
+#[allow(clippy::too_many_arguments)]
+async fn store_export(
+    ctx: &Context,
+    job: &store::jobs::Job,
+    owner: &str,
+    zip: Stored,
+    reconstruction_id: Option<i64>,
+    aggregate_id: Option<i64>,
+    options_json: &str,
+    key: &str,
+    stale_reasons: &[String],
+) -> Result<(), JobError> {
     let stored = async {
         let mut tx = ctx.db.begin_write().await?;
-        store::images::insert_blob(&mut tx, &sha, size, "application/zip").await?;
-        let options_json = serde_json::to_string(&p.options).map_err(sqlx::Error::decode)?;
-        let stale_json = serde_json::to_string(&p.stale_reasons).map_err(sqlx::Error::decode)?;
-        let files_json = serde_json::to_string(&entries).map_err(sqlx::Error::decode)?;
+        store::images::insert_blob(&mut tx, &zip.sha, zip.size, "application/zip").await?;
+        let stale_json = serde_json::to_string(stale_reasons).map_err(sqlx::Error::decode)?;
+        let files_json = serde_json::to_string(&zip.entries).map_err(sqlx::Error::decode)?;
         let export_id = store::exports::insert(
             &mut tx,
             &store::exports::NewExport {
-                reconstruction_id: id,
-                options_json: &options_json,
-                inputs_key: &p.key,
+                reconstruction_id,
+                aggregate_id,
+                options_json,
+                inputs_key: key,
                 stale_reasons_json: &stale_json,
                 job_id: job.job_id,
-                zip_sha256: &sha,
-                size_bytes: size,
+                zip_sha256: &zip.sha,
+                size_bytes: zip.size,
                 files_json: &files_json,
             },
         )
         .await?;
-        let result = serde_json::json!({ "export_id": export_id, "size_bytes": size }).to_string();
+        let result =
+            serde_json::json!({ "export_id": export_id, "size_bytes": zip.size }).to_string();
         if !store::jobs::succeed(&mut tx, job.job_id, owner, &result).await? {
             return Ok(false);
         }
@@ -212,21 +276,168 @@ pub async fn run(
         Ok::<_, sqlx::Error>(true)
     }
     .await;
+    let undo = || {
+        if zip.fresh {
+            let _ = ctx.blobs.remove(&zip.sha);
+        }
+    };
     match stored {
         Ok(true) => Ok(()),
         Ok(false) => {
-            if fresh {
-                let _ = ctx.blobs.remove(&sha);
-            }
+            undo();
             Err(JobError::LeaseLost)
         }
         Err(e) => {
-            if fresh {
-                let _ = ctx.blobs.remove(&sha);
-            }
+            undo();
             Err(e.into())
         }
     }
+}
+
+/// An aggregate export's payload.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AggregatePayload {
+    pub aggregate_id: i64,
+    /// Figs 7–8 per wing.
+    pub figures: bool,
+    /// Why the aggregate was stale at submission (empty: current).
+    pub stale_reasons: Vec<String>,
+    /// The idempotency key: the aggregate (immutable), the options and the stale reasons.
+    pub key: String,
+}
+
+/// The payload of exporting aggregate `a` now.
+pub async fn plan_aggregate(
+    db: &Db,
+    a: &store::aggregates::Aggregate,
+    figures: bool,
+) -> Result<AggregatePayload, JobError> {
+    let mut conn = db.read().acquire().await?;
+    let stale_reasons = super::aggregate::stale_reasons(&mut conn, a).await?;
+    let key = serde_json::json!({
+        "aggregate": a.aggregate_id,
+        "figures": figures,
+        "stale": stale_reasons,
+    })
+    .to_string();
+    Ok(AggregatePayload {
+        aggregate_id: a.aggregate_id,
+        figures,
+        stale_reasons,
+        key,
+    })
+}
+
+/// Runs an aggregate's `export` job to its end.
+async fn run_aggregate(
+    ctx: &Context,
+    job: &store::jobs::Job,
+    owner: &str,
+    control: Arc<Control>,
+    p: AggregatePayload,
+) -> Result<(), JobError> {
+    let _ = control.step(0.0, "loading the aggregate");
+    control.check()?;
+    let id = p.aggregate_id;
+    let a = store::aggregates::get(ctx.db.read(), id)
+        .await?
+        .ok_or_else(|| JobError::Invalid(format!("aggregate {id} is gone")))?;
+    if plan_aggregate(&ctx.db, &a, p.figures).await?.key != p.key {
+        return Err(JobError::Invalid(
+            "the aggregate's members changed after the export was submitted; submit it again"
+                .into(),
+        ));
+    }
+    let members = store::aggregates::members(ctx.db.read(), id).await?;
+    let mut provenance = vec![(
+        "aggregate".to_owned(),
+        format!("{id} (job {}, trial {})", a.job_id, a.trial_id),
+    )];
+    let mut timing_sha = None;
+    for m in &members {
+        let Some(r) = store::reconstructions::get(ctx.db.read(), *m).await? else {
+            continue;
+        };
+        timing_sha.get_or_insert_with(|| r.result_sha256.clone());
+        provenance.push((
+            format!("reconstruction {m}"),
+            format!(
+                "digitization {} version {}, calibration {} version {}",
+                r.digitization_id, r.digitization_version, r.calibration_id, r.calibration_version
+            ),
+        ));
+    }
+    provenance.push(("result SHA-256".to_owned(), a.result_sha256.clone()));
+    let (blobs, c) = (ctx.blobs.clone(), control.clone());
+    let (figures, stale_reasons, sha) =
+        (p.figures, p.stale_reasons.clone(), a.result_sha256.clone());
+    let (sha, size, fresh, entries) =
+        tokio::task::spawn_blocking(move || -> Result<_, JobError> {
+            let json = blobs.get(&sha)?;
+            let agg: nodus_recon::aggregate::Aggregate =
+                serde_json::from_slice(&json).map_err(|e| {
+                    JobError::Invalid(format!("the stored aggregate does not parse: {e}"))
+                })?;
+            let timing: Option<Reconstruction> = match &timing_sha {
+                Some(s) => Some(serde_json::from_slice(&blobs.get(s)?).map_err(|e| {
+                    JobError::Invalid(format!("a member reconstruction does not parse: {e}"))
+                })?),
+                None => None,
+            };
+            let input = crate::exports::AggregateExportInput {
+                title: format!("aggregate {id}"),
+                agg: &agg,
+                result_json: &json,
+                timing: timing.as_ref(),
+                provenance,
+                stale_reasons,
+            };
+            let mut tmp = blobs.temp_file()?;
+            let mut progress = |f: f64, m: &str| c.step(0.05 + 0.9 * f, m);
+            let written = crate::exports::write_aggregate_zip(
+                &input,
+                figures,
+                tmp.as_file_mut(),
+                &mut progress,
+            );
+            let (_, entries) = match written {
+                Ok(x) => x,
+                Err(ExportError::Cancelled) => {
+                    return Err(c.stop_reason().unwrap_or(JobError::Cancelled));
+                }
+                Err(ExportError::Content(m)) => return Err(JobError::Invalid(m)),
+                Err(e) => return Err(JobError::Transient(e.to_string())),
+            };
+            let (sha, size, fresh) = persist(&blobs, tmp)?;
+            Ok((sha, size, fresh, entries))
+        })
+        .await
+        .map_err(|e| JobError::Transient(format!("building the archive panicked: {e}")))??;
+    let options = ExportOptions {
+        surfaces: Vec::new(),
+        formats: Vec::new(),
+        figures: p.figures,
+    };
+    let options_json =
+        serde_json::to_string(&options).map_err(|e| JobError::Transient(e.to_string()))?;
+    let zip = Stored {
+        sha,
+        size,
+        fresh,
+        entries,
+    };
+    store_export(
+        ctx,
+        job,
+        owner,
+        zip,
+        None,
+        Some(id),
+        &options_json,
+        &p.key,
+        &p.stale_reasons,
+    )
+    .await
 }
 
 /// The README's input lines of a stored reconstruction.

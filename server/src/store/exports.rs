@@ -8,7 +8,9 @@ use super::now_ms;
 #[derive(Debug, Clone)]
 pub struct Export {
     pub export_id: i64,
-    pub reconstruction_id: i64,
+    /// What was exported: a reconstruction or an aggregate.
+    pub reconstruction_id: Option<i64>,
+    pub aggregate_id: Option<i64>,
     pub options_json: String,
     pub inputs_key: String,
     pub stale_reasons_json: String,
@@ -22,7 +24,8 @@ pub struct Export {
 /// What [`insert`] needs.
 #[derive(Debug)]
 pub struct NewExport<'a> {
-    pub reconstruction_id: i64,
+    pub reconstruction_id: Option<i64>,
+    pub aggregate_id: Option<i64>,
     pub options_json: &'a str,
     pub inputs_key: &'a str,
     pub stale_reasons_json: &'a str,
@@ -36,11 +39,12 @@ pub struct NewExport<'a> {
 pub async fn insert(tx: &mut SqliteConnection, e: &NewExport<'_>) -> Result<i64, sqlx::Error> {
     let now = now_ms();
     sqlx::query_scalar!(
-        r#"INSERT INTO export (reconstruction_id, options_json, inputs_key, stale_reasons_json,
-                   job_id, zip_sha256, size_bytes, files_json, created_at)
-           VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)
+        r#"INSERT INTO export (reconstruction_id, aggregate_id, options_json, inputs_key,
+                   stale_reasons_json, job_id, zip_sha256, size_bytes, files_json, created_at)
+           VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)
            RETURNING export_id AS "id!: i64""#,
         e.reconstruction_id,
+        e.aggregate_id,
         e.options_json,
         e.inputs_key,
         e.stale_reasons_json,
@@ -61,7 +65,8 @@ pub async fn get(
 ) -> Result<Option<Export>, sqlx::Error> {
     sqlx::query_as!(
         Export,
-        r#"SELECT export_id AS "export_id!: i64", reconstruction_id, options_json, inputs_key,
+        r#"SELECT export_id AS "export_id!: i64", reconstruction_id, aggregate_id, options_json,
+                  inputs_key,
                   stale_reasons_json, job_id, zip_sha256, size_bytes, files_json, created_at
            FROM export WHERE export_id = $1"#,
         export_id
