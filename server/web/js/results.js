@@ -114,7 +114,7 @@ const FIGURES = [
 ];
 
 /** One reconstruction: summary, figures per wing, downloads and the 3D viewer. */
-export async function reconstructionPage(main, _me, id) {
+export async function reconstructionPage(main, me, id) {
   const r = await api('GET', `/reconstructions/${id}`);
   const trial = await api('GET', `/trials/${r.trial_id}`);
   crumbs([[trial.name, `#/trials/${trial.id}`], [`reconstruction ${id}`, null]]);
@@ -137,6 +137,25 @@ export async function reconstructionPage(main, _me, id) {
     el('a', { href: `${base}/metrics.csv`, download: `reconstruction-${id}-metrics.csv` }, 'metrics.csv'), ' · ',
     el('a', { href: `${base}/reconstruction.json`, download: `reconstruction-${id}.json` }, 'reconstruction.json'), ' · ',
     el('a', { href: `${base}/wings.glb`, download: `reconstruction-${id}.glb` }, 'wings.glb (glTF, animated)')));
+  // Everything as one zip (POST /reconstructions/{id}/exports → 202 + job; the same request
+  // for an unchanged reconstruction returns the stored archive at once).
+  const exportCell = el('span', { id: 'export' });
+  const exportButton = el('button', {
+    class: 'export', disabled: !me || me.role === 'viewer',
+    title: 'tables, JSON, meshes (OBJ, PLY, VTK per frame; glTF), figures and accuracy as one zip',
+    onclick: async () => {
+      try {
+        const j = await api('POST', `/reconstructions/${id}/exports`, { body: {} });
+        exportCell.replaceChildren(jobProgress(j, async (done) => {
+          if (done.state !== 'succeeded') return;
+          const x = await api('GET', done.result_url);
+          exportCell.replaceChildren(el('a', { href: x.download_url, class: 'export-download' },
+            `export-${x.id}.zip (${(x.size_bytes / 1e6).toFixed(1)} MB, ${x.files.length} files)`));
+        }));
+      } catch (e) { toast(describe(e), true); }
+    },
+  }, 'Export everything (zip)');
+  main.append(el('p', {}, exportButton, ' ', exportCell));
   const wings = (r.inputs.templates || []).map((t) => t.name);
   main.append(el('h2', {}, '3D'));
   const viewerBox = el('div', { class: 'viewer', id: 'viewer' });
