@@ -80,7 +80,7 @@ export async function reconstructionsSection(trialId, me, digs) {
   const aggBox = el('div', { id: 'aggregate' });
   const current = recs.filter((r) => !r.stale);
   const wings = [...new Set(recs.flatMap((r) => (r.inputs.templates || []).map((t) => t.name)))];
-  const showAggregate = (aggregateId) => {
+  const showAggregate = (aggregateId, agg) => {
     const wingSel = el('select', { id: 'aggregate-wing' }, ...wings.map((w) => el('option', { value: w }, w)));
     const figs = el('div', { class: 'figures' });
     const draw = () => figs.replaceChildren(...['fig7', 'fig8'].map((f) => el('figure', { class: 'figure' },
@@ -88,7 +88,10 @@ export async function reconstructionsSection(trialId, me, digs) {
         el('a', { href: `/api/v1/aggregates/${aggregateId}/figures/${f}.png?wing=${encodeURIComponent(wingSel.value)}` }, 'PNG')),
       el('img', { src: `/api/v1/aggregates/${aggregateId}/figures/${f}.svg?wing=${encodeURIComponent(wingSel.value)}`, alt: f, 'data-aggregate-figure': f }))));
     wingSel.addEventListener('change', draw);
-    aggBox.replaceChildren(el('p', {}, `Aggregate ${aggregateId}: `, el('a', { href: `/api/v1/aggregates/${aggregateId}/metrics.csv` }, 'metrics.csv'), ' · ',
+    const pill = agg?.stale
+      ? el('span', { class: 'pill failed', title: agg.stale_reasons.join('; ') }, 'stale')
+      : el('span', { class: 'pill succeeded' }, 'current');
+    aggBox.replaceChildren(el('p', {}, `Aggregate ${aggregateId} `, ...(agg ? [pill] : []), ': ', el('a', { href: `/api/v1/aggregates/${aggregateId}/metrics.csv` }, 'metrics.csv'), ' · ',
       el('a', { href: `/api/v1/aggregates/${aggregateId}/markers.csv` }, 'markers.csv'), ' · wing ', wingSel), figs);
     draw();
   };
@@ -103,6 +106,9 @@ export async function reconstructionsSection(trialId, me, digs) {
         } catch (e) { toast(describe(e), true); }
       },
     }, `Aggregate ${current.length} current reconstruction${current.length === 1 ? '' : 's'}`)), aggBox);
+  // The newest aggregate made before, and whether its members are still current.
+  const aggs = await all(`/trials/${trialId}/aggregates`).catch(() => []);
+  if (aggs.length) showAggregate(aggs[aggs.length - 1].id, aggs[aggs.length - 1]);
   return section;
 }
 
