@@ -90,7 +90,8 @@ pub struct JobDto {
     /// What the job was given.
     #[schema(value_type = Object)]
     pub payload: serde_json::Value,
-    /// What it made (for `reconstruct`: `reconstruction_id`), once succeeded.
+    /// What it made, once succeeded (`reconstruct`: `reconstruction_id`; `aggregate`:
+    /// `aggregate_id`; `export`: `export_id` and the archive's `size_bytes`).
     #[schema(value_type = Option<Object>)]
     pub result: Option<serde_json::Value>,
     /// Why it failed (or why the last attempt failed, if it is being retried).
