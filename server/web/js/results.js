@@ -80,7 +80,7 @@ export async function reconstructionsSection(trialId, me, digs) {
   const aggBox = el('div', { id: 'aggregate' });
   const current = recs.filter((r) => !r.stale);
   const wings = [...new Set(recs.flatMap((r) => (r.inputs.templates || []).map((t) => t.name)))];
-  const showAggregate = (aggregateId) => {
+  const showAggregate = (aggregateId, agg) => {
     const wingSel = el('select', { id: 'aggregate-wing' }, ...wings.map((w) => el('option', { value: w }, w)));
     const figs = el('div', { class: 'figures' });
     const draw = () => figs.replaceChildren(...['fig7', 'fig8'].map((f) => el('figure', { class: 'figure' },
@@ -88,7 +88,10 @@ export async function reconstructionsSection(trialId, me, digs) {
         el('a', { href: `/api/v1/aggregates/${aggregateId}/figures/${f}.png?wing=${encodeURIComponent(wingSel.value)}` }, 'PNG')),
       el('img', { src: `/api/v1/aggregates/${aggregateId}/figures/${f}.svg?wing=${encodeURIComponent(wingSel.value)}`, alt: f, 'data-aggregate-figure': f }))));
     wingSel.addEventListener('change', draw);
-    aggBox.replaceChildren(el('p', {}, `Aggregate ${aggregateId}: `, el('a', { href: `/api/v1/aggregates/${aggregateId}/metrics.csv` }, 'metrics.csv'), ' · ',
+    const pill = agg?.stale
+      ? el('span', { class: 'pill failed', title: agg.stale_reasons.join('; ') }, 'stale')
+      : el('span', { class: 'pill succeeded' }, 'current');
+    aggBox.replaceChildren(el('p', {}, `Aggregate ${aggregateId} `, ...(agg ? [pill] : []), ': ', el('a', { href: `/api/v1/aggregates/${aggregateId}/metrics.csv` }, 'metrics.csv'), ' · ',
       el('a', { href: `/api/v1/aggregates/${aggregateId}/markers.csv` }, 'markers.csv'), ' · wing ', wingSel), figs);
     draw();
   };
@@ -103,6 +106,9 @@ export async function reconstructionsSection(trialId, me, digs) {
         } catch (e) { toast(describe(e), true); }
       },
     }, `Aggregate ${current.length} current reconstruction${current.length === 1 ? '' : 's'}`)), aggBox);
+  // The newest aggregate made before, and whether its members are still current.
+  const aggs = await all(`/trials/${trialId}/aggregates`).catch(() => []);
+  if (aggs.length) showAggregate(aggs[aggs.length - 1].id, aggs[aggs.length - 1]);
   return section;
 }
 
@@ -114,7 +120,7 @@ const FIGURES = [
 ];
 
 /** One reconstruction: summary, figures per wing, downloads and the 3D viewer. */
-export async function reconstructionPage(main, _me, id) {
+export async function reconstructionPage(main, me, id) {
   const r = await api('GET', `/reconstructions/${id}`);
   const trial = await api('GET', `/trials/${r.trial_id}`);
   crumbs([[trial.name, `#/trials/${trial.id}`], [`reconstruction ${id}`, null]]);
@@ -137,6 +143,25 @@ export async function reconstructionPage(main, _me, id) {
     el('a', { href: `${base}/metrics.csv`, download: `reconstruction-${id}-metrics.csv` }, 'metrics.csv'), ' · ',
     el('a', { href: `${base}/reconstruction.json`, download: `reconstruction-${id}.json` }, 'reconstruction.json'), ' · ',
     el('a', { href: `${base}/wings.glb`, download: `reconstruction-${id}.glb` }, 'wings.glb (glTF, animated)')));
+  // Everything as one zip (POST /reconstructions/{id}/exports → 202 + job; the same request
+  // for an unchanged reconstruction returns the stored archive at once).
+  const exportCell = el('span', { id: 'export' });
+  const exportButton = el('button', {
+    class: 'export', disabled: !me || me.role === 'viewer',
+    title: 'tables, JSON, meshes (OBJ, PLY, VTK per frame; glTF), figures and accuracy as one zip',
+    onclick: async () => {
+      try {
+        const j = await api('POST', `/reconstructions/${id}/exports`, { body: {} });
+        exportCell.replaceChildren(jobProgress(j, async (done) => {
+          if (done.state !== 'succeeded') return;
+          const x = await api('GET', done.result_url);
+          exportCell.replaceChildren(el('a', { href: x.download_url, class: 'export-download' },
+            `export-${x.id}.zip (${(x.size_bytes / 1e6).toFixed(1)} MB, ${x.files.length} files)`));
+        }));
+      } catch (e) { toast(describe(e), true); }
+    },
+  }, 'Export everything (zip)');
+  main.append(el('p', {}, exportButton, ' ', exportCell));
   const wings = (r.inputs.templates || []).map((t) => t.name);
   main.append(el('h2', {}, '3D'));
   const viewerBox = el('div', { class: 'viewer', id: 'viewer' });
