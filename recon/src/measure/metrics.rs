@@ -44,7 +44,7 @@ use nalgebra::Vector3;
 
 use super::boundary::{BoundaryTags, Side};
 use super::plane::{Plane, PlaneError, least_squares_plane};
-use super::section::{CutPlane, section};
+use super::section::{CutPlane, Slicer, section};
 
 /// A triangulated wing surface with tagged boundary edges (the smooth surface, never the
 /// corrugated one).
@@ -207,9 +207,18 @@ pub fn measure_wing(
     if ab.norm() == 0.0 {
         return Err(MeasureError::RootTipCoincide);
     }
+    // All chord-wise cuts share the normal AB, all span-wise ones L′T′: one slicer each.
+    let chord_slicer = Slicer::new(surface.positions, surface.triangles, ab.into());
     let chord_cut = |k: f64| {
         let cut = CutPlane::new((a + ab * k).into(), ab.into());
-        measure_cut(surface, &plane, cut, Side::Leading, Side::Trailing)
+        let sec = chord_slicer.section(cut.point, surface.tags);
+        if sec.curves.is_empty() {
+            return Err(Missing::NoSection);
+        }
+        let curve = sec
+            .between(Side::Leading, Side::Trailing)
+            .ok_or(Missing::NoEnds)?;
+        cut_metrics(&plane, cut, curve.points)
     };
     let chordwise = stations
         .chordwise
@@ -225,6 +234,8 @@ pub fn measure_wing(
         .ok()
         .map(|c| [plane.project(c.start()), plane.project(c.end())])
         .filter(|[l, t]| l != t);
+    let span_slicer =
+        mid.map(|[l, t]| Slicer::new(surface.positions, surface.triangles, (v(t) - v(l)).into()));
     let spanwise = stations
         .spanwise
         .iter()
@@ -236,7 +247,10 @@ pub fn measure_wing(
                 Some([l, t]) => {
                     let lt = v(t) - v(l);
                     let cut = CutPlane::new((v(l) + lt * k).into(), lt.into());
-                    let sec = section(surface.positions, surface.triangles, &cut, surface.tags);
+                    let sec = span_slicer
+                        .as_ref()
+                        .expect("a slicer with the mid chord")
+                        .section(cut.point, surface.tags);
                     if sec.curves.is_empty() {
                         Err(Missing::NoSection)
                     } else {

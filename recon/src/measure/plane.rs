@@ -130,40 +130,38 @@ pub fn least_squares_plane(
     };
     let corner = |i: usize| v(positions[i]) - origin;
 
+    // One pass of raw moments about the origin: area, Σ A_l g_l, and the second moment
+    // Σ A_l [g_l g_lᵀ + (1/12) Σ_k (v_lk − g_l)(v_lk − g_l)ᵀ]; then M = that / A − x₀x₀ᵀ,
+    // which equals the centred form since Σ A_l (g_l − x₀) = 0. The origin shift keeps the
+    // cancellation harmless (coordinates within the wing's size of the origin).
     let mut area = 0.0;
     let mut first = Vector3::zeros();
     let mut vector_area = Vector3::zeros();
+    let mut second = Matrix3::zeros();
     for &[a, b, c] in triangles {
         let (pa, pb, pc) = (corner(a), corner(b), corner(c));
         let cross = (pb - pa).cross(&(pc - pa));
         let a_l = 0.5 * cross.norm();
-        area += a_l;
-        first += (pa + pb + pc) * (a_l / 3.0);
         vector_area += cross * 0.5;
+        if a_l == 0.0 {
+            continue;
+        }
+        area += a_l;
+        let g = (pa + pb + pc) / 3.0;
+        first += g * a_l;
+        let mut local = Matrix3::zeros();
+        for p in [pa, pb, pc] {
+            let e = p - g;
+            local += e * e.transpose();
+        }
+        second += (g * g.transpose() + local / 12.0) * a_l;
     }
     // Also catches a NaN area (non-finite input).
     if area.is_nan() || area <= 0.0 {
         return Err(PlaneError::NoArea);
     }
     let x0 = first / area;
-
-    let mut m = Matrix3::zeros();
-    for &[a, b, c] in triangles {
-        let (pa, pb, pc) = (corner(a), corner(b), corner(c));
-        let a_l = 0.5 * (pb - pa).cross(&(pc - pa)).norm();
-        if a_l == 0.0 {
-            continue;
-        }
-        let g = (pa + pb + pc) / 3.0;
-        let d = g - x0;
-        let mut local = Matrix3::zeros();
-        for p in [pa, pb, pc] {
-            let e = p - g;
-            local += e * e.transpose();
-        }
-        m += (d * d.transpose() + local / 12.0) * a_l;
-    }
-    m /= area;
+    let m = second / area - x0 * x0.transpose();
 
     let eig = SymmetricEigen::new(m);
     let mut order = [0usize, 1, 2];

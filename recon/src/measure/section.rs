@@ -23,11 +23,19 @@
 //! from [`BoundaryTags`]. [`Section::between`] picks the curve running from one role to
 //! another (e.g. leading → trailing) and orients it.
 //!
+//! # Many parallel cuts
+//! [`Slicer`] cuts one surface by many planes that share a normal (the chord-wise cuts of a
+//! wing, or its span-wise ones). It projects every vertex on the normal once, puts every
+//! triangle into the buckets its projected extent overlaps, and per cut runs the algorithm
+//! above on the triangles of the cut's bucket only (≈ 1/[`SLICER_BUCKETS`] of them), with the
+//! same signed distances: its sections equal [`section`]'s bit for bit.
+//!
 //! # Units
 //! mm throughout.
 
 use std::collections::HashMap;
 
+use foldhash::fast::FixedState;
 use nalgebra::Vector3;
 
 use super::boundary::{BoundaryTags, Side};
@@ -167,13 +175,145 @@ pub fn section(
         .iter()
         .map(|&p| plane.signed_distance(p))
         .collect();
-    let plus = |i: usize| s[i] >= 0.0;
+    section_of(positions, triangles, 0..triangles.len(), &|i| s[i], tags)
+}
+
+/// Number of buckets a [`Slicer`] sorts triangles into along its normal.
+pub const SLICER_BUCKETS: usize = 64;
+
+/// Many cuts of one surface by planes with a common normal (module docs, "Many parallel
+/// cuts").
+#[derive(Debug, Clone)]
+pub struct Slicer<'a> {
+    positions: &'a [[f64; 3]],
+    triangles: &'a [[usize; 3]],
+    normal: Vector3<f64>,
+    /// Smallest projection n̂·x over the vertices and the bucket width (mm).
+    low: f64,
+    width: f64,
+    /// Triangle indices of bucket k, increasing: `members[start[k]..start[k + 1]]`.
+    start: Vec<usize>,
+    members: Vec<u32>,
+}
+
+impl<'a> Slicer<'a> {
+    /// Prepares cuts normal to `normal` (any non-zero length).
+    ///
+    /// # Panics
+    /// If `normal` is zero or a triangle refers to a vertex beyond `positions`.
+    pub fn new(positions: &'a [[f64; 3]], triangles: &'a [[usize; 3]], normal: [f64; 3]) -> Self {
+        let normal = Vector3::from(CutPlane::new([0.0; 3], normal).normal);
+        let d: Vec<f64> = positions
+            .iter()
+            .map(|&p| normal.dot(&Vector3::from(p)))
+            .collect();
+        let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &x in &d {
+            low = low.min(x);
+            high = high.max(x);
+        }
+        // A cut's signed distances n̂·(x − p₀) and these projections n̂·x − n̂·p₀ differ by
+        // rounding only: widen every triangle's extent by far more than that (1e-9 of the
+        // surface's extent plus 1e-9 mm), so that no triangle the cut crosses is left out.
+        let slack = 1e-9 * (high - low).abs().max(1.0) + 1e-9;
+        let width = ((high - low) / SLICER_BUCKETS as f64).max(f64::MIN_POSITIVE);
+        let bucket =
+            |x: f64| (((x - low) / width).floor().max(0.0) as usize).min(SLICER_BUCKETS - 1);
+        // Two passes (count, then fill) into one flat list: a few thousand triangles, each
+        // in 1–4 buckets.
+        let ranges: Vec<(usize, usize)> = if low.is_finite() && high.is_finite() {
+            triangles
+                .iter()
+                .map(|tri| {
+                    let (a, b, c) = (d[tri[0]], d[tri[1]], d[tri[2]]);
+                    (
+                        bucket(a.min(b).min(c) - slack),
+                        bucket(a.max(b).max(c) + slack),
+                    )
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let mut start = vec![0usize; SLICER_BUCKETS + 1];
+        for &(lo, hi) in &ranges {
+            for k in lo..=hi {
+                start[k + 1] += 1;
+            }
+        }
+        for k in 0..SLICER_BUCKETS {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut members = vec![0u32; start[SLICER_BUCKETS]];
+        for (t, &(lo, hi)) in ranges.iter().enumerate() {
+            for slot in &mut fill[lo..=hi] {
+                members[*slot] = t as u32;
+                *slot += 1;
+            }
+        }
+        Self {
+            positions,
+            triangles,
+            normal,
+            low,
+            width,
+            start,
+            members,
+        }
+    }
+
+    /// The section by the plane through `point` normal to the slicer's normal; equal to
+    /// [`section`] with that plane.
+    pub fn section(&self, point: [f64; 3], tags: &BoundaryTags) -> Section {
+        let plane = CutPlane {
+            point,
+            normal: self.normal.into(),
+        };
+        let o = self.normal.dot(&Vector3::from(point));
+        if !(o.is_finite() && self.low.is_finite()) {
+            return section(self.positions, self.triangles, &plane, tags);
+        }
+        let k = ((o - self.low) / self.width).floor();
+        if k < 0.0 || k >= SLICER_BUCKETS as f64 {
+            // Beyond the surface (by more than the slack): nothing to cut.
+            if k < -1.0 || k > SLICER_BUCKETS as f64 {
+                return Section::default();
+            }
+            return section(self.positions, self.triangles, &plane, tags);
+        }
+        let k = k as usize;
+        let list = &self.members[self.start[k]..self.start[k + 1]];
+        let positions = self.positions;
+        section_of(
+            positions,
+            self.triangles,
+            list.iter().map(|&t| t as usize),
+            &|i| plane.signed_distance(positions[i]),
+            tags,
+        )
+    }
+}
+
+/// [`section`]'s steps 2–5 over the triangles `candidates` (in increasing order; every
+/// triangle with mixed signs must be among them), with signed distances `s`.
+fn section_of(
+    positions: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+    candidates: impl Iterator<Item = usize>,
+    s: &dyn Fn(usize) -> f64,
+    tags: &BoundaryTags,
+) -> Section {
+    let plus = |i: usize| s(i) >= 0.0;
 
     // Segments as pairs of crossing-edge keys; each edge's incident segments.
     let mut segments: Vec<[(usize, usize); 2]> = Vec::new();
-    let mut incident: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
-    let mut edge_triangles: HashMap<(usize, usize), usize> = HashMap::new();
-    for &[a, b, c] in triangles {
+    let mut incident: HashMap<(usize, usize), Vec<usize>, FixedState> =
+        HashMap::with_capacity_and_hasher(128, FixedState::default());
+    let mut edge_triangles: HashMap<(usize, usize), usize, FixedState> =
+        HashMap::with_capacity_and_hasher(128, FixedState::default());
+    for t in candidates {
+        let [a, b, c] = triangles[t];
         // Only crossing edges are ever asked whether they are on the boundary, and every
         // triangle holding a crossing edge sees it crossing, so counting triangles per
         // crossing edge alone gives the same counts as counting every edge, at a fraction of
@@ -198,13 +338,14 @@ pub fn section(
 
     let point = |(i, j): (usize, usize)| -> [f64; 3] {
         // A vertex on χ is its own crossing point, bit for bit, whichever end it is.
-        if s[i] == 0.0 {
+        let (si, sj) = (s(i), s(j));
+        if si == 0.0 {
             return positions[i];
         }
-        if s[j] == 0.0 {
+        if sj == 0.0 {
             return positions[j];
         }
-        let t = s[i] / (s[i] - s[j]);
+        let t = si / (si - sj);
         let (xi, xj) = (Vector3::from(positions[i]), Vector3::from(positions[j]));
         (xi + (xj - xi) * t).into()
     };

@@ -118,3 +118,42 @@ fn two_pieces_longest_wins() {
     // Neither piece runs root → tip: both end on untagged notch edges.
     assert!(s.between(Side::Root, Side::Tip).is_none());
 }
+
+/// A [`super::super::section::Slicer`] gives exactly [`section`]'s curves (same points, bit
+/// for bit, same ends) for cuts across and along a bent, twisted grid, through vertices, at
+/// its very edges and beyond it.
+#[test]
+fn slicer_equals_section() {
+    use super::super::section::Slicer;
+    let m = grid(41, 9, false, |u, v| {
+        let (x, y) = (30.0 * u, 8.0 * (0.5 - v));
+        [x, y * (0.3 * u).cos(), y * (0.3 * u).sin() + 0.002 * x * x]
+    });
+    for normal in [[1.0, 0.0, 0.0], [0.9, 0.3, -0.1], [0.0, -1.0, 0.2]] {
+        let slicer = Slicer::new(&m.positions, &m.triangles, normal);
+        let n = nalgebra::Vector3::from(normal).normalize();
+        let extent: Vec<f64> = m
+            .positions
+            .iter()
+            .map(|p| n.dot(&nalgebra::Vector3::from(*p)))
+            .collect();
+        let (lo, hi) = extent
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        let mut offsets: Vec<f64> = (0..=60)
+            .map(|k| lo - 1.0 + (hi - lo + 2.0) * k as f64 / 60.0)
+            .collect();
+        offsets.extend([lo, hi, extent[100], extent[7]]);
+        let mut nonempty = 0;
+        for o in offsets {
+            let point: [f64; 3] = (n * o).into();
+            let plane = CutPlane::new(point, normal);
+            let want = section(&m.positions, &m.triangles, &plane, &m.tags);
+            assert_eq!(slicer.section(point, &m.tags), want, "offset {o}");
+            nonempty += usize::from(!want.curves.is_empty());
+        }
+        assert!(nonempty > 50, "{nonempty} cuts met the surface");
+    }
+}
