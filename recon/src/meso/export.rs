@@ -19,6 +19,8 @@
 //!   exactly its own displaced surface; UVs and the texture are shared by all frames. The
 //!   layout follows [`crate::export::glb`]: hand-written JSON, 4-byte aligned buffer views,
 //!   `POSITION` (and morph-target positions) with min/max, u32 indices.
+//! - [`animated_wings_glb`] writes several wings on one time line, each with its own material
+//!   and texture; a frame a wing was not fitted in hides it (its node's `scale` animated to 0).
 
 use serde_json::{Value, json};
 
@@ -85,9 +87,26 @@ pub struct MesoGlbOptions {
     pub texture_png: Option<Vec<u8>>,
 }
 
+/// One wing of [`animated_wings_glb`]: its displaced surface in every frame of the trial
+/// (`None` where the wing was not fitted) and its venation texture.
+#[derive(Debug, Clone, Default)]
+pub struct MesoWingTrack {
+    /// Node and mesh name (the wing).
+    pub name: String,
+    /// One entry per frame of the trial, all of one tessellation.
+    pub frames: Vec<Option<DisplacedMesh>>,
+    /// An RGBA PNG texture to embed; without it the material is plain.
+    pub texture_png: Option<Vec<u8>>,
+}
+
 /// Binary glTF of one displaced mesh (module docs).
 pub fn textured_glb(mesh: &DisplacedMesh, options: &MesoGlbOptions) -> Vec<u8> {
-    build(std::slice::from_ref(mesh), 1.0, options)
+    let track = MesoWingTrack {
+        name: options.name.clone(),
+        frames: vec![Some(mesh.clone())],
+        texture_png: options.texture_png.clone(),
+    };
+    build(std::slice::from_ref(&track), 1.0, options.up)
 }
 
 /// Binary glTF of a trial's displaced frames (same tessellation in every frame), animated at
@@ -101,20 +120,59 @@ pub fn animated_textured_glb(
     frame_rate_hz: f64,
     options: &MesoGlbOptions,
 ) -> Result<Vec<u8>, MesoError> {
-    let Some(first) = frames.first() else {
-        return Err(MesoError::Invalid {
-            field: "frames",
-            reason: "no frames to write".into(),
-        });
+    let track = MesoWingTrack {
+        name: options.name.clone(),
+        frames: frames.iter().cloned().map(Some).collect(),
+        texture_png: options.texture_png.clone(),
     };
-    if let Some(j) = frames
+    animated_wings_glb(std::slice::from_ref(&track), frame_rate_hz, options.up)
+}
+
+/// Binary glTF of several wings through a trial: one node, mesh and material (with its own
+/// texture) per wing, each animated as [`animated_textured_glb`] on one shared time line
+/// t = j / frame rate. A frame where a wing is `None` has all its weights 0 and the node's
+/// `scale` animated (`STEP`) to 0, hiding the wing (as [`crate::export::glb`] does); wings
+/// never fitted are left out. With one frame the file is static (no morph targets).
+///
+/// # Errors
+/// [`MesoError::Invalid`] for no fitted surface at all, wings with different frame counts,
+/// frames of one wing with different tessellations, or a frame rate that is not positive.
+pub fn animated_wings_glb(
+    wings: &[MesoWingTrack],
+    frame_rate_hz: f64,
+    up: UpAxis,
+) -> Result<Vec<u8>, MesoError> {
+    let invalid = |reason: String| MesoError::Invalid {
+        field: "frames",
+        reason,
+    };
+    if !wings
         .iter()
-        .position(|f| f.quads != first.quads || f.positions.len() != first.positions.len())
+        .any(|w| w.frames.iter().any(Option::is_some))
     {
-        return Err(MesoError::Invalid {
-            field: "frames",
-            reason: format!("frame {j} has another tessellation than frame 0"),
-        });
+        return Err(invalid("no frames to write".into()));
+    }
+    let k = wings[0].frames.len();
+    for w in wings {
+        if w.frames.len() != k {
+            return Err(invalid(format!(
+                "wing {:?} has {} frames, wing {:?} {k}",
+                w.name,
+                w.frames.len(),
+                wings[0].name
+            )));
+        }
+        let mut fitted = w.frames.iter().enumerate().filter_map(|(j, f)| Some((j, f.as_ref()?)));
+        if let Some((_, first)) = fitted.next() {
+            if let Some((j, _)) = fitted.find(|(_, f)| {
+                f.quads != first.quads || f.positions.len() != first.positions.len()
+            }) {
+                return Err(invalid(format!(
+                    "frame {j} of {:?} has another tessellation than its first",
+                    w.name
+                )));
+            }
+        }
     }
     if !(frame_rate_hz > 0.0 && frame_rate_hz.is_finite()) {
         return Err(MesoError::Invalid {
@@ -122,7 +180,7 @@ pub fn animated_textured_glb(
             reason: "must be positive".into(),
         });
     }
-    Ok(build(frames, frame_rate_hz, options))
+    Ok(build(wings, frame_rate_hz, up))
 }
 
 fn bounds(v: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
@@ -136,162 +194,212 @@ fn bounds(v: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
     (lo, hi)
 }
 
-fn build(frames: &[DisplacedMesh], frame_rate_hz: f64, options: &MesoGlbOptions) -> Vec<u8> {
-    let mesh = &frames[0];
-    let r = options.up.to_gltf();
-    let rot = |p: &[f64; 3], s: f64| -> [f32; 3] {
-        [0, 1, 2].map(|i| (s * (r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])) as f32)
-    };
-    let pos: Vec<[f32; 3]> = mesh.positions.iter().map(|p| rot(p, 1e-3)).collect();
-    let nor: Vec<[f32; 3]> = mesh.normals.iter().map(|p| rot(p, 1.0)).collect();
-    let uv: Vec<[f32; 2]> = mesh
-        .uvs
-        .iter()
-        .map(|t| [t[0] as f32, t[1] as f32])
-        .collect();
-    let idx: Vec<u32> = mesh
-        .triangles()
-        .iter()
-        .flatten()
-        .map(|&i| u32::try_from(i).expect("fewer than 2³² vertices"))
-        .collect();
+/// The GLB's binary chunk under construction: buffer views (4-byte aligned) and accessors.
+#[derive(Default)]
+struct Bin {
+    bytes: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
 
-    let mut bin: Vec<u8> = Vec::new();
-    let mut views: Vec<Value> = Vec::new();
-    let mut view = |bin: &mut Vec<u8>, bytes: &[u8], target: Option<u32>| {
-        while !bin.len().is_multiple_of(4) {
-            bin.push(0);
+const ARRAY_BUFFER: u32 = 34962;
+const ELEMENT_ARRAY_BUFFER: u32 = 34963;
+const FLOAT: u32 = 5126;
+const UNSIGNED_INT: u32 = 5125;
+
+impl Bin {
+    fn view(&mut self, bytes: &[u8], target: Option<u32>) -> usize {
+        while !self.bytes.len().is_multiple_of(4) {
+            self.bytes.push(0);
         }
-        let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": bytes.len()});
+        let mut v = json!({"buffer": 0, "byteOffset": self.bytes.len(), "byteLength": bytes.len()});
         if let Some(t) = target {
             v["target"] = json!(t);
         }
-        bin.extend_from_slice(bytes);
-        views.push(v);
-        views.len() - 1
-    };
-    let f32s = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
-    const ARRAY_BUFFER: u32 = 34962;
-    const ELEMENT_ARRAY_BUFFER: u32 = 34963;
-    let vp = view(&mut bin, &f32s(pos.as_flattened()), Some(ARRAY_BUFFER));
-    let vn = view(&mut bin, &f32s(nor.as_flattened()), Some(ARRAY_BUFFER));
-    let vt = view(&mut bin, &f32s(uv.as_flattened()), Some(ARRAY_BUFFER));
-    let vi = view(
-        &mut bin,
-        &idx.iter()
-            .flat_map(|i| i.to_le_bytes())
-            .collect::<Vec<u8>>(),
-        Some(ELEMENT_ARRAY_BUFFER),
-    );
-    let vimg = options
-        .texture_png
-        .as_ref()
-        .map(|png| view(&mut bin, png, None));
-
-    let (lo, hi) = bounds(&pos);
-    const FLOAT: u32 = 5126;
-    const UNSIGNED_INT: u32 = 5125;
-    let mut accessors = json!([
-        {"bufferView": vp, "componentType": FLOAT, "count": pos.len(), "type": "VEC3",
-         "min": lo, "max": hi},
-        {"bufferView": vn, "componentType": FLOAT, "count": nor.len(), "type": "VEC3"},
-        {"bufferView": vt, "componentType": FLOAT, "count": uv.len(), "type": "VEC2"},
-        {"bufferView": vi, "componentType": UNSIGNED_INT, "count": idx.len(), "type": "SCALAR"},
-    ]);
-    // Morph targets and the animation, for more than one frame.
-    let mut targets = Vec::new();
-    let mut animation = None;
-    if frames.len() > 1 {
-        let list = accessors.as_array_mut().expect("an array");
-        for f in frames {
-            let dp: Vec<[f32; 3]> = f
-                .positions
-                .iter()
-                .zip(&pos)
-                .map(|(p, b)| {
-                    let q = rot(p, 1e-3);
-                    [q[0] - b[0], q[1] - b[1], q[2] - b[2]]
-                })
-                .collect();
-            let dn: Vec<[f32; 3]> = f
-                .normals
-                .iter()
-                .zip(&nor)
-                .map(|(p, b)| {
-                    let q = rot(p, 1.0);
-                    [q[0] - b[0], q[1] - b[1], q[2] - b[2]]
-                })
-                .collect();
-            let (lo, hi) = bounds(&dp);
-            let a = view(&mut bin, &f32s(dp.as_flattened()), Some(ARRAY_BUFFER));
-            list.push(
-                json!({"bufferView": a, "componentType": FLOAT, "count": dp.len(),
-                             "type": "VEC3", "min": lo, "max": hi}),
-            );
-            let b = view(&mut bin, &f32s(dn.as_flattened()), Some(ARRAY_BUFFER));
-            list.push(
-                json!({"bufferView": b, "componentType": FLOAT, "count": dn.len(),
-                             "type": "VEC3"}),
-            );
-            targets.push(json!({"POSITION": list.len() - 2, "NORMAL": list.len() - 1}));
-        }
-        let k = frames.len();
-        let times: Vec<f32> = (0..k).map(|j| (j as f64 / frame_rate_hz) as f32).collect();
-        let mut weights = vec![0.0f32; k * k];
-        for j in 0..k {
-            weights[j * k + j] = 1.0;
-        }
-        let ti = view(&mut bin, &f32s(&times), None);
-        list.push(
-            json!({"bufferView": ti, "componentType": FLOAT, "count": k, "type": "SCALAR",
-                         "min": [times[0]], "max": [times[k - 1]]}),
-        );
-        let wi = view(&mut bin, &f32s(&weights), None);
-        list.push(
-            json!({"bufferView": wi, "componentType": FLOAT, "count": k * k,
-                         "type": "SCALAR"}),
-        );
-        animation = Some(json!([{"name": "trial",
-            "samplers": [{"input": list.len() - 2, "output": list.len() - 1,
-                          "interpolation": "STEP"}],
-            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}]));
+        self.bytes.extend_from_slice(bytes);
+        self.views.push(v);
+        self.views.len() - 1
     }
-    let mut pbr = json!({"metallicFactor": 0.0, "roughnessFactor": 0.7});
+
+    fn accessor(&mut self, a: Value) -> usize {
+        self.accessors.push(a);
+        self.accessors.len() - 1
+    }
+
+    fn vec3(&mut self, v: &[[f32; 3]], min_max: bool, target: Option<u32>) -> usize {
+        let view = self.view(&f32s(v.as_flattened()), target);
+        let mut a = json!({"bufferView": view, "componentType": FLOAT, "count": v.len(),
+                           "type": "VEC3"});
+        if min_max {
+            let (lo, hi) = bounds(v);
+            a["min"] = json!(lo);
+            a["max"] = json!(hi);
+        }
+        self.accessor(a)
+    }
+
+    fn scalars(&mut self, v: &[f32], min_max: bool) -> usize {
+        let view = self.view(&f32s(v), None);
+        let mut a = json!({"bufferView": view, "componentType": FLOAT, "count": v.len(),
+                           "type": "SCALAR"});
+        if min_max {
+            let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            a["min"] = json!([lo]);
+            a["max"] = json!([hi]);
+        }
+        self.accessor(a)
+    }
+}
+
+fn f32s(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+fn build(wings: &[MesoWingTrack], frame_rate_hz: f64, up: UpAxis) -> Vec<u8> {
+    let r = up.to_gltf();
+    let rot = |p: &[f64; 3], s: f64| -> [f32; 3] {
+        [0, 1, 2].map(|i| (s * (r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])) as f32)
+    };
+    let mut bin = Bin::default();
+    let (mut nodes, mut meshes, mut materials) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut images, mut textures) = (Vec::new(), Vec::new());
+    let (mut samplers, mut channels) = (Vec::new(), Vec::new());
+    let k = wings.first().map_or(0, |w| w.frames.len());
+    let animated = k > 1;
+    let time = animated.then(|| {
+        let times: Vec<f32> = (0..k).map(|j| (j as f64 / frame_rate_hz) as f32).collect();
+        bin.scalars(&times, true)
+    });
+    for w in wings {
+        let fitted: Vec<(usize, &DisplacedMesh)> = w
+            .frames
+            .iter()
+            .enumerate()
+            .filter_map(|(j, f)| Some((j, f.as_ref()?)))
+            .collect();
+        let Some(&(_, mesh)) = fitted.first() else {
+            continue;
+        };
+        let pos: Vec<[f32; 3]> = mesh.positions.iter().map(|p| rot(p, 1e-3)).collect();
+        let nor: Vec<[f32; 3]> = mesh.normals.iter().map(|p| rot(p, 1.0)).collect();
+        let uv: Vec<f32> = mesh
+            .uvs
+            .iter()
+            .flat_map(|t| [t[0] as f32, t[1] as f32])
+            .collect();
+        let idx: Vec<u8> = mesh
+            .triangles()
+            .iter()
+            .flatten()
+            .flat_map(|&i| u32::try_from(i).expect("fewer than 2³² vertices").to_le_bytes())
+            .collect();
+        let ap = bin.vec3(&pos, true, Some(ARRAY_BUFFER));
+        let an = bin.vec3(&nor, false, Some(ARRAY_BUFFER));
+        let vt = bin.view(&f32s(&uv), Some(ARRAY_BUFFER));
+        let at = bin.accessor(
+            json!({"bufferView": vt, "componentType": FLOAT, "count": mesh.uvs.len(), "type": "VEC2"}),
+        );
+        let vi = bin.view(&idx, Some(ELEMENT_ARRAY_BUFFER));
+        let ai = bin.accessor(json!({"bufferView": vi, "componentType": UNSIGNED_INT,
+                                     "count": idx.len() / 4, "type": "SCALAR"}));
+        let mut pbr = json!({"metallicFactor": 0.0, "roughnessFactor": 0.7});
+        let mut material = json!({"name": format!("venation {}", w.name), "doubleSided": true});
+        if let Some(png) = &w.texture_png {
+            let v = bin.view(png, None);
+            images.push(json!({"bufferView": v, "mimeType": "image/png"}));
+            textures.push(json!({"sampler": 0, "source": images.len() - 1}));
+            pbr["baseColorTexture"] = json!({"index": textures.len() - 1, "texCoord": 0});
+            material["alphaMode"] = json!("BLEND");
+        }
+        material["pbrMetallicRoughness"] = pbr;
+        materials.push(material);
+        let mut primitive = json!({
+            "attributes": {"POSITION": ap, "NORMAL": an, "TEXCOORD_0": at},
+            "indices": ai, "material": materials.len() - 1, "mode": 4});
+        let mut m = json!({"name": w.name});
+        let node = nodes.len();
+        if let Some(time) = time {
+            // One morph target per fitted frame (p_j − p_base, n_j − n_base).
+            let mut targets = Vec::new();
+            for (_, f) in &fitted {
+                let dp: Vec<[f32; 3]> = f
+                    .positions
+                    .iter()
+                    .zip(&pos)
+                    .map(|(p, b)| {
+                        let q = rot(p, 1e-3);
+                        [q[0] - b[0], q[1] - b[1], q[2] - b[2]]
+                    })
+                    .collect();
+                let dn: Vec<[f32; 3]> = f
+                    .normals
+                    .iter()
+                    .zip(&nor)
+                    .map(|(p, b)| {
+                        let q = rot(p, 1.0);
+                        [q[0] - b[0], q[1] - b[1], q[2] - b[2]]
+                    })
+                    .collect();
+                let a = bin.vec3(&dp, true, Some(ARRAY_BUFFER));
+                let b = bin.vec3(&dn, false, Some(ARRAY_BUFFER));
+                targets.push(json!({"POSITION": a, "NORMAL": b}));
+            }
+            let t = fitted.len();
+            let mut weights = vec![0.0f32; k * t];
+            for (slot, (j, _)) in fitted.iter().enumerate() {
+                weights[j * t + slot] = 1.0;
+            }
+            let wi = bin.scalars(&weights, false);
+            samplers.push(json!({"input": time, "output": wi, "interpolation": "STEP"}));
+            channels.push(json!({"sampler": samplers.len() - 1,
+                                 "target": {"node": node, "path": "weights"}}));
+            if fitted.len() < k {
+                let scale: Vec<[f32; 3]> = w
+                    .frames
+                    .iter()
+                    .map(|f| if f.is_some() { [1.0; 3] } else { [0.0; 3] })
+                    .collect();
+                let si = bin.vec3(&scale, false, None);
+                samplers.push(json!({"input": time, "output": si, "interpolation": "STEP"}));
+                channels.push(json!({"sampler": samplers.len() - 1,
+                                     "target": {"node": node, "path": "scale"}}));
+            }
+            let names: Vec<String> = fitted.iter().map(|(j, _)| format!("frame {j}")).collect();
+            primitive["targets"] = Value::Array(targets);
+            m["weights"] = json!(vec![0.0; t]);
+            m["extras"] = json!({"targetNames": names});
+        }
+        m["primitives"] = json!([primitive]);
+        meshes.push(m);
+        nodes.push(json!({"mesh": meshes.len() - 1, "name": w.name}));
+    }
     let mut root = json!({
         "asset": {"version": "2.0", "generator": "nodus mesosurface",
-                  "extras": {"source_units": "mm", "scale": 1e-3, "up": options.up.as_str()}},
+                  "extras": {"source_units": "mm", "scale": 1e-3, "up": up.as_str()}},
         "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0, "name": options.name}],
-        "meshes": [{"name": options.name, "primitives": [{
-            "attributes": {"POSITION": 0, "NORMAL": 1, "TEXCOORD_0": 2},
-            "indices": 3, "material": 0, "mode": 4}]}],
-        "accessors": accessors,
+        "scenes": [{"nodes": (0..nodes.len()).collect::<Vec<_>>()}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
     });
-    let mut material = json!({"name": "venation", "doubleSided": true});
-    if let Some(v) = vimg {
-        pbr["baseColorTexture"] = json!({"index": 0, "texCoord": 0});
-        material["alphaMode"] = json!("BLEND");
+    if !images.is_empty() {
         // Linear filtering, mipmaps, clamped at the wing's edges (glTF sampler enums).
         root["samplers"] = json!([{"magFilter": 9729, "minFilter": 9987,
                                     "wrapS": 33071, "wrapT": 33071}]);
-        root["images"] = json!([{"bufferView": v, "mimeType": "image/png"}]);
-        root["textures"] = json!([{"sampler": 0, "source": 0}]);
+        root["images"] = Value::Array(images);
+        root["textures"] = Value::Array(textures);
     }
-    material["pbrMetallicRoughness"] = pbr;
-    if let Some(a) = animation {
-        let names: Vec<String> = (0..frames.len()).map(|j| format!("frame {j}")).collect();
-        root["meshes"][0]["primitives"][0]["targets"] = Value::Array(targets);
-        root["meshes"][0]["weights"] = json!(vec![0.0; frames.len()]);
-        root["meshes"][0]["extras"] = json!({"targetNames": names});
-        root["animations"] = a;
+    if !channels.is_empty() {
+        root["animations"] =
+            json!([{"name": "trial", "samplers": samplers, "channels": channels}]);
     }
-    root["materials"] = json!([material]);
-    while !bin.len().is_multiple_of(4) {
-        bin.push(0);
+    while !bin.bytes.len().is_multiple_of(4) {
+        bin.bytes.push(0);
     }
-    root["bufferViews"] = Value::Array(views);
-    root["buffers"] = json!([{"byteLength": bin.len()}]);
+    root["accessors"] = Value::Array(bin.accessors);
+    root["bufferViews"] = Value::Array(bin.views);
+    root["buffers"] = json!([{"byteLength": bin.bytes.len()}]);
     let json = serde_json::to_vec(&root).expect("JSON of plain values");
-    container(json, bin)
+    container(json, bin.bytes)
 }

@@ -33,7 +33,10 @@ pub mod uv;
 pub mod venation;
 
 pub use displace::{DisplacedMesh, displace, vertex_heights};
-pub use export::{MesoGlbOptions, animated_textured_glb, mtl, obj_with_uv, textured_glb};
+pub use export::{
+    MesoGlbOptions, MesoWingTrack, animated_textured_glb, animated_wings_glb, mtl, obj_with_uv,
+    textured_glb,
+};
 pub use height::{HEIGHT_MAP_VERSION, HeightField, HeightMap, HeightMapDescription, HeightSource};
 pub use image::GrayImage16;
 pub use procedural::ProceduralProfile;

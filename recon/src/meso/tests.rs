@@ -624,3 +624,65 @@ fn animated_glb_shows_each_displaced_frame() {
     .unwrap();
     assert!(animated_textured_glb(&[frames[0].clone(), other], 200.0, &options).is_err());
 }
+
+/// Two wings on one time line, the second unfitted in frame 1: both nodes animated, the
+/// second's scale channel is 1, 0, 1 and its weights pick its own two targets.
+#[test]
+fn wings_glb_hides_unfitted_frames() {
+    let t = rectangle();
+    let (uv, tessellator) = RestUv::new(&t, 1).unwrap();
+    let heights = vertex_heights(&uv, &sinusoid);
+    let frame = |k: f64| {
+        let control: Vec<[f64; 3]> = t
+            .vertices
+            .iter()
+            .map(|p| [p[0], p[1], k * 0.01 * p[0] * p[0]])
+            .collect();
+        displace(&tessellator.evaluate(&control), &uv, &heights).unwrap()
+    };
+    let wings = [
+        MesoWingTrack {
+            name: "a".into(),
+            frames: vec![Some(frame(0.0)), Some(frame(0.5)), Some(frame(1.0))],
+            texture_png: None,
+        },
+        MesoWingTrack {
+            name: "b".into(),
+            frames: vec![Some(frame(0.0)), None, Some(frame(1.0))],
+            texture_png: None,
+        },
+    ];
+    let glb = animated_wings_glb(&wings, 100.0, crate::export::UpAxis::PlusZ).unwrap();
+    let doc = gltf::Gltf::from_slice(&glb).unwrap();
+    let blob = doc.blob.clone().unwrap();
+    assert_eq!(doc.nodes().count(), 2);
+    let anim = doc.animations().next().unwrap();
+    let mut scale = None;
+    let mut weights_b = None;
+    for ch in anim.channels() {
+        let node = ch.target().node().name().unwrap().to_owned();
+        let r = ch.reader(|_| Some(&blob[..]));
+        match r.read_outputs().unwrap() {
+            gltf::animation::util::ReadOutputs::Scales(s) => {
+                assert_eq!(node, "b");
+                scale = Some(s.map(|v| v[0]).collect::<Vec<f32>>());
+            }
+            gltf::animation::util::ReadOutputs::MorphTargetWeights(w) if node == "b" => {
+                weights_b = Some(w.into_f32().collect::<Vec<f32>>());
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(scale.unwrap(), vec![1.0, 0.0, 1.0]);
+    assert_eq!(weights_b.unwrap(), vec![1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    // Wings of different lengths are refused; so is nothing fitted.
+    let mut short = wings[1].clone();
+    short.frames.pop();
+    assert!(animated_wings_glb(&[wings[0].clone(), short], 100.0, crate::export::UpAxis::PlusZ).is_err());
+    let none = MesoWingTrack {
+        name: "c".into(),
+        frames: vec![None, None],
+        texture_png: None,
+    };
+    assert!(animated_wings_glb(&[none], 100.0, crate::export::UpAxis::PlusZ).is_err());
+}
