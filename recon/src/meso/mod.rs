@@ -15,7 +15,7 @@
 //!   ridge filter ([`ridge`], Sato's tubeness) finds them and [`venation`] resamples them into
 //!   an RGBA texture in UV space whose alpha is the transparency map.
 //! - [`export`]: OBJ + MTL and binary glTF of a displaced, textured wing; [`sections`]: the
-//!   corrugation sections of Fig. 10E.
+//!   corrugation sections of Fig. 10E; [`render`]: a shaded, textured picture (Figs 10F–G).
 //!
 //! # Units
 //! mm in the wing frame (x root → tip, y leading → trailing, z dorsal); u, v, heights of
@@ -27,6 +27,7 @@ pub mod height;
 pub mod image;
 pub mod procedural;
 pub mod profiles;
+pub mod render;
 pub mod ridge;
 pub mod sections;
 pub mod uv;

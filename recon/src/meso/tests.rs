@@ -686,3 +686,84 @@ fn wings_glb_hides_unfitted_frames() {
     };
     assert!(animated_wings_glb(&[none], 100.0, crate::export::UpAxis::PlusZ).is_err());
 }
+
+/// A flat, undisplaced 30 × 10 mm rectangle rendered untextured: every wing pixel has the
+/// analytic Lambert shade MEMBRANE · (a + (1 − a)|ẑ·l̂|) (one normal everywhere), the wing
+/// fills the fitted box (its projected aspect), and with a texture whose root half is black
+/// and opaque the root side of the picture is dark, the tip side membrane-light.
+#[test]
+fn render_shades_and_textures_a_flat_wing() {
+    use super::render::{BACKGROUND, MEMBRANE, SceneMesh, View, render};
+    let t = rectangle();
+    let (uv, tessellator) = RestUv::new(&t, 2).unwrap();
+    let rest = tessellator.evaluate(&t.vertices);
+    let mesh = displace(&rest, &uv, &vec![0.0; uv.uv.len()]).unwrap();
+    let view = View::oblique([0.0, 0.0, 1.0], [200, 150]);
+    // Orthonormal, right-handed camera frame.
+    let d = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for (a, b) in [(view.right, view.up), (view.up, view.toward), (view.toward, view.right)] {
+        assert!(d(a, b).abs() < 1e-12);
+    }
+    let plain = render(&[SceneMesh { mesh: &mesh, texture: None }], &view);
+    let light = {
+        let l = [0, 1, 2].map(|i| view.toward[i] + 0.5 * view.up[i] - 0.3 * view.right[i]);
+        let n = d(l, l).sqrt();
+        l.map(|x| x / n)
+    };
+    let shade = 0.35 + 0.65 * light[2].abs();
+    let want = MEMBRANE.map(|c| (c * shade).round() as u8);
+    let mut wing = 0;
+    for px in plain.rgb.chunks_exact(3) {
+        if px != BACKGROUND {
+            wing += 1;
+            for k in 0..3 {
+                // Interpolated normals of a flat mesh are ẑ to 1e-12; rounding to u8 only.
+                assert!((i32::from(px[k]) - i32::from(want[k])).abs() <= 1, "{px:?} vs {want:?}");
+            }
+        }
+    }
+    // The rectangle's picture is a parallelogram filling ≥ 88 % of one side of the box: a
+    // sizeable share of the picture (loose: the oblique view foreshortens it).
+    assert!(wing > 200 * 150 / 10, "{wing} wing pixels");
+
+    // Texture: u < 0.5 black opaque, u ≥ 0.5 transparent.
+    let (tw, th) = (8usize, 2usize);
+    let mut rgba = Vec::new();
+    for _ in 0..th {
+        for i in 0..tw {
+            rgba.extend(if i < tw / 2 { [0, 0, 0, 255] } else { [255, 255, 255, 0] });
+        }
+    }
+    let texture = RgbaTexture {
+        width: tw,
+        height: th,
+        rgba,
+    };
+    let texture = RgbaTexture::from_png(&texture.to_png()).unwrap();
+    let tex = render(
+        &[SceneMesh {
+            mesh: &mesh,
+            texture: Some(&texture),
+        }],
+        &view,
+    );
+    // Project the root (x = 3 mm) and tip (x = 27 mm) mid-chord points as render does.
+    let pixel = |p: [f64; 3]| -> [u8; 3] {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &q in &mesh.positions {
+            let a = [d(q, view.right), d(q, view.up)];
+            for k in 0..2 {
+                lo[k] = lo[k].min(a[k]);
+                hi[k] = hi[k].max(a[k]);
+            }
+        }
+        let s = (0.88 * 200.0 / (hi[0] - lo[0])).min(0.88 * 150.0 / (hi[1] - lo[1]));
+        let c = 100.0 + s * (d(p, view.right) - 0.5 * (lo[0] + hi[0]));
+        let r = 75.0 - s * (d(p, view.up) - 0.5 * (lo[1] + hi[1]));
+        let i = 3 * (r.round() as usize * 200 + c.round() as usize);
+        [tex.rgb[i], tex.rgb[i + 1], tex.rgb[i + 2]]
+    };
+    assert_eq!(pixel([3.0, 5.0, 0.0]), [0, 0, 0]);
+    assert_eq!(pixel([27.0, 5.0, 0.0]), want);
+    assert!(tex.to_png().starts_with(b"\x89PNG"));
+}

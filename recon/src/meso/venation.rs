@@ -81,6 +81,37 @@ pub struct RgbaTexture {
 }
 
 impl RgbaTexture {
+    /// Decodes an RGBA8 PNG (as [`Self::to_png`] writes).
+    ///
+    /// # Errors
+    /// [`MesoError::Png`] for bytes that are not an 8-bit RGBA PNG.
+    pub fn from_png(bytes: &[u8]) -> Result<Self, MesoError> {
+        let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+        let mut reader = decoder
+            .read_info()
+            .map_err(|e| MesoError::Png(e.to_string()))?;
+        let size = reader
+            .output_buffer_size()
+            .ok_or_else(|| MesoError::Png("image too large".into()))?;
+        let mut buf = vec![0; size];
+        let info = reader
+            .next_frame(&mut buf)
+            .map_err(|e| MesoError::Png(e.to_string()))?;
+        if info.color_type != png::ColorType::Rgba || info.bit_depth != png::BitDepth::Eight {
+            return Err(MesoError::Png(format!(
+                "a texture is an 8-bit RGBA PNG, got {:?} at {:?}",
+                info.color_type, info.bit_depth
+            )));
+        }
+        let (width, height) = (info.width as usize, info.height as usize);
+        buf.truncate(4 * width * height);
+        Ok(Self {
+            width,
+            height,
+            rgba: buf,
+        })
+    }
+
     /// The texture as an RGBA8 PNG.
     pub fn to_png(&self) -> Vec<u8> {
         encode_png(

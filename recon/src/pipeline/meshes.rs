@@ -114,7 +114,7 @@ fn rigid_control(r: &RigidOutcome) -> Option<&Vec<[f64; 3]>> {
 }
 
 /// The signed coordinate axis with the largest component of `up`.
-fn nearest_axis(up: [f64; 3]) -> UpAxis {
+pub fn nearest_axis(up: [f64; 3]) -> UpAxis {
     let (i, &c) = up
         .iter()
         .enumerate()
