@@ -27,6 +27,7 @@ pub mod fig6;
 pub mod fig7;
 pub mod fig8;
 pub mod fig9;
+pub mod fig10e;
 pub mod input;
 
 mod axes;

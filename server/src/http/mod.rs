@@ -22,6 +22,7 @@ pub mod extract;
 pub mod frames;
 pub mod health;
 pub mod jobs;
+pub mod mesosurface;
 pub mod openapi;
 pub mod results;
 pub mod session;

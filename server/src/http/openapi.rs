@@ -13,7 +13,7 @@ use utoipa_axum::router::OpenApiRouter;
 use super::error::{PROBLEM_JSON, Problem};
 use super::{
     AppState, bundles, calibrations, cameras, digitizations, exports, frames, health, jobs,
-    results, session, studies, templates, tokens, trials, users,
+    mesosurface, results, session, studies, templates, tokens, trials, users,
 };
 
 #[derive(OpenApi)]
@@ -60,6 +60,7 @@ pub fn api_router() -> (axum::Router<AppState>, Spec) {
         .merge(jobs::router())
         .merge(results::router())
         .merge(exports::router())
+        .merge(mesosurface::router())
         .merge(frames::router());
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .merge(health::router())

@@ -75,11 +75,12 @@ pub struct GlbQuery {
 
 /// One of the paper's figures of one wing of a reconstruction: `fig6` camber lines per cut,
 /// `fig7` camber ratio and `fig8` twist through the stroke (reversal dashed), `fig9` the wing
-/// coloured by signed distance to its least-squares plane (colour bar in mm); as `.svg` or
-/// `.png` (the same picture).
+/// coloured by signed distance to its least-squares plane (colour bar in mm), `fig10e` the
+/// corrugation sections at 30/50/70 % span of the template's mesosurface (its height map);
+/// as `.svg` or `.png` (the same picture).
 #[utoipa::path(get, path = "/reconstructions/{reconstruction_id}/figures/{file}", tag = "jobs",
     params(("reconstruction_id" = i64, Path, description = "The reconstruction's id"),
-           ("file" = String, Path, description = "`fig6`…`fig9` with `.svg` or `.png`"),
+           ("file" = String, Path, description = "`fig6`…`fig9` or `fig10e` with `.svg` or `.png`"),
            FigureQuery),
     responses(
         (status = 200, description = "The figure", content(
@@ -87,7 +88,7 @@ pub struct GlbQuery {
          headers(("ETag" = String, description = "The figure's SHA-256"))),
         (status = 304, description = "The client's copy is current"),
         (status = 404, description = "No such reconstruction, figure or wing", body = super::error::Problem),
-        (status = 409, description = "A wing template changed since; reconstruct again, or the wing has no stroke analysis to plot", body = super::error::Problem),
+        (status = 409, description = "A wing template changed since; reconstruct again, or the wing has no stroke analysis to plot (fig6–9) or no height map (fig10e)", body = super::error::Problem),
     ))]
 async fn figure_get(
     State(state): State<AppState>,
@@ -98,12 +99,17 @@ async fn figure_get(
 ) -> ApiResult<Response> {
     let (name, ext) = file
         .rsplit_once('.')
-        .filter(|(n, e)| ["fig6", "fig7", "fig8", "fig9"].contains(n) && ["svg", "png"].contains(e))
+        .filter(|(n, e)| {
+            ["fig6", "fig7", "fig8", "fig9", "fig10e"].contains(n) && ["svg", "png"].contains(e)
+        })
         .ok_or_else(|| {
             ApiError::NotFound(format!(
-                "no figure {file:?}: the figures are fig6, fig7, fig8 and fig9, as .svg or .png"
+                "no figure {file:?}: the figures are fig6 … fig9 and fig10e, as .svg or .png"
             ))
         })?;
+    if name == "fig10e" {
+        return super::mesosurface::fig10e(&state, reconstruction_id, ext, q.wing, &headers).await;
+    }
     let media = if ext == "svg" {
         "image/svg+xml"
     } else {

@@ -29,6 +29,7 @@ pub mod health;
 pub mod images;
 pub mod jobs;
 pub mod markers;
+pub mod mesosurface;
 pub mod reconstructions;
 pub mod sessions;
 pub mod studies;
