@@ -12,6 +12,7 @@ mod exports;
 mod frames;
 mod health;
 mod jobs;
+mod meso;
 mod problems;
 mod results;
 mod support;
