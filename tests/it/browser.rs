@@ -715,6 +715,37 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
     .await;
     shot(&c, "11-reconstruction").await;
     assert_clean(&c, "reconstruction").await;
+    // With height maps on the templates, the toggle shows the corrugated, textured wings.
+    let templates = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{trial_id}/templates"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    for t in templates["results"].as_array().unwrap() {
+        let res = app
+            .admin(Method::PUT, &format!("/api/v1/templates/{}/height-map", t["id"]))
+            .json(&j!({"kind": "procedural"}))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(res.status(), 200);
+    }
+    c.find(Locator::Id("viewer-meso"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    wait_js(
+        &c,
+        "document.getElementById('viewer')?.dataset.meso === 'true' && document.getElementById('viewer').dataset.loaded === '4'",
+        "the mesosurface of four wings",
+    )
+    .await;
+    shot(&c, "12-mesosurface").await;
+    assert_clean(&c, "mesosurface").await;
     c.close().await.unwrap();
 }
 

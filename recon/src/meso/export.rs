@@ -106,7 +106,7 @@ pub fn textured_glb(mesh: &DisplacedMesh, options: &MesoGlbOptions) -> Vec<u8> {
         frames: vec![Some(mesh.clone())],
         texture_png: options.texture_png.clone(),
     };
-    build(std::slice::from_ref(&track), 1.0, options.up)
+    build(std::slice::from_ref(&track), 1.0, 0, options.up)
 }
 
 /// Binary glTF of a trial's displaced frames (same tessellation in every frame), animated at
@@ -125,14 +125,16 @@ pub fn animated_textured_glb(
         frames: frames.iter().cloned().map(Some).collect(),
         texture_png: options.texture_png.clone(),
     };
-    animated_wings_glb(std::slice::from_ref(&track), frame_rate_hz, options.up)
+    animated_wings_glb(std::slice::from_ref(&track), frame_rate_hz, 0, options.up)
 }
 
 /// Binary glTF of several wings through a trial: one node, mesh and material (with its own
 /// texture) per wing, each animated as [`animated_textured_glb`] on one shared time line
 /// t = j / frame rate. A frame where a wing is `None` has all its weights 0 and the node's
 /// `scale` animated (`STEP`) to 0, hiding the wing (as [`crate::export::glb`] does); wings
-/// never fitted are left out. With one frame the file is static (no morph targets).
+/// never fitted are left out. With one frame the file is static (no morph targets). Targets
+/// are named `frame <first_frame + j>` (as [`crate::export::glb`] names them with the trial's
+/// frame number).
 ///
 /// # Errors
 /// [`MesoError::Invalid`] for no fitted surface at all, wings with different frame counts,
@@ -140,6 +142,7 @@ pub fn animated_textured_glb(
 pub fn animated_wings_glb(
     wings: &[MesoWingTrack],
     frame_rate_hz: f64,
+    first_frame: usize,
     up: UpAxis,
 ) -> Result<Vec<u8>, MesoError> {
     let invalid = |reason: String| MesoError::Invalid {
@@ -180,7 +183,7 @@ pub fn animated_wings_glb(
             reason: "must be positive".into(),
         });
     }
-    Ok(build(wings, frame_rate_hz, up))
+    Ok(build(wings, frame_rate_hz, first_frame, up))
 }
 
 fn bounds(v: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
@@ -256,7 +259,7 @@ fn f32s(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-fn build(wings: &[MesoWingTrack], frame_rate_hz: f64, up: UpAxis) -> Vec<u8> {
+fn build(wings: &[MesoWingTrack], frame_rate_hz: f64, first_frame: usize, up: UpAxis) -> Vec<u8> {
     let r = up.to_gltf();
     let rot = |p: &[f64; 3], s: f64| -> [f32; 3] {
         [0, 1, 2].map(|i| (s * (r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2])) as f32)
@@ -365,7 +368,10 @@ fn build(wings: &[MesoWingTrack], frame_rate_hz: f64, up: UpAxis) -> Vec<u8> {
                 channels.push(json!({"sampler": samplers.len() - 1,
                                      "target": {"node": node, "path": "scale"}}));
             }
-            let names: Vec<String> = fitted.iter().map(|(j, _)| format!("frame {j}")).collect();
+            let names: Vec<String> = fitted
+                .iter()
+                .map(|(j, _)| format!("frame {}", first_frame + j))
+                .collect();
             primitive["targets"] = Value::Array(targets);
             m["weights"] = json!(vec![0.0; t]);
             m["extras"] = json!({"targetNames": names});

@@ -96,7 +96,7 @@ fn unit(a: [f64; 3]) -> [f64; 3] {
 }
 
 impl View {
-    /// Seen from 35° above the horizontal plane of `up` (the trial's up axis, any length),
+    /// Seen from 55° above the horizontal plane of `up` (the trial's up axis, any length),
     /// from an azimuth of 30° off the axis of the horizontal plane nearest world −y (so a
     /// template-frame wing, root at x = 0, is seen from its leading edge side, root on the
     /// left).
@@ -113,7 +113,7 @@ impl View {
         }
         let h = unit(h);
         let side = cross(z, h);
-        let (az, el) = (30f64.to_radians(), 35f64.to_radians());
+        let (az, el) = (30f64.to_radians(), 55f64.to_radians());
         let horizontal = [0, 1, 2].map(|i| az.cos() * h[i] - az.sin() * side[i]);
         let toward = unit([0, 1, 2].map(|i| el.cos() * horizontal[i] + el.sin() * z[i]));
         let right = unit(cross(z, toward));

@@ -652,7 +652,7 @@ fn wings_glb_hides_unfitted_frames() {
             texture_png: None,
         },
     ];
-    let glb = animated_wings_glb(&wings, 100.0, crate::export::UpAxis::PlusZ).unwrap();
+    let glb = animated_wings_glb(&wings, 100.0, 1, crate::export::UpAxis::PlusZ).unwrap();
     let doc = gltf::Gltf::from_slice(&glb).unwrap();
     let blob = doc.blob.clone().unwrap();
     assert_eq!(doc.nodes().count(), 2);
@@ -678,13 +678,13 @@ fn wings_glb_hides_unfitted_frames() {
     // Wings of different lengths are refused; so is nothing fitted.
     let mut short = wings[1].clone();
     short.frames.pop();
-    assert!(animated_wings_glb(&[wings[0].clone(), short], 100.0, crate::export::UpAxis::PlusZ).is_err());
+    assert!(animated_wings_glb(&[wings[0].clone(), short], 100.0, 1, crate::export::UpAxis::PlusZ).is_err());
     let none = MesoWingTrack {
         name: "c".into(),
         frames: vec![None, None],
         texture_png: None,
     };
-    assert!(animated_wings_glb(&[none], 100.0, crate::export::UpAxis::PlusZ).is_err());
+    assert!(animated_wings_glb(&[none], 100.0, 1, crate::export::UpAxis::PlusZ).is_err());
 }
 
 /// A flat, undisplaced 30 × 10 mm rectangle rendered untextured: every wing pixel has the

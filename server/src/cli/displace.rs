@@ -20,6 +20,9 @@
 //! - `*.glb`: binary glTF with `TEXCOORD_0` and the texture embedded.
 //! - `*.obj`: OBJ with `vt`/`vn`, plus `<stem>.mtl` and, with `--venation`, `<stem>.png`.
 //! - `--sections FILE`: the corrugation sections at 30, 50 and 70 % span as CSV.
+//! - `--render FILE`: a 960 × 720 PNG of the displaced, textured template, Lambert-shaded and
+//!   seen obliquely from above (the picture `GET /reconstructions/{id}/render.png` draws, from
+//!   `nodus_recon::meso::render`).
 //!
 //! File I/O lives here; everything else is `nodus_recon::meso`.
 
@@ -78,6 +81,9 @@ pub struct Args {
     /// Also write the 30/50/70 % span corrugation sections to this CSV.
     #[arg(long)]
     pub sections: Option<PathBuf>,
+    /// Also write a shaded, textured picture of the displaced template to this PNG.
+    #[arg(long)]
+    pub render: Option<PathBuf>,
     /// Output `.obj` or `.glb`.
     pub output: PathBuf,
 }
@@ -193,6 +199,23 @@ fn run_displace(args: Args) -> anyhow::Result<()> {
         write(path, sections_csv(&sections))?;
     }
 
+    if let Some(path) = &args.render {
+        use nodus_recon::meso::RgbaTexture;
+        use nodus_recon::meso::render::{SceneMesh, View, render};
+        let tex = match &texture {
+            Some(png) => Some(RgbaTexture::from_png(png)?),
+            None => None,
+        };
+        let scene = [SceneMesh {
+            mesh: &mesh,
+            texture: tex.as_ref(),
+        }];
+        write(
+            path,
+            render(&scene, &View::oblique([0.0, 0.0, 1.0], [960, 720])).to_png(),
+        )?;
+    }
+
     if ext.as_deref() == Some("glb") {
         let options = MesoGlbOptions {
             name: template.name.clone(),
@@ -269,6 +292,7 @@ mod tests {
             texture_size: vec![128, 32],
             level: 2,
             sections: Some(dir.join("sections.csv")),
+            render: Some(dir.join("fw-render.png")),
             output: dir.join(output),
         };
         run(Command::Displace(args("fw.glb"))).unwrap();
@@ -286,6 +310,12 @@ mod tests {
                 .unwrap()
                 .starts_with(b"\x89PNG")
         );
+        // The picture: its size, and the wing drawn over the white background.
+        let pic = image::load_from_memory(&std::fs::read(dir.join("fw-render.png")).unwrap())
+            .unwrap()
+            .into_rgb8();
+        assert_eq!(pic.dimensions(), (960, 720));
+        assert!(pic.pixels().filter(|p| p.0 != [255, 255, 255]).count() > 960 * 720 / 20);
         let csv = std::fs::read_to_string(dir.join("sections.csv")).unwrap();
         for s in ["0.3,", "0.5,", "0.7,"] {
             assert!(csv.lines().any(|l| l.starts_with(s)), "{s}");

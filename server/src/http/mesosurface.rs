@@ -883,7 +883,7 @@ async fn mesosurface_glb(
                     })
                 })
                 .collect::<ApiResult<Vec<_>>>()?;
-            animated_wings_glb(&tracks, rate, up_axis(rec))
+            animated_wings_glb(&tracks, rate, rec.first_frame, up_axis(rec))
                 .map_err(|e| ApiError::Conflict(format!("no surfaces to export: {e}")))
         },
     )

@@ -142,7 +142,8 @@ export async function reconstructionPage(main, me, id) {
   main.append(el('h2', {}, 'Downloads'), el('p', { class: 'downloads' },
     el('a', { href: `${base}/metrics.csv`, download: `reconstruction-${id}-metrics.csv` }, 'metrics.csv'), ' · ',
     el('a', { href: `${base}/reconstruction.json`, download: `reconstruction-${id}.json` }, 'reconstruction.json'), ' · ',
-    el('a', { href: `${base}/wings.glb`, download: `reconstruction-${id}.glb` }, 'wings.glb (glTF, animated)')));
+    el('a', { href: `${base}/wings.glb`, download: `reconstruction-${id}.glb` }, 'wings.glb (glTF, animated)'), ' · ',
+    el('a', { href: `${base}/mesosurface.glb`, download: `reconstruction-${id}-mesosurface.glb` }, 'mesosurface.glb (corrugation + venation, when the templates have them)')));
   // Everything as one zip (POST /reconstructions/{id}/exports → 202 + job; the same request
   // for an unchanged reconstruction returns the stored archive at once).
   const exportCell = el('span', { id: 'export' });
@@ -189,14 +190,20 @@ export async function reconstructionPage(main, me, id) {
   main.append(el('h2', {}, 'Figures'));
   const wingSelect = el('select', { id: 'figure-wing' }, ...wings.map((w) => el('option', { value: w }, w)));
   const figs = el('div', { class: 'figures' });
+  const mesoLinks = el('p', { class: 'muted', id: 'meso-links' });
   const showFigs = () => {
+    const wq = encodeURIComponent(wingSelect.value);
+    mesoLinks.replaceChildren('Mesosurface (needs a height map or venation on the template): ',
+      el('a', { href: `${base}/figures/fig10e.svg?wing=${wq}` }, 'Fig 10E sections'), ' · ',
+      el('a', { href: `${base}/render.png?frame=0&wing=${wq}` }, 'rendered frame 1 (Fig 10F–G)'), ' · ',
+      el('a', { href: `${base}/mesosurface/${wq}.zip?frame=0` }, 'OBJ + MTL of frame 1'));
     figs.replaceChildren(...FIGURES.map(([name, title]) => el('figure', { class: 'figure' },
       el('figcaption', {}, title, ' ', el('a', { href: `${base}/figures/${name}.svg?wing=${encodeURIComponent(wingSelect.value)}` }, 'SVG'), ' ',
         el('a', { href: `${base}/figures/${name}.png?wing=${encodeURIComponent(wingSelect.value)}` }, 'PNG')),
       el('img', { src: `${base}/figures/${name}.svg?wing=${encodeURIComponent(wingSelect.value)}`, alt: title, 'data-figure': name }))));
   };
   wingSelect.addEventListener('change', showFigs);
-  main.append(el('p', {}, 'Wing ', wingSelect), figs);
+  main.append(el('p', {}, 'Wing ', wingSelect), figs, mesoLinks);
   showFigs();
   return () => { if (viewer) viewer.dispose(); };
 }

@@ -1,7 +1,9 @@
 // The 3D viewer: the reconstruction's wings (binary glTF from GET /reconstructions/{id}/wings.glb,
 // one mesh per wing, one morph target per fitted frame) played through the stroke, coloured by
 // signed distance to each wing's least-squares plane Ω in that frame (diverging colour map,
-// symmetric limits over the trial, mm), with a toggle to the rigid baselines.
+// symmetric limits over the trial, mm), with a toggle to the rigid baselines, and a toggle to
+// the mesosurface (GET …/mesosurface.glb: the wings displaced by their templates' height maps,
+// with the venation texture; a note says why when the templates have neither).
 //
 // For display, Ω is recomputed here from the shown triangles (area-weighted centroid and
 // covariance of the triangle centroids; the normal is the covariance's least eigenvector), so
@@ -105,9 +107,15 @@ export class WingViewer {
     const select = el('select', { id: 'viewer-baseline', title: 'the deformable fit or a rigid baseline' },
       ...[['deformable', 'deformable fit'], ['paper', 'rigid: paper'], ['best-fit', 'rigid: best fit']].map(([v, t]) => el('option', { value: v }, t)));
     select.addEventListener('change', () => { this.baseline = select.value; this.load(); });
+    this.meso = false;
+    this.baselineSelect = select;
+    this.mesoToggle = el('input', { type: 'checkbox', id: 'viewer-meso' });
+    this.mesoToggle.addEventListener('change', () => { this.meso = this.mesoToggle.checked; this.load(); });
+    const meso = el('label', { title: 'the wings displaced by their height maps, with the venation texture' }, this.mesoToggle, ' corrugation + venation');
+    this.note = el('span', { class: 'muted', id: 'viewer-note' });
     const play = el('button', { id: 'viewer-play', onclick: () => { this.playing = !this.playing; play.textContent = this.playing ? '❚❚' : '▶'; } }, '▶');
     this.status = el('span', { class: 'muted' }, 'loading…');
-    box.append(this.renderer.domElement, el('div', { class: 'viewer-bar' }, play, this.frameLabel, this.slider, select, this.legend, this.status));
+    box.append(this.renderer.domElement, el('div', { class: 'viewer-bar' }, play, this.frameLabel, this.slider, select, meso, this.legend, this.status, this.note));
     this.resize = () => {
       const w = box.clientWidth || 800, h = Math.round(w * 9 / 16 > 560 ? 560 : w * 9 / 16);
       this.renderer.setSize(w, h);
@@ -136,9 +144,25 @@ export class WingViewer {
 
   async load() {
     this.status.textContent = 'loading…';
-    for (const w of this.wings) this.scene.remove(w.mesh);
+    if (this.shown) this.scene.remove(this.shown);
     this.wings = [];
-    const gltf = await new GLTFLoader().loadAsync(`${this.base}/wings.glb?baseline=${this.baseline}`);
+    this.note.textContent = '';
+    let gltf = null;
+    if (this.meso) {
+      const res = await fetch(`${this.base}/mesosurface.glb`);
+      if (res.ok) {
+        gltf = await new GLTFLoader().parseAsync(await res.arrayBuffer(), '');
+      } else {
+        let why = `HTTP ${res.status}`;
+        try { why = (await res.json()).detail || why; } catch (_) { /* not a problem body */ }
+        this.meso = false;
+        this.mesoToggle.checked = false;
+        this.note.textContent = `corrugation + venation unavailable: ${why}`;
+      }
+    }
+    this.baselineSelect.disabled = this.meso;
+    if (!gltf) gltf = await new GLTFLoader().loadAsync(`${this.base}/wings.glb?baseline=${this.baseline}`);
+    const textured = this.meso;
     const frames = new Set();
     gltf.scene.traverse((o) => {
       if (!o.isMesh) return;
@@ -155,16 +179,24 @@ export class WingViewer {
       // Positions are set on the CPU per frame, so the GPU morphing is switched off.
       g.morphAttributes = {};
       o.updateMorphTargets();
-      g.setAttribute('color', new THREE.BufferAttribute(new Float32Array(base.length), 3));
-      o.material = new THREE.MeshStandardMaterial({ vertexColors: true, side: THREE.DoubleSide, roughness: 0.75, metalness: 0 });
+      if (textured) {
+        // The file's own material: the venation texture, alpha-blended, double-sided.
+        o.material.side = THREE.DoubleSide;
+        o.material.depthWrite = !o.material.transparent;
+      } else {
+        g.setAttribute('color', new THREE.BufferAttribute(new Float32Array(base.length), 3));
+        o.material = new THREE.MeshStandardMaterial({ vertexColors: true, side: THREE.DoubleSide, roughness: 0.75, metalness: 0 });
+      }
       const index = g.index ? g.index.array : Uint32Array.from({ length: base.length / 3 }, (_, i) => i);
       this.wings.push({ mesh: o, base, byFrame, index, name: o.name });
     });
     this.scene.add(gltf.scene);
+    this.shown = gltf.scene;
     this.frames = [...frames].sort((a, b) => a - b);
     // Symmetric colour limits over every frame and wing (mm; the file is in metres).
     let maxMm = 0;
     for (const w of this.wings) {
+      if (textured) continue;
       w.dist = new Map();
       for (const [f, delta] of w.byFrame) {
         const pos = new Float32Array(w.base.length);
@@ -175,13 +207,15 @@ export class WingViewer {
       }
     }
     this.maxMm = maxMm || 1;
-    this.legend.replaceChildren(el('span', {}, `−${this.maxMm.toFixed(2)} mm `), el('span', { class: 'ramp' }), el('span', {}, ` +${this.maxMm.toFixed(2)} mm`));
+    if (textured) this.legend.replaceChildren(el('span', {}, 'mesosurface: corrugation + venation'));
+    else this.legend.replaceChildren(el('span', {}, `−${this.maxMm.toFixed(2)} mm `), el('span', { class: 'ramp' }), el('span', {}, ` +${this.maxMm.toFixed(2)} mm`));
     this.slider.max = Math.max(0, this.frames.length - 1);
     if (!this.frames.includes(this.frame)) this.frame = this.frames[0] ?? 0;
     this.show(this.frame);
     this.frameCamera();
     this.status.textContent = `${this.wings.length} wings · ${this.frames.length} frames`;
     this.box.dataset.loaded = String(this.wings.length);
+    this.box.dataset.meso = String(textured);
   }
 
   frameCamera() {
@@ -209,9 +243,12 @@ export class WingViewer {
       if (!delta) continue;
       const p = w.mesh.geometry.attributes.position, col = w.mesh.geometry.attributes.color;
       for (let i = 0; i < w.base.length; i++) p.array[i] = w.base[i] + delta[i];
-      const d = w.dist.get(frame);
-      for (let v = 0; v < d.length; v++) diverging(d[v] / this.maxMm, col.array, 3 * v);
-      p.needsUpdate = true; col.needsUpdate = true;
+      p.needsUpdate = true;
+      if (w.dist) {
+        const d = w.dist.get(frame);
+        for (let v = 0; v < d.length; v++) diverging(d[v] / this.maxMm, col.array, 3 * v);
+        col.needsUpdate = true;
+      }
       w.mesh.geometry.computeVertexNormals();
       w.mesh.geometry.computeBoundingSphere();
     }
