@@ -1,11 +1,14 @@
 #!/usr/bin/env python3
-"""Reference ridge filter for recon/tests/skimage_sato.rs: scikit-image's Sato tubeness.
+"""Reference ridge filters for recon/tests/skimage_sato.rs: scikit-image's Sato tubeness or
+Frangi vesselness.
 
-Usage: skimage_sato.py IN.txt OUT.txt SIGMA[,SIGMA...]
+Usage: skimage_sato.py IN.txt OUT.txt SIGMA[,SIGMA...] [sato|frangi]
 
 IN.txt: a first line "WIDTH HEIGHT", then HEIGHT lines of WIDTH whitespace-separated floats
 (row 0 first). OUT.txt: the same layout holding
-skimage.filters.sato(image, sigmas=SIGMAS, black_ridges=True, mode="reflect").
+skimage.filters.sato(image, sigmas=SIGMAS, black_ridges=True, mode="reflect") (the default),
+or skimage.filters.frangi(image, sigmas=SIGMAS, black_ridges=True, mode="reflect") (alpha,
+beta = 0.5 and gamma = None: its defaults).
 Prints the scikit-image version. Exit status 3 if scikit-image is not installed.
 """
 
@@ -14,7 +17,7 @@ import sys
 try:
     import numpy as np
     import skimage
-    from skimage.filters import sato
+    from skimage.filters import frangi, sato
 except ImportError as exc:  # the Rust test reports this and skips (unless required)
     print(f"scikit-image unavailable: {exc}", file=sys.stderr)
     sys.exit(3)
@@ -25,7 +28,11 @@ def main() -> None:
     with open(src) as f:
         width, height = (int(t) for t in f.readline().split())
         image = np.loadtxt(f, dtype=np.float64).reshape(height, width)
-    out = sato(image, sigmas=sigmas, black_ridges=True, mode="reflect")
+    which = sys.argv[4] if len(sys.argv) > 4 else "sato"
+    if which == "frangi":
+        out = frangi(image, sigmas=sigmas, black_ridges=True, mode="reflect")
+    else:
+        out = sato(image, sigmas=sigmas, black_ridges=True, mode="reflect")
     with open(dst, "w") as f:
         f.write(f"{width} {height}\n")
         np.savetxt(f, out, fmt="%.17g")

@@ -1,6 +1,7 @@
-//! The Sato ridge filter of `nodus_recon::meso::ridge` against scikit-image's
-//! `filters.sato(image, sigmas, black_ridges=True)` on a deterministic test image (dark lines
-//! of several widths, straight, slanted and curved, on a shaded, slightly noisy background).
+//! The Sato and Frangi ridge filters of `nodus_recon::meso::ridge` against scikit-image's
+//! `filters.sato(image, sigmas, black_ridges=True)` and `filters.frangi(image, sigmas,
+//! black_ridges=True)` on a deterministic test image (dark lines of several widths, straight,
+//! slanted and curved, on a shaded, slightly noisy background).
 //!
 //! The reference comes from `scripts/skimage_sato.py`, run here with `python3`. Without
 //! python3 or scikit-image the test prints why and passes; `NODUS_REQUIRE_SKIMAGE=1` (set by
@@ -21,11 +22,14 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use nodus_recon::meso::{RidgeImage, sato};
+use nodus_recon::meso::{FrangiParams, RidgeImage, frangi, sato};
 use rand::{Rng, SeedableRng};
 
 const SIGMAS: [f64; 3] = [1.0, 2.0, 3.0];
 const MARGIN: usize = 12;
+/// Frangi tolerances, as fractions of the peak (see `frangi_matches_scikit_image`).
+const FRANGI_MAX: f64 = 0.06;
+const FRANGI_MEAN: f64 = 0.003;
 
 fn test_image() -> RidgeImage {
     let (w, h) = (160usize, 120usize);
@@ -56,8 +60,8 @@ fn test_image() -> RidgeImage {
 }
 
 /// Runs the script; `Err(why)` if python3 or scikit-image is missing.
-fn reference(img: &RidgeImage) -> Result<Vec<f64>, String> {
-    let dir = std::env::temp_dir().join(format!("nodus-skimage-{}", std::process::id()));
+fn reference(img: &RidgeImage, filter: &str) -> Result<Vec<f64>, String> {
+    let dir = std::env::temp_dir().join(format!("nodus-skimage-{filter}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let (src, dst) = (dir.join("in.txt"), dir.join("out.txt"));
     let mut text = format!("{} {}\n", img.width, img.height);
@@ -74,6 +78,7 @@ fn reference(img: &RidgeImage) -> Result<Vec<f64>, String> {
         .arg(&src)
         .arg(&dst)
         .arg(sigmas.join(","))
+        .arg(filter)
         .output()
         .map_err(|e| format!("python3: {e}"))?;
     if !out.status.success() {
@@ -95,22 +100,25 @@ fn reference(img: &RidgeImage) -> Result<Vec<f64>, String> {
         .collect())
 }
 
-#[test]
-fn sato_matches_scikit_image() {
-    let img = test_image();
-    let theirs = match reference(&img) {
-        Ok(v) => v,
+/// The reference of `filter`, or `None` (after saying why) when scikit-image is unavailable
+/// and not required.
+fn reference_or_skip(img: &RidgeImage, filter: &str) -> Option<Vec<f64>> {
+    match reference(img, filter) {
+        Ok(v) => Some(v),
         Err(why) => {
             if std::env::var("NODUS_REQUIRE_SKIMAGE").is_ok_and(|v| v == "1") {
                 panic!("scikit-image comparison required but unavailable: {why}");
             }
             eprintln!("SKIPPED scikit-image comparison: {why}");
-            return;
+            None
         }
-    };
-    let ours = sato(&img, &SIGMAS).unwrap();
+    }
+}
+
+/// Over the interior (`MARGIN` px from the border): Pearson correlation, largest and mean
+/// |ours − theirs| over the largest reference value, and that peak.
+fn agreement(ours: &[f64], theirs: &[f64], w: usize, h: usize) -> (f64, f64, f64, f64) {
     assert_eq!(theirs.len(), ours.len());
-    let (w, h) = (img.width, img.height);
     let (mut a, mut b) = (Vec::new(), Vec::new());
     for r in MARGIN..h - MARGIN {
         for c in MARGIN..w - MARGIN {
@@ -135,6 +143,18 @@ fn sato_matches_scikit_image() {
         .fold(0.0, f64::max)
         / peak;
     let mean_err = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).sum::<f64>() / n / peak;
+    (corr, max_err, mean_err, peak)
+}
+
+#[test]
+fn sato_matches_scikit_image() {
+    let img = test_image();
+    let Some(theirs) = reference_or_skip(&img, "sato") else {
+        return;
+    };
+    let ours = sato(&img, &SIGMAS).unwrap();
+    let (w, h) = (img.width, img.height);
+    let (corr, max_err, mean_err, peak) = agreement(&ours, &theirs, w, h);
     eprintln!(
         "sato vs scikit-image, interior {}×{}: correlation {corr:.6}, max |Δ|/peak {max_err:.4}, \
          mean |Δ|/peak {mean_err:.5}, peak {peak:.4}",
@@ -143,4 +163,32 @@ fn sato_matches_scikit_image() {
     );
     assert!(corr >= 0.95, "correlation {corr}");
     assert!(max_err <= 0.05, "max error {max_err} of the peak");
+}
+
+/// Frangi with scikit-image's defaults (β = 0.5, γ = half the largest S at the first scale).
+///
+/// Tolerance: the Hessians differ as in the Sato comparison (up to ~2 % of the peak, at σ =
+/// 1 px), and F passes them through two exponentials whose slopes are bounded: ∂F/∂R_B ≤
+/// e^{−½}/β ≈ 1.2 (at R_B = β) and S·∂F/∂S ≤ 2/e ≈ 0.74, so F may differ by a few % of its
+/// peak where R_B ≈ β or S ≈ γ, and by far less elsewhere. Required: correlation ≥ 0.95 (as
+/// for Sato), largest |Δ| ≤ 6 % and mean |Δ| ≤ 0.3 % of the peak (measured with
+/// scikit-image 0.26.0: correlation 0.99994, max 0.023, mean 0.0004 of the peak).
+#[test]
+fn frangi_matches_scikit_image() {
+    let img = test_image();
+    let Some(theirs) = reference_or_skip(&img, "frangi") else {
+        return;
+    };
+    let ours = frangi(&img, &SIGMAS, &FrangiParams::default()).unwrap();
+    let (w, h) = (img.width, img.height);
+    let (corr, max_err, mean_err, peak) = agreement(&ours, &theirs, w, h);
+    eprintln!(
+        "frangi vs scikit-image, interior {}×{}: correlation {corr:.6}, max |Δ|/peak {max_err:.4}, \
+         mean |Δ|/peak {mean_err:.5}, peak {peak:.4}",
+        w - 2 * MARGIN,
+        h - 2 * MARGIN
+    );
+    assert!(corr >= 0.95, "correlation {corr}");
+    assert!(max_err <= FRANGI_MAX, "max error {max_err} of the peak");
+    assert!(mean_err <= FRANGI_MEAN, "mean error {mean_err} of the peak");
 }

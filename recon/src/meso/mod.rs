@@ -12,8 +12,9 @@
 //!   displaced mesh is a separate output: twist, camber and the least-squares plane stay on
 //!   the smooth surface (`research/science.md` §2).
 //! - Veins are dark, minimum-intensity ridges of a top-down image; a multi-scale Hessian
-//!   ridge filter ([`ridge`], Sato's tubeness) finds them and [`venation`] resamples them into
-//!   an RGBA texture in UV space whose alpha is the transparency map.
+//!   ridge filter ([`ridge`], Sato's tubeness; Frangi's vesselness beside it) finds them and
+//!   [`venation`] resamples them into an RGBA texture in UV space whose alpha is the
+//!   transparency map.
 //! - [`export`]: OBJ + MTL and binary glTF of a displaced, textured wing; [`sections`]: the
 //!   corrugation sections of Fig. 10E; [`render`]: a shaded, textured picture (Figs 10F–G).
 //!
@@ -42,7 +43,7 @@ pub use height::{HEIGHT_MAP_VERSION, HeightField, HeightMap, HeightMapDescriptio
 pub use image::GrayImage16;
 pub use procedural::ProceduralProfile;
 pub use profiles::{ProfileStation, SpanProfiles};
-pub use ridge::{RidgeImage, gaussian_kernel, sato};
+pub use ridge::{FrangiParams, RidgeImage, frangi, gaussian_kernel, sato};
 pub use sections::{CorrugationSection, corrugation_sections, sections_csv};
 pub use uv::{Chord, RestUv};
 pub use venation::{ImageToWing, RgbaTexture, VenationStyle, venation_texture};

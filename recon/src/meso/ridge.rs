@@ -23,6 +23,30 @@
 //! black_ridges=True)` uses (the geometric mean of all eigenvalues but the smallest, clipped at
 //! 0, times σ², in 2-D only λ₁), which is the reference of the CI comparison.
 //!
+//! # Frangi vesselness ([`frangi`])
+//! The same Hessians, combined as Frangi et al. (1998) do in 2-D, in the form of
+//! scikit-image's `filters.frangi(…, black_ridges=True)` (its reference in the CI comparison).
+//! With the eigenvalues ordered by magnitude, |λ_a| ≤ |λ_b|, at each scale σ:
+//!
+//! ```text
+//! F_σ  = 0                         if λ_b ≤ 0 (a dark ridge has λ_b > 0 across it)
+//! R_B  = |λ_a| / λ_b               (blobness: 0 on a line, 1 on a blob)
+//! S    = √(λ_a² + λ_b²)            (structureness: 0 on flat background)
+//! F_σ  = exp(−R_B² / 2β²) · (1 − exp(−S² / 2γ²))          F = max_σ F_σ ∈ [0, 1)
+//! ```
+//!
+//! scikit-image gets the zero for λ_b ≤ 0 by clipping λ_b to 10⁻¹⁰, which makes R_B huge
+//! unless λ_a is itself below ~10⁻¹¹: on the crest of a perfectly straight *bright* line
+//! (λ_a = 0 exactly) it answers ≈ 1. Here the case is explicit (Frangi et al.'s definition),
+//! so the two agree except on such noise-free bright lines.
+//!
+//! Parameters: β = 0.5 (Frangi's and scikit-image's default) and γ; when γ is not given it is
+//! half the largest S over the image at the **first** scale, and that value is kept for every
+//! further scale (scikit-image's rule; Frangi suggests half the largest Hessian norm). Unlike
+//! [`sato`], the Hessian is not scale-normalised (as in scikit-image): R_B does not depend on
+//! the normalisation, and S only enters through S/γ. F is dimensionless; veins are dark
+//! ("black ridges").
+//!
 //! # Gaussian derivatives
 //! Separable convolution with sampled kernels on [−R, R], R = ⌈4σ⌉ px (the Gaussian beyond
 //! 4σ holds 6·10⁻⁵ of its mass), each normalised so that it is exact on low-order
@@ -46,7 +70,8 @@
 //! - Lindeberg (1998), *Edge detection and ridge detection with automatic scale selection*,
 //!   IJCV 30(2):117–156.
 //! - Frangi, Niessen, Vincken & Viergever (1998), *Multiscale vessel enhancement filtering*,
-//!   MICCAI 1998 (the same Hessian eigenvalues, another combination).
+//!   MICCAI 1998, LNCS 1496:130–137 (the same Hessian eigenvalues, the combination of
+//!   [`frangi`]).
 
 use std::io::Cursor;
 
@@ -228,6 +253,88 @@ pub fn sato(image: &RidgeImage, sigmas: &[f64]) -> Result<Vec<f64>, MesoError> {
             let half = (hrr[i] - hcc[i]) / 2.0;
             let l1 = mean + (half * half + hrc[i] * hrc[i]).sqrt();
             best[i] = best[i].max(sigma * sigma * l1.max(0.0));
+        }
+    }
+    Ok(best)
+}
+
+/// Parameters of [`frangi`] (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrangiParams {
+    /// Blobness sensitivity β (> 0); 0.5 by default.
+    pub beta: f64,
+    /// Structureness sensitivity γ (> 0, intensity · px⁻²); `None`: half the largest S at the
+    /// first scale.
+    pub gamma: Option<f64>,
+}
+
+impl Default for FrangiParams {
+    fn default() -> Self {
+        Self {
+            beta: 0.5,
+            gamma: None,
+        }
+    }
+}
+
+/// Frangi vesselness of dark ridges, F = max over `sigmas` of F_σ (module docs), in [0, 1).
+///
+/// # Errors
+/// [`MesoError::Invalid`] for no scales or a non-positive or non-finite one (`sigmas`), or a
+/// non-positive β or γ (`beta`, `gamma`).
+pub fn frangi(
+    image: &RidgeImage,
+    sigmas: &[f64],
+    params: &FrangiParams,
+) -> Result<Vec<f64>, MesoError> {
+    if sigmas.is_empty() || sigmas.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(MesoError::Invalid {
+            field: "sigmas",
+            reason: "need at least one positive, finite scale (px)".into(),
+        });
+    }
+    if !(params.beta.is_finite() && params.beta > 0.0) {
+        return Err(MesoError::Invalid {
+            field: "beta",
+            reason: "must be positive".into(),
+        });
+    }
+    if params.gamma.is_some_and(|g| !(g.is_finite() && g > 0.0)) {
+        return Err(MesoError::Invalid {
+            field: "gamma",
+            reason: "must be positive".into(),
+        });
+    }
+    let mut gamma = params.gamma;
+    let two_beta2 = 2.0 * params.beta * params.beta;
+    let mut best = vec![0.0f64; image.data.len()];
+    for &sigma in sigmas {
+        let [hrr, hrc, hcc] = hessian(image, sigma);
+        let eig: Vec<(f64, f64)> = (0..best.len())
+            .map(|i| {
+                let mean = (hrr[i] + hcc[i]) / 2.0;
+                let half = (hrr[i] - hcc[i]) / 2.0;
+                let r = (half * half + hrc[i] * hrc[i]).sqrt();
+                let (p, q) = (mean + r, mean - r);
+                if p.abs() <= q.abs() { (p, q) } else { (q, p) }
+            })
+            .collect();
+        let g = *gamma.get_or_insert_with(|| {
+            let s_max = eig
+                .iter()
+                .map(|(a, b)| (a * a + b * b).sqrt())
+                .fold(0.0f64, f64::max);
+            if s_max > 0.0 { s_max / 2.0 } else { 1.0 }
+        });
+        let two_gamma2 = 2.0 * g * g;
+        for (b, &(la, lb)) in best.iter_mut().zip(&eig) {
+            if lb <= 0.0 {
+                continue; // not a dark ridge (module docs)
+            }
+            let rb = la.abs() / lb;
+            let s2 = la * la + lb * lb;
+            let v = (-rb * rb / two_beta2).exp() * (1.0 - (-s2 / two_gamma2).exp());
+            *b = b.max(v);
         }
     }
     Ok(best)

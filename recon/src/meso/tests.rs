@@ -767,3 +767,50 @@ fn render_shades_and_textures_a_flat_wing() {
     assert_eq!(pixel([27.0, 5.0, 0.0]), want);
     assert!(tex.to_png().starts_with(b"\x89PNG"));
 }
+
+/// Frangi on analytic profiles: a dark Gaussian line scores near its maximum on the line and
+/// ~0 on the flat background; a bright line's crest (λ_b < 0 across it) scores 0 and an
+/// isotropic dark blob's centre (R_B = 1: exp(−1/(2·0.25)) = e⁻² ≈ 0.135 at most) far less;
+/// bad parameters are refused naming the field.
+#[test]
+fn frangi_prefers_dark_lines() {
+    let (w, h) = (64usize, 64usize);
+    let img = |f: &dyn Fn(f64, f64) -> f64| {
+        let mut d = Vec::with_capacity(w * h);
+        for r in 0..h {
+            for c in 0..w {
+                d.push(f(c as f64, r as f64));
+            }
+        }
+        RidgeImage::new(w, h, d).unwrap()
+    };
+    let g = |d: f64, s: f64| (-(d * d) / (2.0 * s * s)).exp();
+    let dark = img(&|_, y| 0.8 - 0.4 * g(y - 32.0, 1.5));
+    let bright = img(&|_, y| 0.4 + 0.4 * g(y - 32.0, 1.5));
+    let blob = img(&|x, y| 0.8 - 0.4 * g(((x - 32.0).powi(2) + (y - 32.0).powi(2)).sqrt(), 2.0));
+    let p = FrangiParams {
+        beta: 0.5,
+        gamma: Some(0.02),
+    };
+    let at = |v: &[f64], c: usize, r: usize| v[r * w + c];
+    let f_dark = frangi(&dark, &[1.0, 2.0], &p).unwrap();
+    assert!(at(&f_dark, 32, 32) > 0.9, "{}", at(&f_dark, 32, 32));
+    assert!(at(&f_dark, 32, 5) < 1e-3, "{}", at(&f_dark, 32, 5));
+    let f_bright = frangi(&bright, &[1.0, 2.0], &p).unwrap();
+    // On the bright line's crest λ_b < 0: clipped to 10⁻¹⁰, R_B explodes, F = 0.
+    assert!(at(&f_bright, 32, 32) < 1e-9, "{}", at(&f_bright, 32, 32));
+    let f_blob = frangi(&blob, &[1.0, 2.0], &p).unwrap();
+    assert!(at(&f_blob, 32, 32) <= 0.136, "{}", at(&f_blob, 32, 32));
+    let bad = FrangiParams {
+        beta: 0.0,
+        gamma: None,
+    };
+    assert!(matches!(
+        frangi(&dark, &[1.0], &bad),
+        Err(MesoError::Invalid { field: "beta", .. })
+    ));
+    assert!(matches!(
+        frangi(&dark, &[], &p),
+        Err(MesoError::Invalid { field: "sigmas", .. })
+    ));
+}
