@@ -187,6 +187,26 @@ async fn mesosurface_of_a_reconstruction() {
     let opaque = tex.pixels().filter(|p| p[3] > 200).count();
     let clear = tex.pixels().filter(|p| p[3] < 80).count();
     assert!(opaque > 256 && clear > 256 * 64 / 2, "{opaque} opaque, {clear} clear texels");
+    // Frangi finds the same veins: a new version, and the texture's opaque texels mostly
+    // where Sato's were.
+    let res = app
+        .admin(Method::PUT, &ven)
+        .json(&json!({"image_base64": b64(&image), "mm_per_px": mm_per_px, "origin_px": origin,
+                      "filter": "frangi", "sigmas_px": [1.0, 2.0], "texture_size": [256, 64]}))
+        .send()
+        .await
+        .unwrap();
+    let v2 = json(res).await;
+    assert_eq!((v2["version"].as_i64(), v2["params"]["filter"].as_str()), (Some(2), Some("frangi")), "{v2}");
+    let tex2 = bytes_ok(&app, &format!("{ven}.png")).await;
+    let tex2 = image::load_from_memory(&tex2).unwrap().into_rgba8();
+    let both = tex
+        .pixels()
+        .zip(tex2.pixels())
+        .filter(|(a, b)| a[3] > 200 && b[3] > 200)
+        .count();
+    let opaque2 = tex2.pixels().filter(|p| p[3] > 200).count();
+    assert!(2 * both > opaque2 && opaque2 > 100, "{both} shared of {opaque2} Frangi vein texels");
 
     // The metrics are unchanged: the same reconstruction is reused (height maps are not a
     // reconstruction input) and serves the same table.

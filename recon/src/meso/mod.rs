@@ -46,7 +46,7 @@ pub use profiles::{ProfileStation, SpanProfiles};
 pub use ridge::{FrangiParams, RidgeImage, frangi, gaussian_kernel, sato};
 pub use sections::{CorrugationSection, corrugation_sections, sections_csv};
 pub use uv::{Chord, RestUv};
-pub use venation::{ImageToWing, RgbaTexture, VenationStyle, venation_texture};
+pub use venation::{ImageToWing, RgbaTexture, RidgeFilter, VenationStyle, venation_texture};
 
 /// Why a mesosurface step could not be done; each names the offending input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

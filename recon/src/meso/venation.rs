@@ -1,8 +1,9 @@
 //! Venation texture and transparency map in the template's UV space (paper Fig. 10D).
 //!
 //! # Model
-//! 1. Ridge map: V(col, row) = Sato tubeness of the dark veins of the top-down image
-//!    ([`super::ridge::sato`]) at `style.sigmas_px`, normalised to w = min(V / V_ref, 1)
+//! 1. Ridge map: V(col, row) = Sato tubeness ([`super::ridge::sato`], the default) or Frangi
+//!    vesselness ([`super::ridge::frangi`], β = 0.5, γ automatic; `style.filter`) of the dark
+//!    veins of the top-down image at `style.sigmas_px`, normalised to w = min(V / V_ref, 1)
 //!    with V_ref the `style.reference_quantile` quantile of V over the image (a high quantile
 //!    rather than the maximum, so a single dark blob does not wash out every vein).
 //! 2. Image → wing plane ([`ImageToWing`]): pixel centre (col, row) shows the wing-plane point
@@ -20,7 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use super::MesoError;
 use super::image::{bilinear, encode_png};
-use super::ridge::{RidgeImage, sato};
+use super::ridge::{FrangiParams, RidgeImage, frangi, sato};
 use super::uv::Chord;
 
 /// Where the top-down image lies in the wing plane (module docs, step 2).
@@ -42,10 +43,23 @@ impl ImageToWing {
     }
 }
 
+/// Which ridge filter finds the veins.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RidgeFilter {
+    /// Sato tubeness (scale-normalised second derivative across the vein).
+    #[default]
+    Sato,
+    /// Frangi vesselness (line-likeness × structureness, in [0, 1)).
+    Frangi,
+}
+
 /// How veins become colour and transparency.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct VenationStyle {
+    /// The ridge filter.
+    pub filter: RidgeFilter,
     /// Ridge-filter scales (px): about vein half-widths.
     pub sigmas_px: Vec<f64>,
     /// Quantile of the ridge response that maps to a full vein.
@@ -61,6 +75,7 @@ pub struct VenationStyle {
 impl Default for VenationStyle {
     fn default() -> Self {
         Self {
+            filter: RidgeFilter::Sato,
             sigmas_px: vec![1.0, 2.0, 3.0],
             reference_quantile: 0.98,
             vein_rgb: [45, 30, 20],
@@ -128,7 +143,7 @@ impl RgbaTexture {
 ///
 /// # Errors
 /// [`MesoError::Invalid`] for a zero-sized texture, a non-positive scale, alphas outside
-/// [0, 1] or a quantile outside (0, 1]; ridge-filter errors as [`sato`].
+/// [0, 1] or a quantile outside (0, 1]; ridge-filter errors as [`sato`] and [`frangi`].
 pub fn venation_texture(
     image: &RidgeImage,
     map: &ImageToWing,
@@ -155,7 +170,10 @@ pub fn venation_texture(
     if !(style.reference_quantile > 0.0 && style.reference_quantile <= 1.0) {
         return Err(invalid("reference_quantile", "must be in (0, 1]"));
     }
-    let v = sato(image, &style.sigmas_px)?;
+    let v = match style.filter {
+        RidgeFilter::Sato => sato(image, &style.sigmas_px)?,
+        RidgeFilter::Frangi => frangi(image, &style.sigmas_px, &FrangiParams::default())?,
+    };
     let mut sorted = v.clone();
     sorted.sort_by(f64::total_cmp);
     let q = ((sorted.len() - 1) as f64 * style.reference_quantile).round() as usize;

@@ -69,6 +69,9 @@ pub struct Args {
     /// Pixel (col,row) of the template's origin in the top-down image.
     #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.0, 0.0])]
     pub origin_px: Vec<f64>,
+    /// Ridge filter for the veins: `sato` or `frangi`.
+    #[arg(long, default_value = "sato", value_parser = ["sato", "frangi"])]
+    pub filter: String,
     /// Ridge-filter scales (px), comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [1.0, 2.0, 3.0])]
     pub sigmas_px: Vec<f64>,
@@ -176,6 +179,11 @@ fn run_displace(args: Args) -> anyhow::Result<()> {
             let image = RidgeImage::from_png(&read(path)?)
                 .with_context(|| format!("venation image {}", path.display()))?;
             let style = VenationStyle {
+                filter: if args.filter == "frangi" {
+                    nodus_recon::meso::RidgeFilter::Frangi
+                } else {
+                    nodus_recon::meso::RidgeFilter::Sato
+                },
                 sigmas_px: args.sigmas_px.clone(),
                 ..VenationStyle::default()
             };
@@ -288,6 +296,7 @@ mod tests {
             venation: Some(top.clone()),
             mm_per_px: Some(0.1),
             origin_px: vec![5.0, 40.0],
+            filter: "sato".into(),
             sigmas_px: vec![1.0, 2.0],
             texture_size: vec![128, 32],
             level: 2,

@@ -36,7 +36,7 @@ use nodus_recon::export::UpAxis;
 use nodus_recon::fit::FitModel;
 use nodus_recon::meso::{
     DisplacedMesh, HeightMap, HeightMapDescription, HeightSource, ImageToWing, MesoError,
-    MesoWingTrack, ProceduralProfile, RestUv, RidgeImage, SpanProfiles, VenationStyle,
+    MesoWingTrack, ProceduralProfile, RestUv, RidgeFilter, RidgeImage, SpanProfiles, VenationStyle,
     animated_wings_glb, corrugation_sections, displace, mtl, obj_with_uv, venation_texture,
     vertex_heights,
 };
@@ -152,6 +152,9 @@ pub struct VenationPut {
     pub mm_per_px: f64,
     /// Pixel (column, row) of the template's origin (x = y = 0).
     pub origin_px: [f64; 2],
+    /// Ridge filter: `sato` (default) or `frangi`.
+    #[serde(default)]
+    pub filter: Option<RidgeFilterDto>,
     /// Ridge-filter scales (px, about vein half-widths); default 1, 2, 3.
     #[serde(default)]
     pub sigmas_px: Option<Vec<f64>>,
@@ -166,9 +169,22 @@ pub struct VenationPut {
     pub membrane_alpha: Option<f64>,
 }
 
+/// The ridge filter that finds the veins.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RidgeFilterDto {
+    /// Sato tubeness.
+    #[default]
+    Sato,
+    /// Frangi vesselness.
+    Frangi,
+}
+
 /// What a venation texture was computed with.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 pub struct VenationParams {
+    #[serde(default)]
+    pub filter: RidgeFilterDto,
     pub mm_per_px: f64,
     pub origin_px: [f64; 2],
     pub sigmas_px: Vec<f64>,
@@ -477,6 +493,7 @@ fn compute_venation(
         RidgeImage::from_png(&bytes).map_err(|e| ApiError::invalid("image_base64", e.to_string()))?;
     let defaults = VenationStyle::default();
     let params = VenationParams {
+        filter: req.filter.unwrap_or_default(),
         mm_per_px: req.mm_per_px,
         origin_px: req.origin_px,
         sigmas_px: req.sigmas_px.clone().unwrap_or(defaults.sigmas_px.clone()),
@@ -507,6 +524,10 @@ fn compute_venation(
         ));
     }
     let style = VenationStyle {
+        filter: match params.filter {
+            RidgeFilterDto::Sato => RidgeFilter::Sato,
+            RidgeFilterDto::Frangi => RidgeFilter::Frangi,
+        },
         sigmas_px: params.sigmas_px.clone(),
         reference_quantile: params.reference_quantile,
         membrane_alpha: params.membrane_alpha,
@@ -555,7 +576,7 @@ async fn venation_get(
 }
 
 /// Sets a template's venation (admins) from a top-down image of the wing: dark veins found by
-/// the multi-scale ridge filter (Sato) at `sigmas_px`, resampled into an RGBA texture over the
+/// the multi-scale ridge filter (Sato, or Frangi with `filter`) at `sigmas_px`, resampled into an RGBA texture over the
 /// template's UV space whose alpha is the transparency map (`nodus_recon::meso::venation`).
 #[utoipa::path(put, path = "/templates/{template_id}/venation", tag = "templates",
     params(("template_id" = i64, Path, description = "The template's id")),
