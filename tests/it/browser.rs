@@ -725,7 +725,10 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
     .await;
     for t in templates["results"].as_array().unwrap() {
         let res = app
-            .admin(Method::PUT, &format!("/api/v1/templates/{}/height-map", t["id"]))
+            .admin(
+                Method::PUT,
+                &format!("/api/v1/templates/{}/height-map", t["id"]),
+            )
             .json(&j!({"kind": "procedural"}))
             .send()
             .await

@@ -107,12 +107,26 @@ async fn mesosurface_of_a_reconstruction() {
             json!({"kind": "png", "png_base64": b64(b"not a png"), "mm_per_unit": 1e-5}),
             "png_base64",
         ),
-        (json!({"kind": "png", "png_base64": b64(&png(image::DynamicImage::new_luma16(4, 4)))}), "mm_per_unit"),
-        (json!({"kind": "profiles", "csv": "span,x_c,z_c\n0.5,0.2,0.01\n"}), "csv"),
-        (json!({"kind": "procedural", "procedural": {"fillet": 0.9}}), "fillet"),
+        (
+            json!({"kind": "png", "png_base64": b64(&png(image::DynamicImage::new_luma16(4, 4)))}),
+            "mm_per_unit",
+        ),
+        (
+            json!({"kind": "profiles", "csv": "span,x_c,z_c\n0.5,0.2,0.01\n"}),
+            "csv",
+        ),
+        (
+            json!({"kind": "procedural", "procedural": {"fillet": 0.9}}),
+            "fillet",
+        ),
         (json!({"kind": "procedural", "csv": "x"}), "csv"),
     ] {
-        let res = app.admin(Method::PUT, &hm).json(&body).send().await.unwrap();
+        let res = app
+            .admin(Method::PUT, &hm)
+            .json(&body)
+            .send()
+            .await
+            .unwrap();
         let p = problem(res, 422).await;
         assert_eq!(p["errors"][0]["field"], field, "{body}: {p}");
     }
@@ -132,15 +146,20 @@ async fn mesosurface_of_a_reconstruction() {
     });
     let res = app
         .admin(Method::PUT, &hm)
-        .json(&json!({"kind": "png", "png_base64": b64(&png(image::DynamicImage::ImageLuma16(ramp))),
-                      "mm_per_unit": 1e-5}))
+        .json(
+            &json!({"kind": "png", "png_base64": b64(&png(image::DynamicImage::ImageLuma16(ramp))),
+                      "mm_per_unit": 1e-5}),
+        )
         .send()
         .await
         .unwrap();
     assert_eq!(res.status(), 200);
     assert_eq!(res.headers()["etag"], "\"v1\"");
     let v1 = json(res).await;
-    assert_eq!((v1["version"].as_i64(), v1["has_file"].as_bool()), (Some(1), Some(true)));
+    assert_eq!(
+        (v1["version"].as_i64(), v1["has_file"].as_bool()),
+        (Some(1), Some(true))
+    );
     assert_eq!(v1["description"]["kind"], "image");
     let res = app
         .admin(Method::PUT, &hm)
@@ -165,16 +184,20 @@ async fn mesosurface_of_a_reconstruction() {
     assert_eq!(problem(bad, 422).await["errors"][0]["field"], "mm_per_px");
     let bad = app
         .admin(Method::PUT, &ven)
-        .json(&json!({"image_base64": b64(&image), "mm_per_px": mm_per_px, "origin_px": origin,
-                      "sigmas_px": [-1.0]}))
+        .json(
+            &json!({"image_base64": b64(&image), "mm_per_px": mm_per_px, "origin_px": origin,
+                      "sigmas_px": [-1.0]}),
+        )
         .send()
         .await
         .unwrap();
     assert_eq!(problem(bad, 422).await["errors"][0]["field"], "sigmas_px");
     let res = app
         .admin(Method::PUT, &ven)
-        .json(&json!({"image_base64": b64(&image), "mm_per_px": mm_per_px, "origin_px": origin,
-                      "sigmas_px": [1.0, 2.0], "texture_size": [256, 64]}))
+        .json(
+            &json!({"image_base64": b64(&image), "mm_per_px": mm_per_px, "origin_px": origin,
+                      "sigmas_px": [1.0, 2.0], "texture_size": [256, 64]}),
+        )
         .send()
         .await
         .unwrap();
@@ -186,18 +209,27 @@ async fn mesosurface_of_a_reconstruction() {
     // Veins are opaque, membrane see-through (default membrane alpha 0.2 → 51).
     let opaque = tex.pixels().filter(|p| p[3] > 200).count();
     let clear = tex.pixels().filter(|p| p[3] < 80).count();
-    assert!(opaque > 256 && clear > 256 * 64 / 2, "{opaque} opaque, {clear} clear texels");
+    assert!(
+        opaque > 256 && clear > 256 * 64 / 2,
+        "{opaque} opaque, {clear} clear texels"
+    );
     // Frangi finds the same veins: a new version, and the texture's opaque texels mostly
     // where Sato's were.
     let res = app
         .admin(Method::PUT, &ven)
-        .json(&json!({"image_base64": b64(&image), "mm_per_px": mm_per_px, "origin_px": origin,
-                      "filter": "frangi", "sigmas_px": [1.0, 2.0], "texture_size": [256, 64]}))
+        .json(
+            &json!({"image_base64": b64(&image), "mm_per_px": mm_per_px, "origin_px": origin,
+                      "filter": "frangi", "sigmas_px": [1.0, 2.0], "texture_size": [256, 64]}),
+        )
         .send()
         .await
         .unwrap();
     let v2 = json(res).await;
-    assert_eq!((v2["version"].as_i64(), v2["params"]["filter"].as_str()), (Some(2), Some("frangi")), "{v2}");
+    assert_eq!(
+        (v2["version"].as_i64(), v2["params"]["filter"].as_str()),
+        (Some(2), Some("frangi")),
+        "{v2}"
+    );
     let tex2 = bytes_ok(&app, &format!("{ven}.png")).await;
     let tex2 = image::load_from_memory(&tex2).unwrap().into_rgba8();
     let both = tex
@@ -206,13 +238,15 @@ async fn mesosurface_of_a_reconstruction() {
         .filter(|(a, b)| a[3] > 200 && b[3] > 200)
         .count();
     let opaque2 = tex2.pixels().filter(|p| p[3] > 200).count();
-    assert!(2 * both > opaque2 && opaque2 > 100, "{both} shared of {opaque2} Frangi vein texels");
+    assert!(
+        2 * both > opaque2 && opaque2 > 100,
+        "{both} shared of {opaque2} Frangi vein texels"
+    );
 
     // The metrics are unchanged: the same reconstruction is reused (height maps are not a
     // reconstruction input) and serves the same table.
     assert_eq!(submit(&app, &app.admin_token, did).await["id"], job["id"]);
-    let metrics_after =
-        bytes_ok(&app, &format!("/api/v1/reconstructions/{rid}/metrics.csv")).await;
+    let metrics_after = bytes_ok(&app, &format!("/api/v1/reconstructions/{rid}/metrics.csv")).await;
     assert_eq!(metrics_before, metrics_after);
 
     // mesosurface.glb: every wing, UVs, normals, the texture, the animation.
@@ -221,7 +255,10 @@ async fn mesosurface_of_a_reconstruction() {
     assert_eq!(doc["meshes"].as_array().unwrap().len(), templates.len());
     for m in doc["meshes"].as_array().unwrap() {
         let attrs = &m["primitives"][0]["attributes"];
-        assert!(attrs["TEXCOORD_0"].is_u64() && attrs["NORMAL"].is_u64(), "{m}");
+        assert!(
+            attrs["TEXCOORD_0"].is_u64() && attrs["NORMAL"].is_u64(),
+            "{m}"
+        );
     }
     assert_eq!(doc["images"].as_array().unwrap().len(), 1);
     assert_eq!(doc["images"][0]["mimeType"], "image/png");
@@ -245,11 +282,21 @@ async fn mesosurface_of_a_reconstruction() {
     names.sort();
     let stem: String = wing
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     assert_eq!(
         names,
-        vec![format!("{stem}.mtl"), format!("{stem}.obj"), format!("{stem}.png")]
+        vec![
+            format!("{stem}.mtl"),
+            format!("{stem}.obj"),
+            format!("{stem}.png")
+        ]
     );
     let mut obj = String::new();
     archive
@@ -268,7 +315,11 @@ async fn mesosurface_of_a_reconstruction() {
         .unwrap();
     assert!(mtl.contains(&format!("map_Kd {stem}.png")), "{mtl}");
     problem(
-        get(&app, &format!("/api/v1/reconstructions/{rid}/mesosurface/{wing}.zip?frame=99")).await,
+        get(
+            &app,
+            &format!("/api/v1/reconstructions/{rid}/mesosurface/{wing}.zip?frame=99"),
+        )
+        .await,
         404,
     )
     .await;
@@ -295,12 +346,20 @@ async fn mesosurface_of_a_reconstruction() {
     assert_eq!(pic.dimensions(), (960, 720));
     let bg = *pic.get_pixel(0, 0);
     let wing_px: Vec<_> = pic.pixels().filter(|p| **p != bg).collect();
-    assert!(wing_px.len() > 960 * 720 / 50, "{} wing pixels", wing_px.len());
+    assert!(
+        wing_px.len() > 960 * 720 / 50,
+        "{} wing pixels",
+        wing_px.len()
+    );
     let dark = wing_px.iter().filter(|p| p[0] < 60).count();
     let light = wing_px.iter().filter(|p| p[0] > 120).count();
     assert!(dark > 50 && light > 50, "{dark} dark, {light} light");
     let p = problem(
-        get(&app, &format!("/api/v1/reconstructions/{rid}/render.png?frame=-1")).await,
+        get(
+            &app,
+            &format!("/api/v1/reconstructions/{rid}/render.png?frame=-1"),
+        )
+        .await,
         422,
     )
     .await;

@@ -149,10 +149,7 @@ pub fn animated_wings_glb(
         field: "frames",
         reason,
     };
-    if !wings
-        .iter()
-        .any(|w| w.frames.iter().any(Option::is_some))
-    {
+    if !wings.iter().any(|w| w.frames.iter().any(Option::is_some)) {
         return Err(invalid("no frames to write".into()));
     }
     let k = wings[0].frames.len();
@@ -165,16 +162,19 @@ pub fn animated_wings_glb(
                 wings[0].name
             )));
         }
-        let mut fitted = w.frames.iter().enumerate().filter_map(|(j, f)| Some((j, f.as_ref()?)));
-        if let Some((_, first)) = fitted.next() {
-            if let Some((j, _)) = fitted.find(|(_, f)| {
-                f.quads != first.quads || f.positions.len() != first.positions.len()
-            }) {
-                return Err(invalid(format!(
-                    "frame {j} of {:?} has another tessellation than its first",
-                    w.name
-                )));
-            }
+        let mut fitted = w
+            .frames
+            .iter()
+            .enumerate()
+            .filter_map(|(j, f)| Some((j, f.as_ref()?)));
+        if let Some((_, first)) = fitted.next()
+            && let Some((j, _)) = fitted
+                .find(|(_, f)| f.quads != first.quads || f.positions.len() != first.positions.len())
+        {
+            return Err(invalid(format!(
+                "frame {j} of {:?} has another tessellation than its first",
+                w.name
+            )));
         }
     }
     if !(frame_rate_hz > 0.0 && frame_rate_hz.is_finite()) {
@@ -295,7 +295,11 @@ fn build(wings: &[MesoWingTrack], frame_rate_hz: f64, first_frame: usize, up: Up
             .triangles()
             .iter()
             .flatten()
-            .flat_map(|&i| u32::try_from(i).expect("fewer than 2³² vertices").to_le_bytes())
+            .flat_map(|&i| {
+                u32::try_from(i)
+                    .expect("fewer than 2³² vertices")
+                    .to_le_bytes()
+            })
             .collect();
         let ap = bin.vec3(&pos, true, Some(ARRAY_BUFFER));
         let an = bin.vec3(&nor, false, Some(ARRAY_BUFFER));
@@ -397,8 +401,7 @@ fn build(wings: &[MesoWingTrack], frame_rate_hz: f64, first_frame: usize, up: Up
         root["textures"] = Value::Array(textures);
     }
     if !channels.is_empty() {
-        root["animations"] =
-            json!([{"name": "trial", "samplers": samplers, "channels": channels}]);
+        root["animations"] = json!([{"name": "trial", "samplers": samplers, "channels": channels}]);
     }
     while !bin.bytes.len().is_multiple_of(4) {
         bin.bytes.push(0);

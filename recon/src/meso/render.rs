@@ -193,9 +193,12 @@ pub fn render(scene: &[SceneMesh<'_>], view: &View) -> RgbImage {
                         continue;
                     }
                     depth[i] = d;
-                    let lerp3 = |v: &[[f64; 3]]| [0, 1, 2].map(|k| wa * v[a][k] + wb * v[b][k] + wc * v[c][k]);
+                    let lerp3 = |v: &[[f64; 3]]| {
+                        [0, 1, 2].map(|k| wa * v[a][k] + wb * v[b][k] + wc * v[c][k])
+                    };
                     let n = unit(lerp3(&mesh.normals));
-                    let uv = [0, 1].map(|k| wa * mesh.uvs[a][k] + wb * mesh.uvs[b][k] + wc * mesh.uvs[c][k]);
+                    let uv = [0, 1]
+                        .map(|k| wa * mesh.uvs[a][k] + wb * mesh.uvs[b][k] + wc * mesh.uvs[c][k]);
                     let base = m.texture.map_or(MEMBRANE, |t| texel(t, uv));
                     let shade = AMBIENT + (1.0 - AMBIENT) * dot(n, light).abs();
                     for k in 0..3 {

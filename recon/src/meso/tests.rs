@@ -678,7 +678,15 @@ fn wings_glb_hides_unfitted_frames() {
     // Wings of different lengths are refused; so is nothing fitted.
     let mut short = wings[1].clone();
     short.frames.pop();
-    assert!(animated_wings_glb(&[wings[0].clone(), short], 100.0, 1, crate::export::UpAxis::PlusZ).is_err());
+    assert!(
+        animated_wings_glb(
+            &[wings[0].clone(), short],
+            100.0,
+            1,
+            crate::export::UpAxis::PlusZ
+        )
+        .is_err()
+    );
     let none = MesoWingTrack {
         name: "c".into(),
         frames: vec![None, None],
@@ -701,10 +709,20 @@ fn render_shades_and_textures_a_flat_wing() {
     let view = View::oblique([0.0, 0.0, 1.0], [200, 150]);
     // Orthonormal, right-handed camera frame.
     let d = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    for (a, b) in [(view.right, view.up), (view.up, view.toward), (view.toward, view.right)] {
+    for (a, b) in [
+        (view.right, view.up),
+        (view.up, view.toward),
+        (view.toward, view.right),
+    ] {
         assert!(d(a, b).abs() < 1e-12);
     }
-    let plain = render(&[SceneMesh { mesh: &mesh, texture: None }], &view);
+    let plain = render(
+        &[SceneMesh {
+            mesh: &mesh,
+            texture: None,
+        }],
+        &view,
+    );
     let light = {
         let l = [0, 1, 2].map(|i| view.toward[i] + 0.5 * view.up[i] - 0.3 * view.right[i]);
         let n = d(l, l).sqrt();
@@ -718,7 +736,10 @@ fn render_shades_and_textures_a_flat_wing() {
             wing += 1;
             for k in 0..3 {
                 // Interpolated normals of a flat mesh are ẑ to 1e-12; rounding to u8 only.
-                assert!((i32::from(px[k]) - i32::from(want[k])).abs() <= 1, "{px:?} vs {want:?}");
+                assert!(
+                    (i32::from(px[k]) - i32::from(want[k])).abs() <= 1,
+                    "{px:?} vs {want:?}"
+                );
             }
         }
     }
@@ -731,7 +752,11 @@ fn render_shades_and_textures_a_flat_wing() {
     let mut rgba = Vec::new();
     for _ in 0..th {
         for i in 0..tw {
-            rgba.extend(if i < tw / 2 { [0, 0, 0, 255] } else { [255, 255, 255, 0] });
+            rgba.extend(if i < tw / 2 {
+                [0, 0, 0, 255]
+            } else {
+                [255, 255, 255, 0]
+            });
         }
     }
     let texture = RgbaTexture {
@@ -811,6 +836,9 @@ fn frangi_prefers_dark_lines() {
     ));
     assert!(matches!(
         frangi(&dark, &[], &p),
-        Err(MesoError::Invalid { field: "sigmas", .. })
+        Err(MesoError::Invalid {
+            field: "sigmas",
+            ..
+        })
     ));
 }

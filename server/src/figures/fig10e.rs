@@ -135,4 +135,45 @@ mod tests {
         assert!(fig.png.starts_with(b"\x89PNG"));
         assert!(matches!(super::svg("fw", &[]), Err(FigureError::Input(_))));
     }
+
+    /// The synthetic forewing through the procedural profile: three sections, each a
+    /// polyline of many points from the leading to the trailing edge, whose heights reach the
+    /// profile's peak-to-valley scale (7 % of chord at 30 % span: |z| up to ~3.5 % of chord).
+    #[test]
+    fn procedural_forewing_sections_plot() {
+        use nodus_recon::meso::{
+            HeightMap, ProceduralProfile, RestUv, corrugation_sections, displace, vertex_heights,
+        };
+        use nodus_recon::synth::planform::Planform;
+        let p = Planform::forewing();
+        let t = p
+            .template("fw", &p.markers(|k| format!("pt{}", k + 1)))
+            .unwrap();
+        let (uv, tess) = RestUv::new(&t, 4).unwrap();
+        let map = HeightMap::Procedural(ProceduralProfile::default());
+        let h = vertex_heights(&uv, &map);
+        let mesh = displace(&tess.evaluate(&t.vertices), &uv, &h).unwrap();
+        let secs = corrugation_sections(
+            &mesh,
+            &uv.chord,
+            t.vertices.len(),
+            &t.edge_tags,
+            &[0.3, 0.5, 0.7],
+        )
+        .unwrap();
+        for s in &secs {
+            assert!(s.profile.len() > 20, "{} points", s.profile.len());
+            let top = s.profile.iter().map(|p| p[1].abs()).fold(0.0, f64::max);
+            assert!(
+                top > 0.005 * s.chord_mm && top < 0.06 * s.chord_mm,
+                "{top} of {}",
+                s.chord_mm
+            );
+        }
+        let svg = svg("fw", &secs).unwrap();
+        let fig = super::super::Figure::from_svg("fig10e", svg).unwrap();
+        if let Ok(dir) = std::env::var("NODUS_FIGURE_DUMP") {
+            std::fs::write(std::path::Path::new(&dir).join("fig10e.png"), &fig.png).unwrap();
+        }
+    }
 }

@@ -23,11 +23,11 @@
 //! [`StrokeSeries::operators`]; Figs 7–8 then draw ± s.d. error bars.
 
 pub mod adapt;
+pub mod fig10e;
 pub mod fig6;
 pub mod fig7;
 pub mod fig8;
 pub mod fig9;
-pub mod fig10e;
 pub mod input;
 
 mod axes;

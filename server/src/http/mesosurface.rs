@@ -304,10 +304,7 @@ fn checked_height(req: &HeightMapPut) -> ApiResult<(HeightMapDescription, Option
                 Some(v) => serde_json::from_value(v.clone())
                     .map_err(|e| ApiError::invalid("procedural", e.to_string()))?,
             };
-            (
-                HeightMapDescription::new(HeightSource::Procedural(p)),
-                None,
-            )
+            (HeightMapDescription::new(HeightSource::Procedural(p)), None)
         }
     };
     if req.kind != HeightKind::Png && (req.mm_per_unit.is_some() || req.offset_mm.is_some()) {
@@ -316,7 +313,9 @@ fn checked_height(req: &HeightMapPut) -> ApiResult<(HeightMapDescription, Option
             format!("not used by kind {}", req.kind.as_str()),
         ));
     }
-    let png = (req.kind == HeightKind::Png).then_some(file.as_deref()).flatten();
+    let png = (req.kind == HeightKind::Png)
+        .then_some(file.as_deref())
+        .flatten();
     HeightMap::from_description(&desc, png).map_err(|e| match e {
         MesoError::Png(r) => ApiError::invalid("png_base64", r),
         other => meso_invalid(other, "procedural"),
@@ -457,8 +456,7 @@ async fn height_map_delete(
     {
         return Err(ApiError::not_found("template", template_id));
     }
-    if !store::mesosurface::delete_height_map(&mut tx, template_id, Some(auth.user.user_id))
-        .await?
+    if !store::mesosurface::delete_height_map(&mut tx, template_id, Some(auth.user.user_id)).await?
     {
         return Err(ApiError::NotFound(format!(
             "template {template_id} has no height map"
@@ -489,8 +487,8 @@ fn compute_venation(
     template: &nodus_recon::template::Template,
 ) -> ApiResult<(VenationParams, Vec<u8>)> {
     let bytes = base64_field("image_base64", &req.image_base64)?;
-    let image =
-        RidgeImage::from_png(&bytes).map_err(|e| ApiError::invalid("image_base64", e.to_string()))?;
+    let image = RidgeImage::from_png(&bytes)
+        .map_err(|e| ApiError::invalid("image_base64", e.to_string()))?;
     let defaults = VenationStyle::default();
     let params = VenationParams {
         filter: req.filter.unwrap_or_default(),
@@ -542,13 +540,18 @@ fn compute_venation(
     };
     let texture = venation_texture(&image, &map, &uv.chord, params.texture_size, &style).map_err(
         |e| match e {
-            MesoError::Invalid { field: "sigmas", reason } => ApiError::invalid("sigmas_px", reason),
-            MesoError::Invalid { field: "size", reason } => {
-                ApiError::invalid("texture_size", reason)
-            }
-            MesoError::Invalid { field: "alpha", reason } => {
-                ApiError::invalid("membrane_alpha", reason)
-            }
+            MesoError::Invalid {
+                field: "sigmas",
+                reason,
+            } => ApiError::invalid("sigmas_px", reason),
+            MesoError::Invalid {
+                field: "size",
+                reason,
+            } => ApiError::invalid("texture_size", reason),
+            MesoError::Invalid {
+                field: "alpha",
+                reason,
+            } => ApiError::invalid("membrane_alpha", reason),
             other => meso_invalid(other, "image_base64"),
         },
     )?;
@@ -597,10 +600,9 @@ async fn venation_put(
     let template: nodus_recon::template::Template =
         serde_json::from_str(&row.template_json).map_err(anyhow::Error::from)?;
     let source = base64_field("image_base64", &req.image_base64)?;
-    let (params, texture) =
-        tokio::task::spawn_blocking(move || compute_venation(&req, &template))
-            .await
-            .map_err(anyhow::Error::from)??;
+    let (params, texture) = tokio::task::spawn_blocking(move || compute_venation(&req, &template))
+        .await
+        .map_err(anyhow::Error::from)??;
     let params_json = serde_json::to_string(&params).map_err(anyhow::Error::from)?;
     let mut fresh = Vec::new();
     let result = async {
@@ -665,8 +667,14 @@ async fn venation_png(
     let row = store::mesosurface::venation(state.db.read(), template_id)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("template {template_id} has no venation")))?;
-    super::frames::blob_response(&state, &row.texture_sha256, "image/png", "no-cache", &headers)
-        .await
+    super::frames::blob_response(
+        &state,
+        &row.texture_sha256,
+        "image/png",
+        "no-cache",
+        &headers,
+    )
+    .await
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -730,7 +738,10 @@ pub(super) async fn meso_inputs(
             texture: v.map(|v| v.texture_sha256),
         });
     }
-    if wings.iter().all(|w| w.height.is_none() && w.texture.is_none()) {
+    if wings
+        .iter()
+        .all(|w| w.height.is_none() && w.texture.is_none())
+    {
         return Err(ApiError::Conflict(
             "no wing template of this reconstruction has a height map or venation; PUT \
              /templates/{id}/height-map first"
@@ -1078,8 +1089,9 @@ pub(super) async fn fig10e(
                     "wing {wing:?} has no height map: its sections would be flat"
                 )));
             }
-            // Sections need a fine mesh whatever the run's level.
-            let level = rec.options.level.max(4);
+            // Sections need a fine mesh whatever the run's level: at level 5 the quads of a
+            // 16-marker cage are ~0.1 mm across a 7 mm chord, finer than a pleat's fillet.
+            let level = MAX_LEVEL;
             let w = prepare(&blobs, rec, wings, &only, level)?
                 .pop()
                 .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("wing vanished")))?;
@@ -1157,7 +1169,9 @@ async fn render_png(
     }
     let recipe = format!(
         "meso-render:{}:f{}:L{}:{}",
-        crate::blobs::hex(&Sha256::digest(q.wing.clone().unwrap_or_default().as_bytes())),
+        crate::blobs::hex(&Sha256::digest(
+            q.wing.clone().unwrap_or_default().as_bytes()
+        )),
         q.frame,
         level.map_or(0, |l| l),
         meso.key
