@@ -112,6 +112,12 @@ async fn mesosurface_of_a_reconstruction() {
             "mm_per_unit",
         ),
         (
+            // 9000 px wide: refused from its header, before decoding.
+            json!({"kind": "png", "png_base64": b64(&png(image::DynamicImage::new_luma16(9000, 1))),
+                   "mm_per_unit": 1e-5}),
+            "png_base64",
+        ),
+        (
             json!({"kind": "profiles", "csv": "span,x_c,z_c\n0.5,0.2,0.01\n"}),
             "csv",
         ),

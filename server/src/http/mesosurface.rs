@@ -73,6 +73,9 @@ const MAX_LEVEL: usize = 5;
 const VENATION_LEVEL: usize = 4;
 /// Largest texture side (texels).
 const MAX_TEXTURE: usize = 4096;
+/// Largest side (px) of an uploaded image (a PNG's header is checked before it is decoded, so
+/// a small file cannot ask for gigabytes of pixels).
+const MAX_IMAGE_SIDE: u32 = 8192;
 /// The span fractions of Fig 10E.
 const SECTION_SPANS: [f64; 3] = [0.3, 0.5, 0.7];
 
@@ -316,11 +319,30 @@ fn checked_height(req: &HeightMapPut) -> ApiResult<(HeightMapDescription, Option
     let png = (req.kind == HeightKind::Png)
         .then_some(file.as_deref())
         .flatten();
+    if let Some(bytes) = png {
+        check_png_size(bytes, "png_base64", MAX_IMAGE_SIDE)?;
+    }
     HeightMap::from_description(&desc, png).map_err(|e| match e {
         MesoError::Png(r) => ApiError::invalid("png_base64", r),
         other => meso_invalid(other, "procedural"),
     })?;
     Ok((desc, file))
+}
+
+/// 422 on `field` unless `bytes` is a PNG of at most `max` × `max` px (read from its header).
+fn check_png_size(bytes: &[u8], field: &'static str, max: u32) -> ApiResult<()> {
+    let reader =
+        image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
+    let (w, h) = reader
+        .into_dimensions()
+        .map_err(|e| ApiError::invalid(field, format!("not a PNG: {e}")))?;
+    if w > max || h > max {
+        return Err(ApiError::invalid(
+            field,
+            format!("{w} × {h} px is larger than {max} × {max}"),
+        ));
+    }
+    Ok(())
 }
 
 async fn template_row(
@@ -484,10 +506,11 @@ fn venation_dto(row: store::mesosurface::VenationRow) -> ApiResult<VenationDto> 
 /// The venation texture of `req` over template `template`'s rest surface.
 fn compute_venation(
     req: &VenationPut,
+    bytes: &[u8],
     template: &nodus_recon::template::Template,
 ) -> ApiResult<(VenationParams, Vec<u8>)> {
-    let bytes = base64_field("image_base64", &req.image_base64)?;
-    let image = RidgeImage::from_png(&bytes)
+    check_png_size(bytes, "image_base64", MAX_IMAGE_SIDE)?;
+    let image = RidgeImage::from_png(bytes)
         .map_err(|e| ApiError::invalid("image_base64", e.to_string()))?;
     let defaults = VenationStyle::default();
     let params = VenationParams {
@@ -531,9 +554,8 @@ fn compute_venation(
         membrane_alpha: params.membrane_alpha,
         ..defaults
     };
-    let (uv, tessellator) = RestUv::new(template, VENATION_LEVEL)
+    let (uv, _) = RestUv::new(template, VENATION_LEVEL)
         .map_err(|e| ApiError::Conflict(format!("the template has no usable rest surface: {e}")))?;
-    drop(tessellator);
     let map = ImageToWing {
         mm_per_px: params.mm_per_px,
         origin_px: params.origin_px,
@@ -600,9 +622,11 @@ async fn venation_put(
     let template: nodus_recon::template::Template =
         serde_json::from_str(&row.template_json).map_err(anyhow::Error::from)?;
     let source = base64_field("image_base64", &req.image_base64)?;
-    let (params, texture) = tokio::task::spawn_blocking(move || compute_venation(&req, &template))
-        .await
-        .map_err(anyhow::Error::from)??;
+    let (params, texture, source) = tokio::task::spawn_blocking(move || {
+        compute_venation(&req, &source, &template).map(|(p, t)| (p, t, source))
+    })
+    .await
+    .map_err(anyhow::Error::from)??;
     let params_json = serde_json::to_string(&params).map_err(anyhow::Error::from)?;
     let mut fresh = Vec::new();
     let result = async {
