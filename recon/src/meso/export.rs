@@ -10,7 +10,8 @@
 //!   leading edge ([`super::venation`]).
 //! - The texture's alpha is the transparency map: the MTL names the PNG as `map_Kd` and
 //!   `map_d`; the glTF material uses it as `baseColorTexture` with `alphaMode` `BLEND`,
-//!   double-sided (a wing is an open surface).
+//!   double-sided (a wing is an open surface); without a texture the material is a plain
+//!   membrane grey.
 //! - [`textured_glb`] writes one static mesh (the template's rest configuration as in
 //!   Fig. 10E, or one fitted frame); [`animated_textured_glb`] the displaced frames of a trial,
 //!   animated as [`crate::export::glb`] animates the smooth surfaces: the first frame is the
@@ -318,6 +319,10 @@ fn build(wings: &[MesoWingTrack], frame_rate_hz: f64, first_frame: usize, up: Up
             textures.push(json!({"sampler": 0, "source": images.len() - 1}));
             pbr["baseColorTexture"] = json!({"index": textures.len() - 1, "texCoord": 0});
             material["alphaMode"] = json!("BLEND");
+        } else {
+            // Plain membrane grey (linear RGB), so viewers' lights shade the corrugation
+            // instead of saturating a white surface.
+            pbr["baseColorFactor"] = json!([0.62, 0.66, 0.7, 1.0]);
         }
         material["pbrMetallicRoughness"] = pbr;
         materials.push(material);
