@@ -177,6 +177,23 @@ async fn mesosurface_of_a_reconstruction() {
     assert_eq!(v2["version"], 2, "{v2}");
     assert_eq!(v2["description"]["kind"], "procedural");
     assert_eq!(json(get(&app, &hm).await).await["version"], 2);
+    // A stale If-Match is refused; the current one passes.
+    let res = app
+        .admin(Method::PUT, &hm)
+        .header("if-match", "\"v1\"")
+        .json(&json!({"kind": "procedural"}))
+        .send()
+        .await
+        .unwrap();
+    problem(res, 412).await;
+    let res = app
+        .admin(Method::PUT, &hm)
+        .header("if-match", "\"v2\"")
+        .json(&json!({"kind": "procedural"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(json(res).await["version"], 3);
 
     // Venation from a synthetic vein image.
     let (image, mm_per_px, origin) = vein_image(&t0["template"]);
@@ -371,7 +388,7 @@ async fn mesosurface_of_a_reconstruction() {
     .await;
     assert_eq!(p["errors"][0]["field"], "frame");
 
-    // Delete keeps the count: the next upload is version 3.
+    // Delete keeps the count: the next upload is version 4.
     let res = app.admin(Method::DELETE, &hm).send().await.unwrap();
     assert_eq!(res.status(), 204);
     problem(get(&app, &hm).await, 404).await;
@@ -381,5 +398,5 @@ async fn mesosurface_of_a_reconstruction() {
         .send()
         .await
         .unwrap();
-    assert_eq!(json(res).await["version"], 3);
+    assert_eq!(json(res).await["version"], 4);
 }

@@ -49,7 +49,7 @@ use utoipa_axum::routes;
 
 use super::dto::timestamp;
 use super::error::{ApiError, ApiResult};
-use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth};
+use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth, IfMatch};
 use super::{AppState, with_etag};
 use crate::jobs::reconstruct::TemplateRef;
 use crate::store;
@@ -345,6 +345,18 @@ fn check_png_size(bytes: &[u8], field: &'static str, max: u32) -> ApiResult<()> 
     Ok(())
 }
 
+/// `If-Match` against a resource that may not exist yet: a sent tag other than `*` cannot
+/// match a missing resource (RFC 9110 §13.1.1), so that is a 412 as well.
+fn check_if_match(if_match: &IfMatch, current: Option<i64>) -> ApiResult<()> {
+    match (current, &if_match.0) {
+        (Some(v), _) => if_match.check(v),
+        (None, Some(tag)) if tag != "*" => Err(ApiError::PreconditionFailed(format!(
+            "If-Match {tag} given, but there is no current version"
+        ))),
+        (None, _) => Ok(()),
+    }
+}
+
 async fn template_row(
     state: &AppState,
     template_id: i64,
@@ -392,18 +404,21 @@ async fn height_map_get(
 /// Sets a template's height map (admins): a 16-bit PNG with its mm scale, corrugation profiles
 /// or the procedural profile; 422 names the field that is unusable. Bumps the version.
 #[utoipa::path(put, path = "/templates/{template_id}/height-map", tag = "templates",
-    params(("template_id" = i64, Path, description = "The template's id")),
+    params(("template_id" = i64, Path, description = "The template's id"),
+           ("If-Match" = Option<String>, Header, description = "The ETag last read; 412 if stale")),
     request_body = HeightMapPut,
     responses(
         (status = 200, description = "Stored", body = HeightMapDto,
          headers(("ETag" = String, description = "The height map's new version"))),
         (status = 404, description = "No such template", body = super::error::Problem),
+        (status = 412, description = "If-Match is stale", body = super::error::Problem),
         (status = 422, description = "Unusable height map", body = super::error::Problem),
     ))]
 async fn height_map_put(
     State(state): State<AppState>,
     auth: Auth<AdminRole>,
     AppPath(template_id): AppPath<i64>,
+    if_match: IfMatch,
     AppJson(req): AppJson<HeightMapPut>,
 ) -> ApiResult<Response> {
     template_row(&state, template_id).await?;
@@ -423,6 +438,8 @@ async fn height_map_put(
         {
             return Err(ApiError::not_found("template", template_id));
         }
+        let current = store::mesosurface::height_map(&mut *tx, template_id).await?;
+        check_if_match(&if_match, current.map(|r| r.version))?;
         let sha = match &file {
             Some(bytes) => {
                 let (sha, fresh) = put_blob(&state, &mut tx, bytes, media).await?;
@@ -461,15 +478,18 @@ async fn height_map_put(
 /// Removes a template's height map (admins); its version count is kept, so a later upload
 /// continues it.
 #[utoipa::path(delete, path = "/templates/{template_id}/height-map", tag = "templates",
-    params(("template_id" = i64, Path, description = "The template's id")),
+    params(("template_id" = i64, Path, description = "The template's id"),
+           ("If-Match" = Option<String>, Header, description = "The ETag last read; 412 if stale")),
     responses(
         (status = 204, description = "Removed"),
         (status = 404, description = "No such template, or it has no height map", body = super::error::Problem),
+        (status = 412, description = "If-Match is stale", body = super::error::Problem),
     ))]
 async fn height_map_delete(
     State(state): State<AppState>,
     auth: Auth<AdminRole>,
     AppPath(template_id): AppPath<i64>,
+    if_match: IfMatch,
 ) -> ApiResult<StatusCode> {
     let mut tx = state.db.begin_write().await?;
     if store::templates::get(&mut *tx, template_id)
@@ -477,6 +497,9 @@ async fn height_map_delete(
         .is_none()
     {
         return Err(ApiError::not_found("template", template_id));
+    }
+    if let Some(row) = store::mesosurface::height_map(&mut *tx, template_id).await? {
+        if_match.check(row.version)?;
     }
     if !store::mesosurface::delete_height_map(&mut tx, template_id, Some(auth.user.user_id)).await?
     {
@@ -604,18 +627,22 @@ async fn venation_get(
 /// the multi-scale ridge filter (Sato, or Frangi with `filter`) at `sigmas_px`, resampled into an RGBA texture over the
 /// template's UV space whose alpha is the transparency map (`nodus_recon::meso::venation`).
 #[utoipa::path(put, path = "/templates/{template_id}/venation", tag = "templates",
-    params(("template_id" = i64, Path, description = "The template's id")),
+    params(("template_id" = i64, Path, description = "The template's id"),
+           ("If-Match" = Option<String>, Header, description = "The ETag last read; 412 if stale")),
     request_body = VenationPut,
     responses(
         (status = 200, description = "Stored", body = VenationDto,
          headers(("ETag" = String, description = "The venation's new version"))),
         (status = 404, description = "No such template", body = super::error::Problem),
+        (status = 409, description = "The template changed while the texture was computed", body = super::error::Problem),
+        (status = 412, description = "If-Match is stale", body = super::error::Problem),
         (status = 422, description = "Unusable image or parameters", body = super::error::Problem),
     ))]
 async fn venation_put(
     State(state): State<AppState>,
     auth: Auth<AdminRole>,
     AppPath(template_id): AppPath<i64>,
+    if_match: IfMatch,
     AppJson(req): AppJson<VenationPut>,
 ) -> ApiResult<Response> {
     let row = template_row(&state, template_id).await?;
@@ -639,6 +666,8 @@ async fn venation_put(
                 "template {template_id} changed while its venation was computed; upload again"
             )));
         }
+        let current = store::mesosurface::venation(&mut *tx, template_id).await?;
+        check_if_match(&if_match, current.map(|r| r.version))?;
         let (src, f1) = put_blob(&state, &mut tx, &source, "image/png").await?;
         let (tex, f2) = put_blob(&state, &mut tx, &texture, "image/png").await?;
         fresh.extend(f1.then(|| src.clone()));
