@@ -819,7 +819,9 @@ struct PreparedWing {
 }
 
 impl PreparedWing {
-    /// The displaced rest surface (the template as in Fig 10E).
+    /// The displaced rest surface (the template as in Fig 10E), displaced along the rest's
+    /// +z normal even for a mirrored template: then z = h itself, the corrugation height,
+    /// dorsal-positive on every wing (flipping a mirrored one would only negate the axis).
     fn rest(&self) -> ApiResult<DisplacedMesh> {
         let rest = self.tessellator.evaluate(&self.template.vertices);
         displace(&rest, &self.uv, &self.heights).map_err(|e| ApiError::Internal(e.into()))
@@ -835,7 +837,13 @@ impl PreparedWing {
         else {
             return Ok(None);
         };
-        let t = self.tessellator.evaluate(control);
+        // Dorsal normals on both sides: a mirrored (right-wing) template's +z is ventral, so
+        // its tessellation is flipped before it is displaced (as the smooth surfaces are
+        // before they are measured or exported).
+        let t = self
+            .tessellator
+            .evaluate(control)
+            .flipped_if(self.template.mirrored);
         displace(&t, &self.uv, &self.heights)
             .map(Some)
             .map_err(|e| ApiError::Internal(e.into()))
