@@ -12,10 +12,11 @@
 //!   displaced mesh is a separate output: twist, camber and the least-squares plane stay on
 //!   the smooth surface (`research/science.md` §2).
 //! - Veins are dark, minimum-intensity ridges of a top-down image; a multi-scale Hessian
-//!   ridge filter ([`ridge`], Sato's tubeness) finds them and [`venation`] resamples them into
-//!   an RGBA texture in UV space whose alpha is the transparency map.
+//!   ridge filter ([`ridge`], Sato's tubeness; Frangi's vesselness beside it) finds them and
+//!   [`venation`] resamples them into an RGBA texture in UV space whose alpha is the
+//!   transparency map.
 //! - [`export`]: OBJ + MTL and binary glTF of a displaced, textured wing; [`sections`]: the
-//!   corrugation sections of Fig. 10E.
+//!   corrugation sections of Fig. 10E; [`render`]: a shaded, textured picture (Figs 10F–G).
 //!
 //! # Units
 //! mm in the wing frame (x root → tip, y leading → trailing, z dorsal); u, v, heights of
@@ -27,21 +28,25 @@ pub mod height;
 pub mod image;
 pub mod procedural;
 pub mod profiles;
+pub mod render;
 pub mod ridge;
 pub mod sections;
 pub mod uv;
 pub mod venation;
 
 pub use displace::{DisplacedMesh, displace, vertex_heights};
-pub use export::{MesoGlbOptions, animated_textured_glb, mtl, obj_with_uv, textured_glb};
+pub use export::{
+    MesoGlbOptions, MesoWingTrack, animated_textured_glb, animated_wings_glb, mtl, obj_with_uv,
+    textured_glb,
+};
 pub use height::{HEIGHT_MAP_VERSION, HeightField, HeightMap, HeightMapDescription, HeightSource};
 pub use image::GrayImage16;
 pub use procedural::ProceduralProfile;
 pub use profiles::{ProfileStation, SpanProfiles};
-pub use ridge::{RidgeImage, gaussian_kernel, sato};
+pub use ridge::{FrangiParams, RidgeImage, frangi, gaussian_kernel, sato};
 pub use sections::{CorrugationSection, corrugation_sections, sections_csv};
 pub use uv::{Chord, RestUv};
-pub use venation::{ImageToWing, RgbaTexture, VenationStyle, venation_texture};
+pub use venation::{ImageToWing, RgbaTexture, RidgeFilter, VenationStyle, venation_texture};
 
 /// Why a mesosurface step could not be done; each names the offending input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -624,3 +624,221 @@ fn animated_glb_shows_each_displaced_frame() {
     .unwrap();
     assert!(animated_textured_glb(&[frames[0].clone(), other], 200.0, &options).is_err());
 }
+
+/// Two wings on one time line, the second unfitted in frame 1: both nodes animated, the
+/// second's scale channel is 1, 0, 1 and its weights pick its own two targets.
+#[test]
+fn wings_glb_hides_unfitted_frames() {
+    let t = rectangle();
+    let (uv, tessellator) = RestUv::new(&t, 1).unwrap();
+    let heights = vertex_heights(&uv, &sinusoid);
+    let frame = |k: f64| {
+        let control: Vec<[f64; 3]> = t
+            .vertices
+            .iter()
+            .map(|p| [p[0], p[1], k * 0.01 * p[0] * p[0]])
+            .collect();
+        displace(&tessellator.evaluate(&control), &uv, &heights).unwrap()
+    };
+    let wings = [
+        MesoWingTrack {
+            name: "a".into(),
+            frames: vec![Some(frame(0.0)), Some(frame(0.5)), Some(frame(1.0))],
+            texture_png: None,
+        },
+        MesoWingTrack {
+            name: "b".into(),
+            frames: vec![Some(frame(0.0)), None, Some(frame(1.0))],
+            texture_png: None,
+        },
+    ];
+    let glb = animated_wings_glb(&wings, 100.0, 1, crate::export::UpAxis::PlusZ).unwrap();
+    let doc = gltf::Gltf::from_slice(&glb).unwrap();
+    let blob = doc.blob.clone().unwrap();
+    assert_eq!(doc.nodes().count(), 2);
+    let anim = doc.animations().next().unwrap();
+    let mut scale = None;
+    let mut weights_b = None;
+    for ch in anim.channels() {
+        let node = ch.target().node().name().unwrap().to_owned();
+        let r = ch.reader(|_| Some(&blob[..]));
+        match r.read_outputs().unwrap() {
+            gltf::animation::util::ReadOutputs::Scales(s) => {
+                assert_eq!(node, "b");
+                scale = Some(s.map(|v| v[0]).collect::<Vec<f32>>());
+            }
+            gltf::animation::util::ReadOutputs::MorphTargetWeights(w) if node == "b" => {
+                weights_b = Some(w.into_f32().collect::<Vec<f32>>());
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(scale.unwrap(), vec![1.0, 0.0, 1.0]);
+    assert_eq!(weights_b.unwrap(), vec![1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    // Wings of different lengths are refused; so is nothing fitted.
+    let mut short = wings[1].clone();
+    short.frames.pop();
+    assert!(
+        animated_wings_glb(
+            &[wings[0].clone(), short],
+            100.0,
+            1,
+            crate::export::UpAxis::PlusZ
+        )
+        .is_err()
+    );
+    let none = MesoWingTrack {
+        name: "c".into(),
+        frames: vec![None, None],
+        texture_png: None,
+    };
+    assert!(animated_wings_glb(&[none], 100.0, 1, crate::export::UpAxis::PlusZ).is_err());
+}
+
+/// A flat, undisplaced 30 × 10 mm rectangle rendered untextured: every wing pixel has the
+/// analytic Lambert shade MEMBRANE · (a + (1 − a)|ẑ·l̂|) (one normal everywhere), the wing
+/// fills the fitted box (its projected aspect), and with a texture whose root half is black
+/// and opaque the root side of the picture is dark, the tip side membrane-light.
+#[test]
+fn render_shades_and_textures_a_flat_wing() {
+    use super::render::{BACKGROUND, MEMBRANE, SceneMesh, View, render};
+    let t = rectangle();
+    let (uv, tessellator) = RestUv::new(&t, 2).unwrap();
+    let rest = tessellator.evaluate(&t.vertices);
+    let mesh = displace(&rest, &uv, &vec![0.0; uv.uv.len()]).unwrap();
+    let view = View::oblique([0.0, 0.0, 1.0], [200, 150]);
+    // Orthonormal, right-handed camera frame.
+    let d = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for (a, b) in [
+        (view.right, view.up),
+        (view.up, view.toward),
+        (view.toward, view.right),
+    ] {
+        assert!(d(a, b).abs() < 1e-12);
+    }
+    let plain = render(
+        &[SceneMesh {
+            mesh: &mesh,
+            texture: None,
+        }],
+        &view,
+    );
+    let light = {
+        let l = [0, 1, 2].map(|i| view.toward[i] + 0.5 * view.up[i] - 0.3 * view.right[i]);
+        let n = d(l, l).sqrt();
+        l.map(|x| x / n)
+    };
+    let shade = 0.35 + 0.65 * light[2].abs();
+    let want = MEMBRANE.map(|c| (c * shade).round() as u8);
+    let mut wing = 0;
+    for px in plain.rgb.chunks_exact(3) {
+        if px != BACKGROUND {
+            wing += 1;
+            for k in 0..3 {
+                // Interpolated normals of a flat mesh are ẑ to 1e-12; rounding to u8 only.
+                assert!(
+                    (i32::from(px[k]) - i32::from(want[k])).abs() <= 1,
+                    "{px:?} vs {want:?}"
+                );
+            }
+        }
+    }
+    // The rectangle's picture is a parallelogram filling ≥ 88 % of one side of the box: a
+    // sizeable share of the picture (loose: the oblique view foreshortens it).
+    assert!(wing > 200 * 150 / 10, "{wing} wing pixels");
+
+    // Texture: u < 0.5 black opaque, u ≥ 0.5 transparent.
+    let (tw, th) = (8usize, 2usize);
+    let mut rgba = Vec::new();
+    for _ in 0..th {
+        for i in 0..tw {
+            rgba.extend(if i < tw / 2 {
+                [0, 0, 0, 255]
+            } else {
+                [255, 255, 255, 0]
+            });
+        }
+    }
+    let texture = RgbaTexture {
+        width: tw,
+        height: th,
+        rgba,
+    };
+    let texture = RgbaTexture::from_png(&texture.to_png()).unwrap();
+    let tex = render(
+        &[SceneMesh {
+            mesh: &mesh,
+            texture: Some(&texture),
+        }],
+        &view,
+    );
+    // Project the root (x = 3 mm) and tip (x = 27 mm) mid-chord points as render does.
+    let pixel = |p: [f64; 3]| -> [u8; 3] {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &q in &mesh.positions {
+            let a = [d(q, view.right), d(q, view.up)];
+            for k in 0..2 {
+                lo[k] = lo[k].min(a[k]);
+                hi[k] = hi[k].max(a[k]);
+            }
+        }
+        let s = (0.88 * 200.0 / (hi[0] - lo[0])).min(0.88 * 150.0 / (hi[1] - lo[1]));
+        let c = 100.0 + s * (d(p, view.right) - 0.5 * (lo[0] + hi[0]));
+        let r = 75.0 - s * (d(p, view.up) - 0.5 * (lo[1] + hi[1]));
+        let i = 3 * (r.round() as usize * 200 + c.round() as usize);
+        [tex.rgb[i], tex.rgb[i + 1], tex.rgb[i + 2]]
+    };
+    assert_eq!(pixel([3.0, 5.0, 0.0]), [0, 0, 0]);
+    assert_eq!(pixel([27.0, 5.0, 0.0]), want);
+    assert!(tex.to_png().starts_with(b"\x89PNG"));
+}
+
+/// Frangi on analytic profiles: a dark Gaussian line scores near its maximum on the line and
+/// ~0 on the flat background; a bright line's crest (λ_b < 0 across it) scores 0 and an
+/// isotropic dark blob's centre (R_B = 1: exp(−1/(2·0.25)) = e⁻² ≈ 0.135 at most) far less;
+/// bad parameters are refused naming the field.
+#[test]
+fn frangi_prefers_dark_lines() {
+    let (w, h) = (64usize, 64usize);
+    let img = |f: &dyn Fn(f64, f64) -> f64| {
+        let mut d = Vec::with_capacity(w * h);
+        for r in 0..h {
+            for c in 0..w {
+                d.push(f(c as f64, r as f64));
+            }
+        }
+        RidgeImage::new(w, h, d).unwrap()
+    };
+    let g = |d: f64, s: f64| (-(d * d) / (2.0 * s * s)).exp();
+    let dark = img(&|_, y| 0.8 - 0.4 * g(y - 32.0, 1.5));
+    let bright = img(&|_, y| 0.4 + 0.4 * g(y - 32.0, 1.5));
+    let blob = img(&|x, y| 0.8 - 0.4 * g(((x - 32.0).powi(2) + (y - 32.0).powi(2)).sqrt(), 2.0));
+    let p = FrangiParams {
+        beta: 0.5,
+        gamma: Some(0.02),
+    };
+    let at = |v: &[f64], c: usize, r: usize| v[r * w + c];
+    let f_dark = frangi(&dark, &[1.0, 2.0], &p).unwrap();
+    assert!(at(&f_dark, 32, 32) > 0.9, "{}", at(&f_dark, 32, 32));
+    assert!(at(&f_dark, 32, 5) < 1e-3, "{}", at(&f_dark, 32, 5));
+    let f_bright = frangi(&bright, &[1.0, 2.0], &p).unwrap();
+    // On the bright line's crest λ_b < 0: clipped to 10⁻¹⁰, R_B explodes, F = 0.
+    assert!(at(&f_bright, 32, 32) < 1e-9, "{}", at(&f_bright, 32, 32));
+    let f_blob = frangi(&blob, &[1.0, 2.0], &p).unwrap();
+    assert!(at(&f_blob, 32, 32) <= 0.136, "{}", at(&f_blob, 32, 32));
+    let bad = FrangiParams {
+        beta: 0.0,
+        gamma: None,
+    };
+    assert!(matches!(
+        frangi(&dark, &[1.0], &bad),
+        Err(MesoError::Invalid { field: "beta", .. })
+    ));
+    assert!(matches!(
+        frangi(&dark, &[], &p),
+        Err(MesoError::Invalid {
+            field: "sigmas",
+            ..
+        })
+    ));
+}

@@ -20,6 +20,9 @@
 //! - `*.glb`: binary glTF with `TEXCOORD_0` and the texture embedded.
 //! - `*.obj`: OBJ with `vt`/`vn`, plus `<stem>.mtl` and, with `--venation`, `<stem>.png`.
 //! - `--sections FILE`: the corrugation sections at 30, 50 and 70 % span as CSV.
+//! - `--render FILE`: a 960 × 720 PNG of the displaced, textured template, Lambert-shaded and
+//!   seen obliquely from above (the picture `GET /reconstructions/{id}/render.png` draws, from
+//!   `nodus_recon::meso::render`).
 //!
 //! File I/O lives here; everything else is `nodus_recon::meso`.
 
@@ -66,6 +69,9 @@ pub struct Args {
     /// Pixel (col,row) of the template's origin in the top-down image.
     #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.0, 0.0])]
     pub origin_px: Vec<f64>,
+    /// Ridge filter for the veins: `sato` or `frangi`.
+    #[arg(long, default_value = "sato", value_parser = ["sato", "frangi"])]
+    pub filter: String,
     /// Ridge-filter scales (px), comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [1.0, 2.0, 3.0])]
     pub sigmas_px: Vec<f64>,
@@ -78,6 +84,9 @@ pub struct Args {
     /// Also write the 30/50/70 % span corrugation sections to this CSV.
     #[arg(long)]
     pub sections: Option<PathBuf>,
+    /// Also write a shaded, textured picture of the displaced template to this PNG.
+    #[arg(long)]
+    pub render: Option<PathBuf>,
     /// Output `.obj` or `.glb`.
     pub output: PathBuf,
 }
@@ -170,6 +179,11 @@ fn run_displace(args: Args) -> anyhow::Result<()> {
             let image = RidgeImage::from_png(&read(path)?)
                 .with_context(|| format!("venation image {}", path.display()))?;
             let style = VenationStyle {
+                filter: if args.filter == "frangi" {
+                    nodus_recon::meso::RidgeFilter::Frangi
+                } else {
+                    nodus_recon::meso::RidgeFilter::Sato
+                },
                 sigmas_px: args.sigmas_px.clone(),
                 ..VenationStyle::default()
             };
@@ -191,6 +205,23 @@ fn run_displace(args: Args) -> anyhow::Result<()> {
             &[0.3, 0.5, 0.7],
         )?;
         write(path, sections_csv(&sections))?;
+    }
+
+    if let Some(path) = &args.render {
+        use nodus_recon::meso::RgbaTexture;
+        use nodus_recon::meso::render::{SceneMesh, View, render};
+        let tex = match &texture {
+            Some(png) => Some(RgbaTexture::from_png(png)?),
+            None => None,
+        };
+        let scene = [SceneMesh {
+            mesh: &mesh,
+            texture: tex.as_ref(),
+        }];
+        write(
+            path,
+            render(&scene, &View::oblique([0.0, 0.0, 1.0], [960, 720])).to_png(),
+        )?;
     }
 
     if ext.as_deref() == Some("glb") {
@@ -265,10 +296,12 @@ mod tests {
             venation: Some(top.clone()),
             mm_per_px: Some(0.1),
             origin_px: vec![5.0, 40.0],
+            filter: "sato".into(),
             sigmas_px: vec![1.0, 2.0],
             texture_size: vec![128, 32],
             level: 2,
             sections: Some(dir.join("sections.csv")),
+            render: Some(dir.join("fw-render.png")),
             output: dir.join(output),
         };
         run(Command::Displace(args("fw.glb"))).unwrap();
@@ -286,6 +319,12 @@ mod tests {
                 .unwrap()
                 .starts_with(b"\x89PNG")
         );
+        // The picture: its size, and the wing drawn over the white background.
+        let pic = image::load_from_memory(&std::fs::read(dir.join("fw-render.png")).unwrap())
+            .unwrap()
+            .into_rgb8();
+        assert_eq!(pic.dimensions(), (960, 720));
+        assert!(pic.pixels().filter(|p| p.0 != [255, 255, 255]).count() > 960 * 720 / 20);
         let csv = std::fs::read_to_string(dir.join("sections.csv")).unwrap();
         for s in ["0.3,", "0.5,", "0.7,"] {
             assert!(csv.lines().any(|l| l.starts_with(s)), "{s}");

@@ -23,6 +23,7 @@
 //! [`StrokeSeries::operators`]; Figs 7–8 then draw ± s.d. error bars.
 
 pub mod adapt;
+pub mod fig10e;
 pub mod fig6;
 pub mod fig7;
 pub mod fig8;
