@@ -19,7 +19,8 @@
 //! # Outputs
 //! - `*.glb`: binary glTF with `TEXCOORD_0` and the texture embedded.
 //! - `*.obj`: OBJ with `vt`/`vn`, plus `<stem>.mtl` and, with `--venation`, `<stem>.png`.
-//! - `--sections FILE`: the corrugation sections at 30, 50 and 70 % span as CSV.
+//! - `--sections FILE`: the corrugation sections at 30, 50 and 70 % span as CSV (heights
+//!   dorsal-positive, also for a mirrored template).
 //! - `--render FILE`: a 960 × 720 PNG of the displaced, textured template, Lambert-shaded and
 //!   seen obliquely from above (the picture `GET /reconstructions/{id}/render.png` draws, from
 //!   `nodus_recon::meso::render`).
@@ -197,13 +198,19 @@ fn run_displace(args: Args) -> anyhow::Result<()> {
     };
 
     if let Some(path) = &args.sections {
-        let sections = corrugation_sections(
+        let mut sections = corrugation_sections(
             &mesh,
             &uv.chord,
             template.vertices.len(),
             &template.edge_tags,
             &[0.3, 0.5, 0.7],
         )?;
+        // Heights dorsal-positive on both sides: a mirrored template's dorsal side is −z.
+        for s in &mut sections {
+            for p in &mut s.profile {
+                p[1] *= template.dorsal_sign();
+            }
+        }
         write(path, sections_csv(&sections))?;
     }
 
