@@ -137,8 +137,10 @@ impl Adjust {
 
     /// The canonical text naming this adjustment (the cache key of derived images).
     pub fn recipe(&self) -> String {
+        // `{:?}` is the shortest round-trip form and switches to an exponent for tiny or huge
+        // values (`1e-308`, where `{}` writes 300-odd zeros and overflows the stored key).
         format!(
-            "contrast={};gamma={};brightness={}",
+            "contrast={:?};gamma={:?};brightness={:?}",
             self.contrast, self.gamma, self.brightness
         )
     }
@@ -198,6 +200,27 @@ mod tests {
         DynamicImage::ImageLuma16(image::ImageBuffer::from_fn(w, h, |x, y| {
             image::Luma([f(x, y)])
         }))
+    }
+
+    /// Recipes stay short (the derived-image key holds ≤ 200 characters) for every value the
+    /// validation admits, however tiny, and tell close values apart (schemathesis found
+    /// `brightness=1e-308` written out as 300-odd digits, a 500).
+    #[test]
+    fn recipes_are_short_and_distinct() {
+        let a = |brightness: f64| Adjust {
+            contrast: Adjust::CONTRAST.1,
+            gamma: Adjust::GAMMA.0,
+            brightness,
+        };
+        for b in [1e-308, -f64::MIN_POSITIVE, 5e-324, 0.1 + 0.2, -1.0, 1.0] {
+            let r = a(b).recipe();
+            assert!(r.len() <= 80, "{r}");
+        }
+        assert_ne!(a(0.3).recipe(), a(0.1 + 0.2).recipe());
+        assert_eq!(
+            a(1e-308).recipe(),
+            "contrast=100.0;gamma=0.05;brightness=1e-308"
+        );
     }
 
     /// A 16-bit TIFF decodes as 16-bit, is not browser-ready, and its display PNG maps

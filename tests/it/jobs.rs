@@ -314,15 +314,15 @@ async fn jobs_queue_persist_and_refuse_changed_inputs() {
 }
 
 /// Twenty operators autosave 50-click batches to their own digitizations at once for
-/// `NODUS_TEST_LOAD_SECONDS` (default 10 s; the issue asks for 60, set the variable for
-/// that): no answer is a 5xx, and every acknowledged click is in the database afterwards
-/// with the value last acknowledged.
+/// a minute (issue 7 item 5; `NODUS_TEST_LOAD_SECONDS` shortens it for local runs): no
+/// answer is a 5xx, and every acknowledged click is in the database afterwards with the value
+/// last acknowledged.
 #[tokio::test]
 async fn twenty_operators_autosaving_lose_nothing() {
     let seconds: u64 = std::env::var("NODUS_TEST_LOAD_SECONDS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(10);
+        .unwrap_or(60);
     let app = std::sync::Arc::new(TestApp::spawn().await);
     let (_, trial) = app.study_and_trial().await;
     let cam = json(
