@@ -133,11 +133,14 @@ pub fn least_squares_plane(
     // One pass of raw moments about the origin: area, Σ A_l g_l, and the second moment
     // Σ A_l [g_l g_lᵀ + (1/12) Σ_k (v_lk − g_l)(v_lk − g_l)ᵀ]; then M = that / A − x₀x₀ᵀ,
     // which equals the centred form since Σ A_l (g_l − x₀) = 0. The origin shift keeps the
-    // cancellation harmless (coordinates within the wing's size of the origin).
+    // cancellation harmless (coordinates within the wing's size of the origin). Per triangle
+    // Σ_k (v_k − g)(v_k − g)ᵀ = Σ_k v_k v_kᵀ − 3 g gᵀ, so the bracket is
+    // ¾ g gᵀ + (1/12) Σ_k v_k v_kᵀ; only its 6 distinct entries are summed.
     let mut area = 0.0;
     let mut first = Vector3::zeros();
     let mut vector_area = Vector3::zeros();
-    let mut second = Matrix3::zeros();
+    // xx, yy, zz, xy, xz, yz.
+    let mut sm = [0.0f64; 6];
     for &[a, b, c] in triangles {
         let (pa, pb, pc) = (corner(a), corner(b), corner(c));
         let cross = (pb - pa).cross(&(pc - pa));
@@ -149,18 +152,26 @@ pub fn least_squares_plane(
         area += a_l;
         let g = (pa + pb + pc) / 3.0;
         first += g * a_l;
-        let mut local = Matrix3::zeros();
-        for p in [pa, pb, pc] {
-            let e = p - g;
-            local += e * e.transpose();
+        let q = |i: usize, j: usize| {
+            0.75 * g[i] * g[j] + (pa[i] * pa[j] + pb[i] * pb[j] + pc[i] * pc[j]) / 12.0
+        };
+        for (acc, (i, j)) in sm
+            .iter_mut()
+            .zip([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)])
+        {
+            *acc += a_l * q(i, j);
         }
-        second += (g * g.transpose() + local / 12.0) * a_l;
     }
     // Also catches a NaN area (non-finite input).
     if area.is_nan() || area <= 0.0 {
         return Err(PlaneError::NoArea);
     }
     let x0 = first / area;
+    let second = Matrix3::new(
+        sm[0], sm[3], sm[4], //
+        sm[3], sm[1], sm[5], //
+        sm[4], sm[5], sm[2],
+    );
     let m = second / area - x0 * x0.transpose();
 
     let eig = SymmetricEigen::new(m);

@@ -188,9 +188,12 @@ pub struct Slicer<'a> {
     positions: &'a [[f64; 3]],
     triangles: &'a [[usize; 3]],
     normal: Vector3<f64>,
-    /// Smallest projection n̂·x over the vertices and the bucket width (mm).
+    /// Smallest projection n̂·x over the vertices, the bucket width (mm) and its inverse.
     low: f64,
     width: f64,
+    inv_width: f64,
+    /// How far a cut's rounding may move a vertex across a bucket boundary (mm).
+    slack: f64,
     /// Triangle indices of bucket k, increasing: `members[start[k]..start[k + 1]]`.
     start: Vec<usize>,
     members: Vec<u32>,
@@ -212,33 +215,39 @@ impl<'a> Slicer<'a> {
             low = low.min(x);
             high = high.max(x);
         }
-        // A cut's signed distances n̂·(x − p₀) and these projections n̂·x − n̂·p₀ differ by
-        // rounding only: widen every triangle's extent by far more than that (1e-9 of the
-        // surface's extent plus 1e-9 mm), so that no triangle the cut crosses is left out.
-        let slack = 1e-9 * (high - low).abs().max(1.0) + 1e-9;
-        let width = ((high - low) / SLICER_BUCKETS as f64).max(f64::MIN_POSITIVE);
-        let bucket =
-            |x: f64| (((x - low) / width).floor().max(0.0) as usize).min(SLICER_BUCKETS - 1);
-        // Two passes (count, then fill) into one flat list: a few thousand triangles, each
-        // in 1–4 buckets.
-        let ranges: Vec<(usize, usize)> = if low.is_finite() && high.is_finite() {
+        let finite = low.is_finite() && high.is_finite();
+        let width = if finite {
+            ((high - low) / SLICER_BUCKETS as f64).max(f64::MIN_POSITIVE)
+        } else {
+            1.0
+        };
+        let inv_width = 1.0 / width;
+        // Each vertex in the bucket of its projection; a triangle in every bucket from its
+        // vertices' lowest to their highest (its projected extent).
+        let vertex_bucket: Vec<u8> = d
+            .iter()
+            .map(|&x| (((x - low) * inv_width) as usize).min(SLICER_BUCKETS - 1) as u8)
+            .collect();
+        let ranges: Vec<(u8, u8)> = if finite {
             triangles
                 .iter()
-                .map(|tri| {
-                    let (a, b, c) = (d[tri[0]], d[tri[1]], d[tri[2]]);
-                    (
-                        bucket(a.min(b).min(c) - slack),
-                        bucket(a.max(b).max(c) + slack),
-                    )
+                .map(|t| {
+                    let (a, b, c) = (
+                        vertex_bucket[t[0]],
+                        vertex_bucket[t[1]],
+                        vertex_bucket[t[2]],
+                    );
+                    (a.min(b).min(c), a.max(b).max(c))
                 })
                 .collect()
         } else {
             Vec::new()
         };
+        // Two passes (count, then fill) into one flat list.
         let mut start = vec![0usize; SLICER_BUCKETS + 1];
         for &(lo, hi) in &ranges {
             for k in lo..=hi {
-                start[k + 1] += 1;
+                start[k as usize + 1] += 1;
             }
         }
         for k in 0..SLICER_BUCKETS {
@@ -247,17 +256,22 @@ impl<'a> Slicer<'a> {
         let mut fill = start.clone();
         let mut members = vec![0u32; start[SLICER_BUCKETS]];
         for (t, &(lo, hi)) in ranges.iter().enumerate() {
-            for slot in &mut fill[lo..=hi] {
+            for slot in &mut fill[lo as usize..=hi as usize] {
                 members[*slot] = t as u32;
                 *slot += 1;
             }
         }
+        // A cut's signed distances n̂·(x − p₀) and the projections n̂·x − n̂·p₀ differ by
+        // rounding only, far below 1e-9 of the surface's extent plus 1e-9 mm.
+        let slack = 1e-9 * (high - low).abs().max(1.0) + 1e-9;
         Self {
             positions,
             triangles,
             normal,
             low,
             width,
+            inv_width,
+            slack,
             start,
             members,
         }
@@ -270,18 +284,26 @@ impl<'a> Slicer<'a> {
             point,
             normal: self.normal.into(),
         };
-        let o = self.normal.dot(&Vector3::from(point));
-        if !(o.is_finite() && self.low.is_finite()) {
+        let o = self.normal.dot(&Vector3::from(point)) - self.low;
+        let f = o * self.inv_width;
+        if !(f.is_finite() && self.low.is_finite()) {
             return section(self.positions, self.triangles, &plane, tags);
         }
-        let k = ((o - self.low) / self.width).floor();
-        if k < 0.0 || k >= SLICER_BUCKETS as f64 {
-            // Beyond the surface (by more than the slack): nothing to cut.
-            if k < -1.0 || k > SLICER_BUCKETS as f64 {
+        let k = f.floor();
+        let within = k >= 0.0
+            && k < SLICER_BUCKETS as f64
+            && o - k * self.width > self.slack
+            && (k + 1.0) * self.width - o > self.slack;
+        if !within {
+            // Beyond the surface by more than the slack: nothing to cut.
+            if o < -self.slack || o > SLICER_BUCKETS as f64 * self.width + self.slack {
                 return Section::default();
             }
+            // Within rounding of a bucket boundary (rare): every triangle.
             return section(self.positions, self.triangles, &plane, tags);
         }
+        // Every triangle the cut crosses has vertices on both sides of o (to rounding), so
+        // its bucket range contains k: the bucket's triangles are all the candidates.
         let k = k as usize;
         let list = &self.members[self.start[k]..self.start[k + 1]];
         let positions = self.positions;
@@ -306,37 +328,51 @@ fn section_of(
 ) -> Section {
     let plus = |i: usize| s(i) >= 0.0;
 
-    // Segments as pairs of crossing-edge keys; each edge's incident segments.
-    let mut segments: Vec<[(usize, usize); 2]> = Vec::new();
-    let mut incident: HashMap<(usize, usize), Vec<usize>, FixedState> =
-        HashMap::with_capacity_and_hasher(128, FixedState::default());
-    let mut edge_triangles: HashMap<(usize, usize), usize, FixedState> =
-        HashMap::with_capacity_and_hasher(128, FixedState::default());
+    // Every crossing edge gets a slot (one hash lookup per edge and triangle); the slots
+    // hold its key, how many triangles share it and its first two segments (a manifold
+    // edge has at most two; a non-manifold one ends chains). Segments are pairs of slots,
+    // and chaining then needs no hashing at all.
+    let mut slot_of: HashMap<(usize, usize), usize, FixedState> =
+        HashMap::with_capacity_and_hasher(256, FixedState::default());
+    let mut keys: Vec<(usize, usize)> = Vec::new();
+    let mut triangle_count: Vec<u32> = Vec::new();
+    let mut incident: Vec<([usize; 2], usize)> = Vec::new();
+    let mut segments: Vec<[usize; 2]> = Vec::new();
     for t in candidates {
         let [a, b, c] = triangles[t];
         // Only crossing edges are ever asked whether they are on the boundary, and every
         // triangle holding a crossing edge sees it crossing, so counting triangles per
-        // crossing edge alone gives the same counts as counting every edge, at a fraction of
-        // the hashing (a cut crosses ~1 % of a level-3 wing's triangles).
-        let (mut crossing, mut n) = ([(0, 0); 3], 0);
+        // crossing edge alone gives the same counts as counting every edge.
+        let (mut crossing, mut n) = ([0usize; 3], 0);
         for (i, j) in [(a, b), (b, c), (c, a)] {
             if plus(i) != plus(j) {
-                crossing[n] = key(i, j);
+                let k = key(i, j);
+                let slot = *slot_of.entry(k).or_insert_with(|| {
+                    keys.push(k);
+                    triangle_count.push(0);
+                    incident.push(([usize::MAX; 2], 0));
+                    keys.len() - 1
+                });
+                triangle_count[slot] += 1;
+                crossing[n] = slot;
                 n += 1;
             }
-        }
-        for &e in &crossing[..n] {
-            *edge_triangles.entry(e).or_insert(0) += 1;
         }
         if let [e0, e1] = crossing[..n] {
             let id = segments.len();
             segments.push([e0, e1]);
-            incident.entry(e0).or_default().push(id);
-            incident.entry(e1).or_default().push(id);
+            for e in [e0, e1] {
+                let (list, count) = &mut incident[e];
+                if *count < 2 {
+                    list[*count] = id;
+                }
+                *count += 1;
+            }
         }
     }
 
-    let point = |(i, j): (usize, usize)| -> [f64; 3] {
+    let point = |slot: usize| -> [f64; 3] {
+        let (i, j) = keys[slot];
         // A vertex on χ is its own crossing point, bit for bit, whichever end it is.
         let (si, sj) = (s(i), s(j));
         if si == 0.0 {
@@ -349,42 +385,51 @@ fn section_of(
         let (xi, xj) = (Vector3::from(positions[i]), Vector3::from(positions[j]));
         (xi + (xj - xi) * t).into()
     };
-    let is_boundary = |e: &(usize, usize)| edge_triangles.get(e).copied() == Some(1);
+    // The unused segments at slot `e` (of its first two), and whether it has exactly two.
+    let unused = |e: usize, used: &[bool]| {
+        let (list, count) = incident[e];
+        let next = list[..count.min(2)].iter().copied().find(|&t| !used[t]);
+        (next, count == 2)
+    };
 
     let mut used = vec![false; segments.len()];
     let mut curves = Vec::new();
-    // Walk from edge `e` along unused segment `seg`; returns the edges visited in order.
-    let walk = |mut e: (usize, usize), mut seg: usize, used: &mut Vec<bool>| {
-        let mut keys = vec![e];
+    // Walk from slot `e` along unused segment `seg`; returns the slots visited in order.
+    let walk = |mut e: usize, mut seg: usize, used: &mut Vec<bool>| {
+        let mut visited = vec![e];
         loop {
             used[seg] = true;
             let [e0, e1] = segments[seg];
             e = if e0 == e { e1 } else { e0 };
-            keys.push(e);
-            let next = incident[&e].iter().copied().find(|&t| !used[t]);
-            match next {
-                Some(t) if incident[&e].len() == 2 => seg = t,
+            visited.push(e);
+            match unused(e, used) {
+                (Some(t), true) => seg = t,
                 _ => break,
             }
         }
-        keys
+        visited
     };
 
-    // Open curves first, from boundary edges in a deterministic order.
-    let mut starts: Vec<(usize, usize)> = incident.keys().copied().filter(is_boundary).collect();
-    starts.sort_unstable();
+    // Open curves first, from boundary edges in a deterministic order (by edge).
+    let mut starts: Vec<usize> = (0..keys.len())
+        .filter(|&e| triangle_count[e] == 1)
+        .collect();
+    starts.sort_unstable_by_key(|&e| keys[e]);
     for e in starts {
-        let Some(&seg) = incident[&e].iter().find(|&&t| !used[t]) else {
+        let (Some(seg), _) = unused(e, &used) else {
             continue;
         };
-        let keys = walk(e, seg, &mut used);
-        let last = *keys.last().expect("a walk visits at least two edges");
-        let end = |k: (usize, usize)| End {
-            edge: [k.0, k.1],
-            side: tags.get(k.0, k.1),
+        let visited = walk(e, seg, &mut used);
+        let last = *visited.last().expect("a walk visits at least two edges");
+        let end = |slot: usize| {
+            let k = keys[slot];
+            End {
+                edge: [k.0, k.1],
+                side: tags.get(k.0, k.1),
+            }
         };
         curves.push(Curve {
-            points: dedup(keys.iter().map(|&k| point(k))),
+            points: dedup(visited.iter().map(|&k| point(k))),
             ends: Some([end(e), end(last)]),
         });
     }
@@ -393,9 +438,9 @@ fn section_of(
         if used[seg] {
             continue;
         }
-        let mut keys = walk(segments[seg][0], seg, &mut used);
-        keys.pop(); // back at the start
-        let mut points = dedup(keys.iter().map(|&k| point(k)));
+        let mut visited = walk(segments[seg][0], seg, &mut used);
+        visited.pop(); // back at the start
+        let mut points = dedup(visited.iter().map(|&k| point(k)));
         if points.len() > 1 && points.first() == points.last() {
             points.pop();
         }
