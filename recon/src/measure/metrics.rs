@@ -44,7 +44,7 @@ use nalgebra::Vector3;
 
 use super::boundary::{BoundaryTags, Side};
 use super::plane::{Plane, PlaneError, least_squares_plane};
-use super::section::{CutPlane, Slicer, section};
+use super::section::{Curve, CutPlane, Section, Slicer, section};
 
 /// A triangulated wing surface with tagged boundary edges (the smooth surface, never the
 /// corrugated one).
@@ -212,13 +212,9 @@ pub fn measure_wing(
     let chord_cut = |k: f64| {
         let cut = CutPlane::new((a + ab * k).into(), ab.into());
         let sec = chord_slicer.section(cut.point, surface.tags);
-        if sec.curves.is_empty() {
-            return Err(Missing::NoSection);
-        }
-        let curve = sec
-            .between(Side::Leading, Side::Trailing)
-            .ok_or(Missing::NoEnds)?;
-        cut_metrics(&plane, cut, curve.points)
+        section_metrics(&sec, &plane, cut, |s| {
+            s.between(Side::Leading, Side::Trailing)
+        })
     };
     let chordwise = stations
         .chordwise
@@ -251,13 +247,7 @@ pub fn measure_wing(
                         .as_ref()
                         .expect("a slicer with the mid chord")
                         .section(cut.point, surface.tags);
-                    if sec.curves.is_empty() {
-                        Err(Missing::NoSection)
-                    } else {
-                        sec.across(ab.into())
-                            .ok_or(Missing::NoEnds)
-                            .and_then(|curve| cut_metrics(&plane, cut, curve.points))
-                    }
+                    section_metrics(&sec, &plane, cut, |s| s.across(ab.into()))
                 }
             },
         })
@@ -286,10 +276,24 @@ pub fn measure_cut(
     to: Side,
 ) -> Result<CutMetrics, Missing> {
     let sec = section(surface.positions, surface.triangles, &cut, surface.tags);
+    section_metrics(&sec, plane, cut, |s| s.between(from, to))
+}
+
+/// The metrics of the piece `pick` chooses from the section `sec` of `cut`.
+///
+/// # Errors
+/// [`Missing::NoSection`] if `sec` is empty, [`Missing::NoEnds`] if `pick` finds no piece,
+/// [`Missing::DegenerateChord`].
+fn section_metrics(
+    sec: &Section,
+    plane: &Plane,
+    cut: CutPlane,
+    pick: impl FnOnce(&Section) -> Option<Curve>,
+) -> Result<CutMetrics, Missing> {
     if sec.curves.is_empty() {
         return Err(Missing::NoSection);
     }
-    let curve = sec.between(from, to).ok_or(Missing::NoEnds)?;
+    let curve = pick(sec).ok_or(Missing::NoEnds)?;
     cut_metrics(plane, cut, curve.points)
 }
 
