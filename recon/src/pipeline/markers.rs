@@ -31,6 +31,10 @@ pub struct PointSample {
     pub cameras: usize,
     /// With ≥ 3 cameras: the 0-based camera whose removal lowers the residual most.
     pub outlier_camera: Option<usize>,
+    /// An interpolated sample bridged in its wing's frame ([`super::wingfill`]) rather than
+    /// by the world-coordinate spline.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub wing_frame: bool,
 }
 
 /// One point's whole track.
@@ -104,6 +108,7 @@ pub(super) fn triangulate_all(
                 residual_px: None,
                 cameras,
                 outlier_camera: None,
+                wing_frame: false,
             };
             let sample =
                 match triangulate::triangulate_point(input.dlts, &views, input.options.mode) {
@@ -113,6 +118,7 @@ pub(super) fn triangulate_all(
                         residual_px: Some(t.residual_px),
                         cameras,
                         outlier_camera: t.outlier.map(|o| o.camera),
+                        wing_frame: false,
                     },
                     Err(
                         TriangulateError::TooFewViews { .. } | TriangulateError::Degenerate { .. },

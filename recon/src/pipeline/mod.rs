@@ -6,7 +6,9 @@
 //!    ([`crate::triangulate::triangulate_point`]; clicks undistorted first when camera profiles
 //!    are given) with its DLTdv residual sqrt(Σ(Δu²+Δv²)/(2n−3)) px; then each point's track
 //!    is gap-filled by a natural cubic spline over interior gaps ≤ `max_gap` frames
-//!    ([`crate::gapfill`]), every sample `observed`, `interpolated` or `missing`.
+//!    ([`crate::gapfill`]), every sample `observed`, `interpolated` or `missing`. The
+//!    interpolated samples of each wing's markers are then re-bridged in the wing's own
+//!    frame where its pose is known ([`wingfill`]: the shape changes slowly, the pose fast).
 //! 2. [`wing`]: each wing's template markers are mapped to point columns by name (a template
 //!    marker with no point column is [`PipelineError::MissingPoint`]). Per frame: the deformable
 //!    fit ([`crate::fit::FitModel::fit`]) and both rigid baselines (`paper`, `best-fit`); a
@@ -34,6 +36,7 @@ pub mod markers;
 pub mod meshes;
 pub mod output;
 pub mod wing;
+mod wingfill;
 
 use std::ops::ControlFlow;
 
@@ -298,9 +301,13 @@ pub fn reconstruct(
         .map(|w| wing::Prepared::new(w, &input.points.names, input.options))
         .collect::<Result<Vec<_>, _>>()?;
     let frames = input.points.frames();
-    let points = markers::triangulate_all(input, &mut |f, msg| {
+    let mut points = markers::triangulate_all(input, &mut |f, msg| {
         progress.step(TRIANGULATION_SHARE * f, msg)
     })?;
+    let mut claimed = vec![false; points.len()];
+    for p in &prepared {
+        p.refill_gaps(&mut points, &mut claimed, input.options.max_gap);
+    }
     let total = (prepared.len() * frames).max(1) as f64;
     let mut wings = Vec::with_capacity(prepared.len());
     for (wi, p) in prepared.iter().enumerate() {

@@ -12,8 +12,9 @@
 //! - [`Reconstruction::markers_csv`]: every point's track ([`MARKERS_HEADER`]), one row per
 //!   point and frame: position (mm, empty when missing), provenance (`observed`,
 //!   `interpolated`, `missing`), DLTdv residual (px, observed samples only), the number of
-//!   cameras that clicked it, and with ≥ 3 cameras the 0-based camera whose removal lowers the
-//!   residual most.
+//!   cameras that clicked it, with ≥ 3 cameras the 0-based camera whose removal lowers the
+//!   residual most, and for interpolated samples how the gap was bridged (`wing-frame`: in
+//!   the wing's own frame, [`super::wingfill`]; `world`: the world-coordinate spline).
 //!
 //! Frame numbers are 1-based: frame = index + `first_frame`.
 
@@ -50,7 +51,7 @@ pub const PLANES_HEADER: [&str; 19] = [
 ];
 
 /// The markers CSV header (module docs).
-pub const MARKERS_HEADER: [&str; 9] = [
+pub const MARKERS_HEADER: [&str; 10] = [
     "point",
     "frame",
     "x_mm",
@@ -60,6 +61,7 @@ pub const MARKERS_HEADER: [&str; 9] = [
     "residual_px",
     "cameras",
     "outlier_camera",
+    "interpolated_in",
 ];
 
 /// One operator's reconstruction of a trial.
@@ -194,6 +196,12 @@ impl Reconstruction {
                     opt(s.residual_px),
                     s.cameras.to_string(),
                     s.outlier_camera.map_or(String::new(), |c| c.to_string()),
+                    match (s.provenance, s.wing_frame) {
+                        (Provenance::Interpolated, true) => "wing-frame",
+                        (Provenance::Interpolated, false) => "world",
+                        _ => "",
+                    }
+                    .to_owned(),
                 ])
                 .expect("in memory");
             }

@@ -342,11 +342,12 @@ fn a_rigidly_moved_flat_template_measures_flat() {
 /// errors): twist within 2° RMS and camber ratio within 0.02 RMS per chord-wise cut over the
 /// stroke, against the dense-surface truth.
 #[test]
-#[ignore = "fit-limited: measured twist RMS 2.79°, camber ratio RMS 0.030 (op1, seed 7, \
-            24 frames); the noise-free projections give 2.45° / 0.031, so the template fit, \
-            not the clicks, sets the error: the thin-plate prior at λ = 0.1 leaves 0.12 mm \
-            residuals on exact markers and recovers about half of the true twist gradient and \
-            almost none of the camber (2–3 markers per chord)"]
+#[ignore = "fit-limited: measured twist RMS 2.82°, camber ratio RMS 0.030 (op1, seed 7, \
+            24 frames). Decomposed: exact clicks with op1's visibility (30 % of marker-moments \
+            unobserved) give 2.74° / 0.030, and 0.7 px noise with every marker visible 2.52° \
+            (1.54° at λ = 0.01), so click noise is not what fails: the thin-plate prior at the \
+            CV-chosen λ = 0.1 flattens the twist where markers are missing, and 2 markers per \
+            chord at most stations carry no camber at all"]
 fn operator_clicks_recover_twist_and_camber_within_the_issue_tolerance() {
     let b = trial_bundle();
     let rec = run(&b, &digitization_path("op1"));
@@ -399,6 +400,7 @@ fn the_markers_table_lists_every_point_and_frame_with_provenance() {
         residual_px,
         cameras,
         outlier_camera: outlier,
+        wing_frame: provenance == Provenance::Interpolated && cameras == 1,
     };
     let points = vec![
         PointTrack {
@@ -421,6 +423,25 @@ fn the_markers_table_lists_every_point_and_frame_with_provenance() {
             ],
         },
         PointTrack {
+            name: "mid".into(),
+            samples: vec![
+                sample(
+                    Some([1.6, 0.5, 2.0]),
+                    Provenance::Interpolated,
+                    None,
+                    0,
+                    None,
+                ),
+                sample(
+                    Some([2.0, 0.5, 2.0]),
+                    Provenance::Observed,
+                    Some(0.5),
+                    2,
+                    None,
+                ),
+            ],
+        },
+        PointTrack {
             name: "tip, left".into(),
             samples: vec![
                 sample(None, Provenance::Missing, None, 0, None),
@@ -438,14 +459,85 @@ fn the_markers_table_lists_every_point_and_frame_with_provenance() {
     let csv = rec.markers_csv();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines[0], MARKERS_HEADER.join(","));
-    // 2 points × 2 frames; frames are 1-based (first_frame = 1); −0 is written as 0.
+    // 3 points × 2 frames; frames are 1-based (first_frame = 1); −0 is written as 0.
     assert_eq!(
         &lines[1..],
         [
-            "root,1,1,0,2.5,observed,0.25,3,2",
-            "root,2,1.5,0.5,2,interpolated,,1,",
-            "\"tip, left\",1,,,,missing,,0,",
-            "\"tip, left\",2,4,5,6,observed,1,2,",
+            "root,1,1,0,2.5,observed,0.25,3,2,",
+            "root,2,1.5,0.5,2,interpolated,,1,,wing-frame",
+            "mid,1,1.6,0.5,2,interpolated,,0,,world",
+            "mid,2,2,0.5,2,observed,0.5,2,,",
+            "\"tip, left\",1,,,,missing,,0,,",
+            "\"tip, left\",2,4,5,6,observed,1,2,,",
         ]
     );
+}
+
+/// The exact clicks of the truth, kept only where operator `op` clicked: the synthetic
+/// trial's occlusion and edge-on pattern without click noise.
+fn truth_with_visibility_of(b: &Bundle, op: &str) -> points::XyPoints {
+    let (mut xy, _) = points::parse_xypts(b.text(TRUTH_XYPTS).unwrap()).unwrap();
+    let (o, _) = points::parse_xypts(b.text(&digitization_path(op)).unwrap()).unwrap();
+    for f in 0..xy.frames() {
+        for p in 0..xy.names.len() {
+            for c in 0..xy.n_cameras {
+                if o.get(f, p, c).is_none() {
+                    xy.set(f, p, c, None);
+                }
+            }
+        }
+    }
+    xy
+}
+
+/// Gaps bridged in the wing frame (`wingfill`) land nearer the true marker than the world
+/// spline across the same gaps, by far: on op1's visibility pattern with exact clicks,
+/// measured 0.38 mm RMS against 1.54 mm on the 193 samples it re-fills. Observed and missing
+/// samples are untouched.
+#[test]
+fn wing_frame_gap_filling_beats_the_world_spline() {
+    use crate::gapfill::Provenance;
+    let b = trial_bundle();
+    let inp = inputs(&b);
+    let xy = truth_with_visibility_of(&b, "op1");
+    let options = PipelineOptions::default();
+    let input = PipelineInput {
+        dlts: &inp.dlts,
+        profiles: None,
+        points: &xy,
+        wings: &inp.wings,
+        options: &options,
+    };
+    let world = markers::triangulate_all(&input, &mut |_, _| ControlFlow::Continue(())).unwrap();
+    let rec = reconstruct(&input, &mut NoProgress).unwrap();
+    let (mut sw, mut sr, mut n, mut kept) = (0.0, 0.0, 0usize, 0usize);
+    for (wi, w) in rec.wings.iter().enumerate() {
+        for (j, &p) in w.point_index.iter().enumerate() {
+            for (f, (s, s0)) in rec.points[p]
+                .samples
+                .iter()
+                .zip(&world[p].samples)
+                .enumerate()
+            {
+                assert_eq!(s.provenance, s0.provenance, "{} frame {f}", w.name);
+                if !s.wing_frame {
+                    assert_eq!(s, s0, "{} frame {f}: only re-filled samples change", w.name);
+                    kept += (s.provenance == Provenance::Interpolated) as usize;
+                    continue;
+                }
+                assert_eq!(s.provenance, Provenance::Interpolated);
+                let truth = b.trial.frames[f].wings[wi].markers[j];
+                sw += (nalgebra::Vector3::from(s.xyz_mm.unwrap()) - truth).norm_squared();
+                sr += (nalgebra::Vector3::from(s0.xyz_mm.unwrap()) - truth).norm_squared();
+                n += 1;
+            }
+        }
+    }
+    let (wing_rms, world_rms) = ((sw / n as f64).sqrt(), (sr / n as f64).sqrt());
+    eprintln!(
+        "{n} samples bridged in the wing frame: {wing_rms:.3} mm RMS vs {world_rms:.3} mm by the world spline; {kept} interpolated samples keep the world spline"
+    );
+    assert!(n >= 100, "{n} re-filled samples");
+    assert!(wing_rms < 0.5 * world_rms, "{wing_rms} vs {world_rms}");
+    assert!(rec.markers_csv().contains(",wing-frame\n"));
 }

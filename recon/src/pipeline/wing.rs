@@ -241,6 +241,17 @@ impl<'a> Prepared<'a> {
         })
     }
 
+    /// Re-fills this wing's interpolated marker samples in its own frame
+    /// ([`super::wingfill::refill`]); returns how many.
+    pub(super) fn refill_gaps(
+        &self,
+        points: &mut [PointTrack],
+        claimed: &mut [bool],
+        max_gap: usize,
+    ) -> usize {
+        super::wingfill::refill(&self.model, &self.point_index, points, claimed, max_gap)
+    }
+
     pub(super) fn name(&self) -> &str {
         &self.input.name
     }
