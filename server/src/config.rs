@@ -32,6 +32,11 @@ pub struct Config {
     #[arg(long, env = "NODUS_REQUEST_TIMEOUT", default_value_t = 30)]
     pub request_timeout_s: u64,
 
+    /// Seconds an upload (frames, masks, bundles, digitization imports) may take, transfer
+    /// included, before it is answered 408.
+    #[arg(long, env = "NODUS_UPLOAD_TIMEOUT", default_value_t = 3600)]
+    pub upload_timeout_s: u64,
+
     /// Mark the session cookie `Secure` (set this when Nodus is served over HTTPS).
     #[arg(long, env = "NODUS_SECURE_COOKIES")]
     pub secure_cookies: bool,
@@ -84,5 +89,10 @@ impl Config {
     /// The request timeout.
     pub fn request_timeout(&self) -> Duration {
         Duration::from_secs(self.request_timeout_s)
+    }
+
+    /// The time limit of upload routes.
+    pub fn upload_timeout(&self) -> Duration {
+        Duration::from_secs(self.upload_timeout_s)
     }
 }

@@ -390,3 +390,71 @@ async fn polygon_mask_is_served_as_png() {
     .await;
     assert_eq!(p["errors"][0]["field"], "wing");
 }
+
+/// Sends `method path` with `body` by hand over TCP in `pieces` chunks, `pause` apart, and
+/// returns the status code and the response text.
+async fn trickle(
+    app: &TestApp,
+    method: &str,
+    path: &str,
+    ct: &str,
+    body: &[u8],
+    pieces: usize,
+    pause: std::time::Duration,
+) -> (u16, String) {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let addr = app.url.trim_start_matches("http://");
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer {}\r\n\
+         Content-Type: {ct}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        app.admin_token,
+        body.len()
+    );
+    s.write_all(head.as_bytes()).await.unwrap();
+    let step = body.len().div_ceil(pieces);
+    for chunk in body.chunks(step) {
+        tokio::time::sleep(pause).await;
+        if s.write_all(chunk).await.is_err() {
+            break; // the server may answer and close before the body is complete
+        }
+    }
+    let mut out = Vec::new();
+    let _ = s.read_to_end(&mut out).await;
+    let text = String::from_utf8_lossy(&out).into_owned();
+    let status = text
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    (status, text)
+}
+
+/// `--request-timeout-s` bounds ordinary requests, but an upload that takes longer to arrive
+/// (a big zip on a slow link) is accepted under `--upload-timeout-s`: with a 1 s request limit,
+/// a frame trickled in over ≈ 2.5 s is stored (201), and a JSON body trickled in the same way
+/// to an ordinary route is abandoned with a 408 problem.
+#[tokio::test]
+async fn uploads_may_outlast_the_request_timeout() {
+    let app = TestApp::spawn_with(&["--request-timeout-s", "1"]).await;
+    let (trial_id, cam) = camera(&app, 8, 6).await;
+    let frame = png(8, 6, |x, y| (x * 20 + y) as u8);
+    let pause = std::time::Duration::from_millis(500);
+    let path = format!("/api/v1/cameras/{cam}/frames/0");
+    let (status, text) = trickle(&app, "PUT", &path, "image/png", &frame, 5, pause).await;
+    assert_eq!(status, 201, "{text}");
+    let stored = app
+        .admin(Method::GET, &path)
+        .send()
+        .await
+        .unwrap()
+        .bytes()
+        .await
+        .unwrap();
+    assert_eq!(stored.as_ref(), frame.as_slice());
+    let body = serde_json::to_vec(&json!({"name": "cam2", "width_px": 8, "height_px": 6})).unwrap();
+    let path = format!("/api/v1/trials/{trial_id}/cameras");
+    let (status, text) = trickle(&app, "POST", &path, "application/json", &body, 5, pause).await;
+    assert_eq!(status, 408, "{text}");
+    assert!(text.contains("application/problem+json"), "{text}");
+}

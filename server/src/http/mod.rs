@@ -8,7 +8,8 @@
 //! 4. compression (gzip) of responses;
 //! 5. problem bodies ([`error::finish_problems`]): every error response leaves as
 //!    `application/problem+json`;
-//! 6. timeout (408) and panic catching (500), inside 5 so that they get problem bodies too;
+//! 6. time limits (408; [`timeout`]: longer on upload routes) and panic catching (500),
+//!    inside 5 so that they get problem bodies too;
 //! 7. the body limit, small by default (`--body-limit`) and raised only on upload routes.
 
 pub mod bundles;
@@ -28,6 +29,7 @@ pub mod results;
 pub mod session;
 pub mod studies;
 pub mod templates;
+pub mod timeout;
 pub mod tokens;
 pub mod trials;
 pub mod users;
@@ -45,7 +47,6 @@ use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::compression::CompressionLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::sensitive_headers::SetSensitiveHeadersLayer;
-use tower_http::timeout::TimeoutLayer;
 use tower_http::trace::TraceLayer;
 use utoipa_swagger_ui::{Config as SwaggerConfig, SwaggerUi};
 
@@ -83,9 +84,9 @@ pub fn app(state: AppState) -> Router {
         .layer(PropagateRequestIdLayer::new(x_request_id))
         .layer(CompressionLayer::new())
         .layer(axum::middleware::from_fn(error::finish_problems))
-        .layer(TimeoutLayer::with_status_code(
-            StatusCode::REQUEST_TIMEOUT,
-            state.config.request_timeout(),
+        .layer(axum::middleware::from_fn_with_state(
+            state.config.clone(),
+            timeout::limit,
         ))
         .layer(CatchPanicLayer::new())
         .layer(DefaultBodyLimit::max(state.config.body_limit));
