@@ -35,7 +35,8 @@ fn bench(c: &mut Criterion) {
     let cam = &trial.cameras[camera];
     assert_eq!((cam.width, cam.height), (1024, 1024));
     let expert = wing_mask(cam, &trial.frames[frame].wings[wing]);
-    let projected = project_mask(&cam.dlt, &verts, &tris, cam.width, cam.height);
+    let view: accuracy::ViewCamera = cam.dlt.into();
+    let projected = project_mask(&view, &verts, &tris, cam.width, cam.height);
 
     let mut g = c.benchmark_group("accuracy");
     g.warm_up_time(Duration::from_secs(1))
@@ -47,7 +48,7 @@ fn bench(c: &mut Criterion) {
             "score_view: 1024² mask, level-3 hindwing ({} triangles)",
             tris.len()
         ),
-        |b| b.iter(|| score_view(black_box(&cam.dlt), &verts, &tris, black_box(&expert))),
+        |b| b.iter(|| score_view(black_box(&view), &verts, &tris, black_box(&expert))),
     );
     g.bench_function("classify: TP/FP/FN of two 1024² masks", |b| {
         b.iter(|| classify(black_box(&projected), black_box(&expert)))

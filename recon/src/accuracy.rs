@@ -4,7 +4,10 @@
 //!
 //! # Model
 //! A reconstructed wing surface (the limit tessellation, level ≥ 3, world mm) is projected with
-//! a camera's DLT and every triangle is rasterized at pixel centres without culling
+//! a camera's DLT ([`ViewCamera`]; for coefficients that describe undistorted pixels, as
+//! easyWand's and Argus's do, each projected vertex is then distorted with the camera's lens
+//! profile into the observed image the expert traced) and every triangle is rasterized at pixel
+//! centres without culling
 //! (`raster::rasterize_triangles`). Each pixel is then a true positive (projected and
 //! segmented), false positive (projected, not segmented), false negative (segmented, not
 //! projected) or true negative, and
@@ -19,7 +22,8 @@
 //! [`EDGE_ON_RATIO`] (30 %) of its face-on area. Projected area is Σ_l |area of projected
 //! triangle l| (px²). Face-on area is Σ_l A_l·m_l, A_l the 3D area (mm²) of triangle l and
 //! m_l = |det(J·[t₁ t₂])| (px²/mm²) the area magnification at its centroid g_l of a surface
-//! element facing the camera: J = ∂(u, v)/∂X the DLT's Jacobian at g_l, t₁, t₂ an orthonormal
+//! element facing the camera: J = ∂(u, v)/∂X the projection's Jacobian at g_l (the DLT's,
+//! times the distortion's when there is a lens profile), t₁, t₂ an orthonormal
 //! basis of the plane ⟂ (g_l − C), C the camera centre. For a flat element the ratio is
 //! |cos θ| (θ between its normal and the viewing ray), to first order in its size. Views below
 //! the ratio are still scored, but flagged.
@@ -33,17 +37,72 @@
 //! # Frames and units
 //! World mm; image px in the **upper-left, 0-based** convention of `raster` (mask pixel (i, j)
 //! has its centre at (i, j)): convert a DLT from the trial's convention with
-//! `Dlt::converted(trial, ImageConvention::UpperLeft0, height)` first.
+//! `Dlt::converted(trial, ImageConvention::UpperLeft0, height)` first, and give the lens
+//! profile in the same convention.
 //!
 //! # References
 //! - Koehler, Liang, Gaston, Wan & Dong (2012), J. Exp. Biol. 215:3018, eq. 3, Fig. 4, Table 2.
 //! - Jaccard (1912), *The distribution of the flora in the alpine zone*, New Phytol. 11:37.
 
-use nalgebra::{Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix2x3, Vector2, Vector3};
 
 use crate::camera::Dlt;
-use crate::raster::{Mask, project_triangles, rasterize_triangles};
+use crate::distortion::CameraProfile;
+use crate::raster::{Mask, rasterize_triangles};
 use crate::subdiv::Tessellator;
+
+/// A camera as scoring sees it: its DLT (upper-left, 0-based px) and, when the DLT describes
+/// undistorted pixels, the lens profile (same convention) from ideal to observed pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewCamera {
+    pub dlt: Dlt,
+    pub profile: Option<CameraProfile>,
+}
+
+impl From<Dlt> for ViewCamera {
+    /// A camera without lens distortion.
+    fn from(dlt: Dlt) -> Self {
+        Self { dlt, profile: None }
+    }
+}
+
+impl ViewCamera {
+    /// The observed pixel of world point `x` (mm): DLT, then the lens distortion if any;
+    /// `None` in the principal plane.
+    pub fn project(&self, x: &Vector3<f64>) -> Option<Vector2<f64>> {
+        let uv = self.dlt.project(x)?;
+        Some(self.profile.map_or(uv, |p| p.distort(&uv)))
+    }
+
+    /// [`ViewCamera::project`] and its Jacobian ∂(u, v)/∂X (px/mm).
+    pub fn project_with_jacobian(
+        &self,
+        x: &Vector3<f64>,
+    ) -> Option<(Vector2<f64>, Matrix2x3<f64>)> {
+        let (uv, j) = self.dlt.project_with_jacobian(x)?;
+        Some(match &self.profile {
+            None => (uv, j),
+            Some(p) => {
+                let (d, jd) = p.distort_with_jacobian(&uv);
+                (d, jd * j)
+            }
+        })
+    }
+
+    /// Every triangle `faces[k]` of `vertices` (world mm) in observed pixels; triangles with a
+    /// vertex in the principal plane are dropped.
+    pub fn project_triangles(
+        &self,
+        vertices: &[Vector3<f64>],
+        faces: &[[usize; 3]],
+    ) -> Vec<[Vector2<f64>; 3]> {
+        let p: Vec<Option<Vector2<f64>>> = vertices.iter().map(|v| self.project(v)).collect();
+        faces
+            .iter()
+            .filter_map(|f| Some([p[f[0]]?, p[f[1]]?, p[f[2]]?]))
+            .collect()
+    }
+}
 
 /// Views whose projected area is below this fraction of the face-on area are flagged as
 /// edge-on (issue 8).
@@ -124,10 +183,11 @@ impl ProjectedArea {
 /// Projected and face-on area of `triangles` of `vertices` (world mm) in camera `dlt`.
 /// Triangles that do not project (a vertex in the principal plane) count in neither.
 pub fn projected_area(
-    dlt: &Dlt,
+    camera: &ViewCamera,
     vertices: &[Vector3<f64>],
     triangles: &[[usize; 3]],
 ) -> ProjectedArea {
+    let dlt = &camera.dlt;
     let mut out = ProjectedArea {
         projected_px2: 0.0,
         face_on_px2: 0.0,
@@ -137,12 +197,13 @@ pub fn projected_area(
     };
     for t in triangles {
         let [a, b, c] = t.map(|i| vertices[i]);
-        let (Some(pa), Some(pb), Some(pc)) = (dlt.project(&a), dlt.project(&b), dlt.project(&c))
+        let (Some(pa), Some(pb), Some(pc)) =
+            (camera.project(&a), camera.project(&b), camera.project(&c))
         else {
             continue;
         };
         let g = (a + b + c) / 3.0;
-        let Some((_, j)) = dlt.project_with_jacobian(&g) else {
+        let Some((_, j)) = camera.project_with_jacobian(&g) else {
             continue;
         };
         let ray = g - centre;
@@ -181,14 +242,14 @@ pub struct ViewScore {
 /// Scores a surface (world mm) against an expert mask in camera `dlt` (upper-left 0-based;
 /// module docs): project, rasterize at the mask's size, classify, and measure the area ratio.
 pub fn score_view(
-    dlt: &Dlt,
+    camera: &ViewCamera,
     vertices: &[Vector3<f64>],
     triangles: &[[usize; 3]],
     expert: &Mask,
 ) -> ViewScore {
-    let projected = project_mask(dlt, vertices, triangles, expert.width(), expert.height());
+    let projected = project_mask(camera, vertices, triangles, expert.width(), expert.height());
     let counts = classify(&projected, expert);
-    let area = projected_area(dlt, vertices, triangles);
+    let area = projected_area(camera, vertices, triangles);
     let area_ratio = area.ratio();
     ViewScore {
         counts,
@@ -201,13 +262,17 @@ pub fn score_view(
 
 /// The pixel-centre mask of a projected surface.
 pub fn project_mask(
-    dlt: &Dlt,
+    camera: &ViewCamera,
     vertices: &[Vector3<f64>],
     triangles: &[[usize; 3]],
     width: usize,
     height: usize,
 ) -> Mask {
-    rasterize_triangles(width, height, &project_triangles(dlt, vertices, triangles))
+    rasterize_triangles(
+        width,
+        height,
+        &camera.project_triangles(vertices, triangles),
+    )
 }
 
 /// A Fig. 4-style classification image: 8-bit RGB, row-major, 3 bytes per pixel, in the
@@ -389,14 +454,15 @@ pub struct SegmentedView<'a> {
 /// to [`table2`].
 ///
 /// # Frames and units
-/// `cameras[k]`: camera k's DLT in the upper-left, 0-based convention (module docs).
+/// `cameras[k]`: camera k's DLT (and lens profile) in the upper-left, 0-based convention
+/// (module docs).
 ///
 /// # Panics
 /// If a mask names a camera index outside `cameras`, or a surface's control points do not
 /// match the tessellator.
 pub fn accuracy_for(
     reconstruction: &WingReconstruction<'_>,
-    cameras: &[Dlt],
+    cameras: &[ViewCamera],
     masks: &[SegmentedView<'_>],
 ) -> Vec<FrameScore> {
     let mut out = Vec::new();

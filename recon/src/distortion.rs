@@ -140,6 +140,23 @@ impl CameraProfile {
         Vector2::new(self.cx_px + fx * d.x, self.cy_px + fy * d.y)
     }
 
+    /// [`CameraProfile::distort`] and its Jacobian ∂(u_d, v_d)/∂(u, v) (dimensionless):
+    /// diag(fx, fy) · ∂(x_d, y_d)/∂(x, y) · diag(1/fx, 1/fy).
+    pub fn distort_with_jacobian(&self, uv: &Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
+        let (fx, fy) = (self.focal_px, self.fy());
+        let (d, j) = self.model((uv.x - self.cx_px) / fx, (uv.y - self.cy_px) / fy);
+        let jac = Matrix2::new(
+            j[(0, 0)],
+            j[(0, 1)] * fx / fy,
+            j[(1, 0)] * fy / fx,
+            j[(1, 1)],
+        );
+        (
+            Vector2::new(self.cx_px + fx * d.x, self.cy_px + fy * d.y),
+            jac,
+        )
+    }
+
     /// Removes the distortion: observed px → ideal px, to [`UNDISTORT_TOLERANCE_PX`].
     ///
     /// # Units

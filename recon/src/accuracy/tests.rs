@@ -110,7 +110,7 @@ mod raster_vs_exact_area {
         let rot =
             Rotation3::from_axis_angle(&Unit::new_normalize(Vector3::new(1.0, 0.3, 0.0)), 0.87);
         let (verts, tris) = ellipse_fan(96, &rot);
-        let m = project_mask(&dlt, &verts, &tris, 1024, 1024);
+        let m = project_mask(&dlt.into(), &verts, &tris, 1024, 1024);
         let outline: Vec<Vector2<f64>> =
             verts[1..].iter().map(|p| dlt.project(p).unwrap()).collect();
         let exact = shoelace(&outline);
@@ -118,7 +118,7 @@ mod raster_vs_exact_area {
         report("projected tilted ellipse", m.count(), exact);
         assert_relative_eq!(m.count() as f64, exact, max_relative = TOLERANCE);
         // And the summed projected triangle areas are that same area exactly.
-        let area = projected_area(&dlt, &verts, &tris);
+        let area = projected_area(&dlt.into(), &verts, &tris);
         assert_relative_eq!(area.projected_px2, exact, max_relative = 1e-12);
     }
 
@@ -230,10 +230,10 @@ mod area_ratio {
         for deg in [0.0_f64, 30.0, 60.0, 85.0] {
             let rot = Rotation3::from_axis_angle(&Vector3::x_axis(), deg.to_radians());
             let (verts, tris) = ellipse_fan(64, &rot);
-            let r = projected_area(&dlt, &verts, &tris).ratio();
+            let r = projected_area(&dlt.into(), &verts, &tris).ratio();
             assert_relative_eq!(r, deg.to_radians().cos(), max_relative = 0.01);
-            let mask = project_mask(&dlt, &verts, &tris, 1024, 1024);
-            let s = score_view(&dlt, &verts, &tris, &mask);
+            let mask = project_mask(&dlt.into(), &verts, &tris, 1024, 1024);
+            let s = score_view(&dlt.into(), &verts, &tris, &mask);
             assert_eq!(s.edge_on, deg > 80.0, "{deg}°: ratio {r}");
             assert_eq!(
                 s.accuracy,
@@ -363,7 +363,7 @@ mod synthetic {
     fn evaluate(t: &Trial, sigma_px: Option<f64>) -> Vec<(Method, f64, usize, usize)> {
         let normal = Normal::new(0.0, sigma_px.unwrap_or(1.0)).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let dlts: Vec<Dlt> = t.cameras.iter().map(|c| c.dlt).collect();
+        let dlts: Vec<ViewCamera> = t.cameras.iter().map(|c| c.dlt.into()).collect();
         let mut scores = Vec::new();
         for (wi, w) in t.wings.iter().enumerate() {
             let model = FitModel::new(&w.template, FitOptions::default()).unwrap();
@@ -513,5 +513,121 @@ mod synthetic {
             );
         }
         assert!(d > 0.90 && d <= 0.94, "{d:.4}");
+    }
+}
+
+/// Cameras whose DLT describes undistorted pixels (easyWand, Argus): the surface is projected
+/// into the observed, distorted image the expert traced.
+mod lens_distortion {
+    use super::*;
+    use crate::distortion::CameraProfile;
+
+    /// The top camera's lens with strong barrel distortion and some decentring.
+    fn lens() -> CameraProfile {
+        CameraProfile {
+            camera: 1,
+            focal_px: 1024.0 * 1500.0 / 200.0,
+            width_px: 1024.0,
+            height_px: 1024.0,
+            cx_px: 511.5,
+            cy_px: 511.5,
+            aspect_ratio: 1.0,
+            k1: -20.0,
+            k2: 0.0,
+            p1: 2e-3,
+            p2: -1e-3,
+            k3: 0.0,
+        }
+    }
+
+    /// The expert's mask of a flat ellipse in the distorted image, pixel by pixel: a pixel
+    /// centre is inside when its undistorted position (Newton inverse) falls inside the DLT
+    /// projection of the ellipse's outline (exact polygon test, 2048 outline points).
+    fn traced_mask(dlt: &Dlt, lens: &CameraProfile, outline: &[Vector3<f64>]) -> Mask {
+        let poly: Vec<Vector2<f64>> = outline.iter().map(|p| dlt.project(p).unwrap()).collect();
+        let inside = |q: Vector2<f64>| {
+            // Convex polygon: q is inside when it is on the same side of every edge.
+            let s: Vec<f64> = (0..poly.len())
+                .map(|k| cross2(poly[(k + 1) % poly.len()] - poly[k], q - poly[k]))
+                .collect();
+            s.iter().all(|&x| x >= 0.0) || s.iter().all(|&x| x <= 0.0)
+        };
+        // Only pixels near the outline can be inside (the lens moves it by < 40 px here).
+        let (lo, hi) = poly.iter().fold(
+            (
+                Vector2::repeat(f64::INFINITY),
+                Vector2::repeat(f64::NEG_INFINITY),
+            ),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let range =
+            |a: f64, b: f64| (a - 40.0).max(0.0) as usize..((b + 40.0).min(1023.0) as usize + 1);
+        let mut m = Mask::new(1024, 1024);
+        for y in range(lo.y, hi.y) {
+            for x in range(lo.x, hi.x) {
+                let ideal = lens.undistort(&Vector2::new(x as f64, y as f64));
+                if ideal.is_ok_and(inside) {
+                    m.set(x, y);
+                }
+            }
+        }
+        m
+    }
+
+    /// With the lens profile the projected surface matches the traced wing to the raster's
+    /// boundary pixels (a_t ≥ 0.99); through the DLT alone it misses by the distortion
+    /// (here ≈ 20 px at the outline: a_t below 0.9). The area ratio stays face-on (≈ 1).
+    #[test]
+    fn distorted_views_score_against_the_observed_image() {
+        let dlt = top_camera();
+        let cam = ViewCamera {
+            dlt,
+            profile: Some(lens()),
+        };
+        // The ellipse of `ellipse_fan` moved off-centre, where the lens distorts most.
+        let shift = Vector3::new(40.0, -35.0, 0.0);
+        let (mut verts, tris) = ellipse_fan(512, &Rotation3::identity());
+        for p in &mut verts {
+            *p += shift;
+        }
+        let outline: Vec<Vector3<f64>> = (0..2048)
+            .map(|k| {
+                let t = 2.0 * PI * k as f64 / 2048.0;
+                Vector3::new(3.0 + 30.0 * t.cos(), 1.0 + 12.0 * t.sin(), 0.0) + shift
+            })
+            .collect();
+        let expert = traced_mask(&dlt, &lens(), &outline);
+        let with = score_view(&cam, &verts, &tris, &expert);
+        let without = score_view(&dlt.into(), &verts, &tris, &expert);
+        let moved = (lens().distort(&dlt.project(&outline[0]).unwrap())
+            - dlt.project(&outline[0]).unwrap())
+        .norm();
+        eprintln!(
+            "distortion at the outline {moved:.2} px; a_t with the profile {:.4}, DLT alone {:.4}; area ratio {:.4}",
+            with.accuracy.unwrap(),
+            without.accuracy.unwrap(),
+            with.area_ratio
+        );
+        assert!(moved > 3.0, "the test lens must matter: {moved} px");
+        assert!(with.accuracy.unwrap() >= 0.99, "{:?}", with.accuracy);
+        assert!(without.accuracy.unwrap() < 0.9, "{:?}", without.accuracy);
+        assert_relative_eq!(with.area_ratio, 1.0, epsilon = 0.02);
+    }
+
+    /// The distortion's Jacobian agrees with central differences.
+    #[test]
+    fn distortion_jacobian_matches_finite_differences() {
+        let p = lens();
+        let uv = Vector2::new(820.0, 130.0);
+        let (_, j) = p.distort_with_jacobian(&uv);
+        let h = 1e-3;
+        for k in 0..2 {
+            let mut d = Vector2::zeros();
+            d[k] = h;
+            let fd = (p.distort(&(uv + d)) - p.distort(&(uv - d))) / (2.0 * h);
+            for r in 0..2 {
+                assert_relative_eq!(j[(r, k)], fd[r], epsilon = 1e-7);
+            }
+        }
     }
 }

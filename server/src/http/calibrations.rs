@@ -67,9 +67,14 @@ impl Loaded {
         )
     }
 
-    /// Whether any camera carries a lens profile (its DLT then describes undistorted pixels).
-    pub(crate) fn has_profiles(&self) -> bool {
-        self.profiles.iter().any(Option::is_some)
+    /// Camera `k` as accuracy scoring projects through it: the DLT of
+    /// [`Loaded::dlt_upper_left0`] and, if the camera has one, its lens profile (stored in
+    /// upper-left, 0-based px), which maps the DLT's ideal pixels to the observed image.
+    pub(crate) fn view_camera(&self, k: usize) -> recon::accuracy::ViewCamera {
+        recon::accuracy::ViewCamera {
+            dlt: self.dlt_upper_left0(k),
+            profile: self.profiles[k],
+        }
     }
 
     /// A click (trial convention) with the camera's lens distortion removed, if it has a

@@ -374,7 +374,7 @@ pub struct ClassificationQuery {
     responses(
         (status = 200, description = "Per-view scores and Table 2", body = AccuracyDto),
         (status = 404, description = "No such reconstruction", body = super::error::Problem),
-        (status = 409, description = "A wing template changed since, or the calibration has lens profiles", body = super::error::Problem),
+        (status = 409, description = "A wing template changed since", body = super::error::Problem),
     ))]
 async fn accuracy_json(
     State(state): State<AppState>,
@@ -393,7 +393,7 @@ async fn accuracy_json(
     responses(
         (status = 200, description = "Per-view scores", body = String, content_type = "text/csv"),
         (status = 404, description = "No such reconstruction", body = super::error::Problem),
-        (status = 409, description = "A wing template changed since, or the calibration has lens profiles", body = super::error::Problem),
+        (status = 409, description = "A wing template changed since", body = super::error::Problem),
     ))]
 async fn accuracy_csv(
     State(state): State<AppState>,
@@ -434,7 +434,7 @@ pub(crate) fn accuracy_csv_text(a: &AccuracyDto) -> String {
     responses(
         (status = 200, description = "The image", content((Vec<u8> = "image/png"))),
         (status = 404, description = "No such reconstruction, mask or surface", body = super::error::Problem),
-        (status = 409, description = "A wing template changed since, or the calibration has lens profiles", body = super::error::Problem),
+        (status = 409, description = "A wing template changed since", body = super::error::Problem),
     ))]
 async fn classification_png(
     State(state): State<AppState>,
@@ -481,7 +481,7 @@ async fn classification_png(
             })?;
         let (vertices, triangles) = accuracy::tessellate(&tess, &control);
         let projected = accuracy::project_mask(
-            &inputs.dlts[k],
+            &inputs.views[k],
             &vertices,
             &triangles,
             mask.width(),
@@ -501,7 +501,8 @@ struct AccuracyInputs {
     rec: Reconstruction,
     wings: Vec<WingInput>,
     cameras: Vec<i64>,
-    dlts: Vec<nodus_recon::camera::Dlt>,
+    /// Per camera: its DLT and lens profile, upper-left 0-based px.
+    views: Vec<accuracy::ViewCamera>,
     /// (wing, view, pixels).
     masks: Vec<(String, SegmentedViewOwned, Mask)>,
 }
@@ -581,15 +582,8 @@ async fn accuracy_inputs(
         .ok_or_else(|| ApiError::not_found("reconstruction", reconstruction_id))?;
     let wings = templates_of(db, &r).await?;
     let cal = super::calibrations::load_from(db, r.calibration_id).await?;
-    if cal.has_profiles() {
-        return Err(ApiError::Conflict(
-            "accuracy scoring projects through the DLT alone; calibrations with lens profiles \
-             are not supported yet"
-                .into(),
-        ));
-    }
     let cameras: Vec<i64> = cal.cams.iter().map(|c| c.camera_id).collect();
-    let dlts = (0..cameras.len()).map(|k| cal.dlt_upper_left0(k)).collect();
+    let views = (0..cameras.len()).map(|k| cal.view_camera(k)).collect();
     let (rows, _) = {
         let mut conn = db.read().acquire().await?;
         store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?
@@ -619,7 +613,7 @@ async fn accuracy_inputs(
             rec,
             wings,
             cameras: cams,
-            dlts,
+            views,
             masks,
         })
     })
@@ -694,7 +688,7 @@ pub(crate) async fn score(
                 tessellator: &tess,
                 surfaces,
             };
-            scores.extend(accuracy::accuracy_for(&rec, &inputs.dlts, &views));
+            scores.extend(accuracy::accuracy_for(&rec, &inputs.views, &views));
         }
         let table2 = accuracy::table2(&scores)
             .into_iter()
