@@ -32,6 +32,7 @@
 //! - `meso`: the mesosurface: template UV, height maps, displacement, venation textures.
 //! - `pipeline`: the whole reconstruction of one digitization (triangulate → fill → fit → measure).
 //! - `synth`: synthetic dragonfly trials with known ground truth.
+//! - `sync`: per-camera frame offsets (clicks and masks at the trial's times).
 //! - `template`: wing templates, the control meshes surfaces are fitted from.
 
 pub mod accuracy;
@@ -48,6 +49,7 @@ pub mod meso;
 pub mod pipeline;
 pub mod raster;
 pub mod subdiv;
+pub mod sync;
 pub mod synth;
 pub mod template;
 pub mod triangulate;

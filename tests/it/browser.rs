@@ -291,6 +291,18 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
         click_of(cam_ids[1]).expect("pt1 in cam 2"),
     );
 
+    // Camera 3 runs one frame behind: trial frame G shows its frame G + 1.
+    let res = app
+        .admin(
+            Method::PUT,
+            &format!("/api/v1/cameras/{}/frame-offset", cam_ids[2]),
+        )
+        .json(&j!({"offset_frames": 1.0}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+
     let (_driver, c) = start_browser().await;
     c.goto(&format!("{}/", app.url)).await.unwrap();
     c.wait()
@@ -379,6 +391,21 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
     .await;
     shot(&c, "04-digitizer").await;
     assert_clean(&c, "digitizer").await;
+    // The offset camera's view loaded its frames 1, 2, … for trial frames 0, 1, …, never 0.
+    let loaded = c
+        .execute(
+            &format!(
+                "return performance.getEntriesByType('resource').map(e => e.name)\
+                 .filter(n => n.includes('/cameras/{}/frames/'))\
+                 .map(n => Number(n.split('/frames/')[1]));",
+                cam_ids[2]
+            ),
+            vec![],
+        )
+        .await
+        .unwrap();
+    let loaded: Vec<i64> = serde_json::from_value(loaded).unwrap();
+    assert!(loaded.contains(&1) && !loaded.contains(&0), "{loaded:?}");
 
     // Reload: the two clicks are back (from the server, not from a local queue).
     c.execute("localStorage.removeItem(Object.keys(localStorage).find(k => k.startsWith('nodus.pending.')) || 'none');", vec![]).await.unwrap();

@@ -177,6 +177,91 @@ async fn a_reconstruction_serves_figures_surfaces_and_accuracy() {
     assert_eq!(res.status(), 200);
     assert_eq!(png_size(&res.bytes().await.unwrap()), (1024, 1024));
 
+    // A camera with a frame offset: trial frame G shows its camera frame G + 3, so a mask
+    // traced on camera frame n + 3 belongs to trial frame n and scores exactly what the same
+    // mask on camera frame n scored without the offset; with 3.5 it shows trial time
+    // n − 0.5 and is scored against the surface interpolated between frames n − 1 and n.
+    let v0 = views
+        .iter()
+        .find(|x| x["frame"].as_i64().unwrap() > 0 && x["method"] == "deformable")
+        .expect("a mask after the first frame");
+    let (w0, c0, n0) = (
+        v0["wing"].as_str().unwrap().to_owned(),
+        v0["camera_id"].as_i64().unwrap(),
+        v0["frame"].as_i64().unwrap(),
+    );
+    let same = |a: &Value, b: &Value| {
+        [
+            "method",
+            "true_positive",
+            "false_positive",
+            "false_negative",
+        ]
+        .iter()
+        .all(|k| a[k] == b[k])
+    };
+    let mask_png = get(
+        &app,
+        &format!("/api/v1/cameras/{c0}/frames/{n0}/masks/{w0}"),
+    )
+    .await
+    .bytes()
+    .await
+    .unwrap();
+    let res = app
+        .admin(
+            Method::PUT,
+            &format!("/api/v1/cameras/{c0}/frames/{}/masks/{w0}", n0 + 3),
+        )
+        .header("content-type", "image/png")
+        .body(mask_png.to_vec())
+        .send()
+        .await
+        .unwrap();
+    assert!(res.status().is_success(), "mask copied: {}", res.status());
+    let set_offset = |o: f64| {
+        app.admin(Method::PUT, &format!("/api/v1/cameras/{c0}/frame-offset"))
+            .json(&json!({"offset_frames": o}))
+            .send()
+    };
+    assert_eq!(set_offset(3.0).await.unwrap().status(), 200);
+    let shifted: Value = body_json(get(&app, &format!("{base}/accuracy")).await).await;
+    let originals: Vec<&Value> = views
+        .iter()
+        .filter(|x| x["wing"] == w0.as_str() && x["camera_id"] == c0 && x["frame"] == n0)
+        .collect();
+    let moved: Vec<&Value> = shifted["views"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|x| x["wing"] == w0.as_str() && x["camera_id"] == c0 && x["frame"] == n0)
+        .collect();
+    assert_eq!(moved.len(), originals.len(), "{moved:?}");
+    for m in &moved {
+        assert_eq!(m["camera_frame"], n0 + 3);
+        assert_eq!(m["time_frames"].as_f64(), Some(n0 as f64));
+        assert!(originals.iter().any(|o| same(o, m)), "{m} vs {originals:?}");
+    }
+    assert_eq!(set_offset(3.5).await.unwrap().status(), 200);
+    let half: Value = body_json(get(&app, &format!("{base}/accuracy")).await).await;
+    let between: Vec<&Value> = half["views"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|x| x["wing"] == w0.as_str() && x["camera_id"] == c0 && x["frame"] == n0)
+        .collect();
+    assert!(!between.is_empty(), "scored at time {}", n0 as f64 - 0.5);
+    eprintln!(
+        "mask of {w0}, camera {c0}, frame {n0}: {} at its own time, {} half a frame earlier",
+        moved[0]["accuracy"], between[0]["accuracy"]
+    );
+    for b in &between {
+        assert_eq!(b["camera_frame"], n0 + 3);
+        assert_eq!(b["time_frames"].as_f64(), Some(n0 as f64 - 0.5));
+        assert!(b["accuracy"].as_f64().unwrap() > 0.5, "{b}");
+    }
+    assert_eq!(set_offset(0.0).await.unwrap().status(), 200);
+
     // The two operators' aggregate: Fig 8 with ± s.d. error bars (the single reconstruction's
     // Fig 8 has none), and its PNG.
     let res = app

@@ -77,7 +77,17 @@ pub(super) fn triangulate_all(
     input: &PipelineInput,
     progress: &mut dyn FnMut(f64, &str) -> ControlFlow<()>,
 ) -> Result<Vec<PointTrack>, PipelineError> {
-    let xy = input.points;
+    let subframe: Vec<f64> = input
+        .options
+        .frame_offsets
+        .iter()
+        .map(|&o| crate::sync::split_offset(o).1)
+        .collect();
+    let moved = subframe
+        .iter()
+        .any(|&s| s != 0.0)
+        .then(|| crate::sync::clicks_at_trial_times(input.points, &subframe));
+    let xy = moved.as_ref().unwrap_or(input.points);
     let (frames, n_points, n_cams) = (xy.frames(), xy.names.len(), input.dlts.len());
     let mut raw: Vec<Vec<PointSample>> = vec![Vec::with_capacity(frames); n_points];
     let mut views = vec![None; n_cams];

@@ -2,7 +2,8 @@
 //! "Calibration and triangulation", "Wing templates and surfaces", "Deformation metrics").
 //!
 //! # Steps
-//! 1. [`markers`]: every point and frame seen by ≥ 2 cameras is triangulated
+//! 1. [`markers`]: with `frame_offsets`, the clicks are first moved to the trial's times
+//!    ([`crate::sync`]); every point and frame seen by ≥ 2 cameras is triangulated
 //!    ([`crate::triangulate::triangulate_point`]; clicks undistorted first when camera profiles
 //!    are given) with its DLTdv residual sqrt(Σ(Δu²+Δv²)/(2n−3)) px; then each point's track
 //!    is gap-filled by a natural cubic spline over interior gaps ≤ `max_gap` frames
@@ -134,6 +135,12 @@ pub struct PipelineOptions {
     pub frame_rate_hz: Option<f64>,
     /// Smallest φ excursion between reversals that counts, degrees.
     pub min_stroke_amplitude_deg: f64,
+    /// Per camera (in the coefficients' order), its frame offset o_c (frames; trial frame G
+    /// is camera frame G + o_c, [`crate::sync`]), or empty when the cameras are synchronous.
+    /// The clicks are assumed made on camera frames G + ⌊o_c⌋; the sub-frame remainders move
+    /// them to the trial's times before triangulation ([`crate::sync::clicks_at_trial_times`]).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub frame_offsets: Vec<f64>,
 }
 
 impl Default for PipelineOptions {
@@ -148,6 +155,7 @@ impl Default for PipelineOptions {
             up: [0.0, 0.0, 1.0],
             frame_rate_hz: None,
             min_stroke_amplitude_deg: DEFAULT_MIN_STROKE_AMPLITUDE_DEG,
+            frame_offsets: Vec::new(),
         }
     }
 }
@@ -276,6 +284,15 @@ fn validate(input: &PipelineInput) -> Result<(), PipelineError> {
     }
     if !(o.min_stroke_amplitude_deg >= 0.0 && o.min_stroke_amplitude_deg.is_finite()) {
         return bad("min_stroke_amplitude_deg", "must be a finite number ≥ 0");
+    }
+    if !o.frame_offsets.is_empty() && o.frame_offsets.len() != input.dlts.len() {
+        return bad(
+            "frame_offsets",
+            "must be empty or give one offset per camera",
+        );
+    }
+    if o.frame_offsets.iter().any(|x| !x.is_finite()) {
+        return bad("frame_offsets", "must be finite");
     }
     Ok(())
 }

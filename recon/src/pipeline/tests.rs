@@ -541,3 +541,52 @@ fn wing_frame_gap_filling_beats_the_world_spline() {
     assert!(wing_rms < 0.5 * world_rms, "{wing_rms} vs {world_rms}");
     assert!(rec.markers_csv().contains(",wing-frame\n"));
 }
+
+/// `frame_offsets` reach the triangulation: whole-frame offsets change nothing (the clicks
+/// are already on those camera frames), a half-frame remainder moves one camera's clicks
+/// half a frame later, which exact synchronous clicks then disagree with (larger DLTdv
+/// residuals, fewer samples at the last frame); a list of the wrong length is refused.
+#[test]
+fn frame_offsets_move_the_clicks_to_the_trial_times() {
+    let b = trial_bundle();
+    let inp = inputs(&b);
+    let (xy, _) = points::parse_xypts(b.text(TRUTH_XYPTS).unwrap()).unwrap();
+    let run_with = |offsets: Vec<f64>| {
+        let options = PipelineOptions {
+            frame_offsets: offsets,
+            ..PipelineOptions::default()
+        };
+        reconstruct(
+            &PipelineInput {
+                dlts: &inp.dlts,
+                profiles: None,
+                points: &xy,
+                wings: &inp.wings,
+                options: &options,
+            },
+            &mut NoProgress,
+        )
+    };
+    let residual = |rec: &Reconstruction| {
+        let r: Vec<f64> = rec
+            .points
+            .iter()
+            .flat_map(|p| p.samples.iter().filter_map(|s| s.residual_px))
+            .collect();
+        (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt()
+    };
+    let base = run_with(Vec::new()).unwrap();
+    let whole = run_with(vec![2.0, -1.0, 0.0]).unwrap();
+    assert_eq!(base.points, whole.points);
+    let half = run_with(vec![0.0, 0.5, 0.0]).unwrap();
+    let (r0, r1) = (residual(&base), residual(&half));
+    eprintln!("RMS DLTdv residual: synchronous {r0:.4} px, one camera half a frame off {r1:.4} px");
+    assert!(r0 < 0.01 && r1 > 1.0, "{r0} {r1}");
+    assert!(matches!(
+        run_with(vec![0.0, 0.5]),
+        Err(PipelineError::InvalidOption {
+            name: "frame_offsets",
+            ..
+        })
+    ));
+}

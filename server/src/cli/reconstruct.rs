@@ -74,6 +74,16 @@ pub struct Args {
     /// Also write the export archive (the server's export zip) to this file.
     #[arg(long, value_name = "FILE.zip")]
     pub zip: Option<PathBuf>,
+    /// Per-camera frame offsets, comma-separated in the coefficients' camera order (trial
+    /// frame G is camera frame G + offset; fractional parts move the clicks to the trial's
+    /// times, `nodus_recon::sync`). Default: synchronous cameras.
+    #[arg(
+        long,
+        value_name = "O1,O2,…",
+        value_delimiter = ',',
+        allow_hyphen_values = true
+    )]
+    pub frame_offsets: Vec<f64>,
 }
 
 /// A signed world axis.
@@ -151,6 +161,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         level: args.level,
         up: args.up.0,
         frame_rate_hz: Some(args.frame_rate),
+        frame_offsets: args.frame_offsets.clone(),
         ..PipelineOptions::default()
     };
     let rec = pipeline::reconstruct(

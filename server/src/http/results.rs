@@ -310,7 +310,14 @@ pub(crate) async fn templates_of(
 pub struct ViewScoreDto {
     pub wing: String,
     pub camera_id: i64,
+    /// The trial frame (0-based): the mask's camera frame minus the camera's whole-frame
+    /// offset, the frame whose clicks were made on the image the expert traced.
     pub frame: i64,
+    /// The camera frame the mask was traced on.
+    pub camera_frame: i64,
+    /// The trial time the mask shows, frames: camera frame − offset. Below `frame` with a
+    /// sub-frame offset, when the surface is interpolated between `frame` − 1 and `frame`.
+    pub time_frames: f64,
     /// `deformable`, `rigid-paper` or `rigid-best-fit`.
     pub method: String,
     pub true_positive: u64,
@@ -407,11 +414,11 @@ async fn accuracy_csv(
 /// The per-view scores as CSV (`accuracy.csv`).
 pub(crate) fn accuracy_csv_text(a: &AccuracyDto) -> String {
     let mut out = String::from(
-        "wing,camera_id,frame,method,true_positive_px,false_positive_px,false_negative_px,accuracy,area_ratio,edge_on\n",
+        "wing,camera_id,frame,method,true_positive_px,false_positive_px,false_negative_px,accuracy,area_ratio,edge_on,camera_frame,time_frames\n",
     );
     for v in &a.views {
         out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{:.6},{}\n",
+            "{},{},{},{},{},{},{},{},{:.6},{},{},{}\n",
             v.wing,
             v.camera_id,
             v.frame,
@@ -421,7 +428,9 @@ pub(crate) fn accuracy_csv_text(a: &AccuracyDto) -> String {
             v.false_negative,
             v.accuracy.map_or("NaN".into(), |x| format!("{x:.6}")),
             v.area_ratio,
-            v.edge_on
+            v.edge_on,
+            v.camera_frame,
+            v.time_frames
         ));
     }
     out
@@ -454,13 +463,13 @@ async fn classification_png(
                     q.camera_id
                 ))
             })?;
-        let (_, _, mask) = inputs
+        let (_, view, mask) = inputs
             .masks
             .iter()
             .find(|(w, v, _)| *w == q.wing && v.camera == k && v.frame as i64 == q.frame)
             .ok_or_else(|| {
                 ApiError::NotFound(format!(
-                    "no expert mask of {} in camera {} at frame {}",
+                    "no expert mask of {} in camera {} at trial frame {}",
                     q.wing, q.camera_id, q.frame
                 ))
             })?;
@@ -469,16 +478,15 @@ async fn classification_png(
             BaselineDto::Paper => Method::RigidPaper,
             BaselineDto::BestFit => Method::RigidBestFit,
         };
-        let (tess, control) = inputs
-            .surface(&q.wing, q.frame as usize, method)?
-            .ok_or_else(|| {
-                ApiError::NotFound(format!(
-                    "{} has no {} surface at frame {}",
-                    q.wing,
-                    method.as_str(),
-                    q.frame
-                ))
-            })?;
+        let control = inputs.control_for(&q.wing, view, method).ok_or_else(|| {
+            ApiError::NotFound(format!(
+                "{} has no {} surface at frame {}",
+                q.wing,
+                method.as_str(),
+                q.frame
+            ))
+        })?;
+        let tess = inputs.tessellator(&q.wing)?;
         let (vertices, triangles) = accuracy::tessellate(&tess, &control);
         let projected = accuracy::project_mask(
             &inputs.views[k],
@@ -503,52 +511,61 @@ struct AccuracyInputs {
     cameras: Vec<i64>,
     /// Per camera: its DLT and lens profile, upper-left 0-based px.
     views: Vec<accuracy::ViewCamera>,
-    /// (wing, view, pixels).
+    /// (wing, view, pixels) of the masks that fall on a reconstructed frame.
     masks: Vec<(String, SegmentedViewOwned, Mask)>,
+    /// Every mask of the trial.
+    masks_total: usize,
 }
 
-/// A mask's place: camera index into [`AccuracyInputs::cameras`] and frame.
+/// A mask's place: camera index into [`AccuracyInputs::cameras`], the trial frame it belongs
+/// to (its camera frame minus the camera's whole-frame offset), the camera frame it was traced
+/// on, and the trial time it shows (camera frame − offset; `recon::sync`).
 #[derive(Clone, Copy)]
 struct SegmentedViewOwned {
     camera: usize,
     frame: usize,
+    camera_frame: i64,
+    time: f64,
 }
 
 impl AccuracyInputs {
-    /// The tessellator and control points of `wing`'s surface by `method` at `frame`.
-    fn surface(
+    /// The control points of `wing`'s surface by `method` at trial frame `frame`.
+    fn control_at(
         &self,
         wing: &str,
         frame: usize,
         method: Method,
-    ) -> ApiResult<
-        Option<(
-            nodus_recon::subdiv::Tessellator,
-            Vec<nalgebra::Vector3<f64>>,
-        )>,
-    > {
-        let Some(w) = self.rec.wing(wing) else {
-            return Ok(None);
-        };
-        let Some(f) = w.frames.get(frame) else {
-            return Ok(None);
-        };
+    ) -> Option<Vec<nalgebra::Vector3<f64>>> {
+        let f = self.rec.wing(wing)?.frames.get(frame)?;
         let control = match method {
             Method::Deformable => f.fit.fitted().map(|d| d.control.clone()),
             Method::RigidPaper => rigid(&f.paper),
             Method::RigidBestFit => rigid(&f.best_fit),
-        };
-        let Some(control) = control else {
-            return Ok(None);
-        };
-        let tess = self.tessellator(wing)?;
-        Ok(Some((
-            tess,
+        }?;
+        Some(
             control
                 .iter()
                 .map(|p| nalgebra::Vector3::from(*p))
                 .collect(),
-        )))
+        )
+    }
+
+    /// The control points of `wing`'s surface by `method` at the time of the mask `view`: its
+    /// trial frame, or with a sub-frame offset between that frame and the one before
+    /// (`recon::sync::surface_at`); `None` where a needed frame has no such surface.
+    fn control_for(
+        &self,
+        wing: &str,
+        view: &SegmentedViewOwned,
+        method: Method,
+    ) -> Option<Vec<nalgebra::Vector3<f64>>> {
+        let at = self.control_at(wing, view.frame, method)?;
+        let s = view.frame as f64 - view.time;
+        if s == 0.0 {
+            return Some(at);
+        }
+        let before = self.control_at(wing, view.frame.checked_sub(1)?, method)?;
+        Some(nodus_recon::sync::surface_at(&before, &at, s))
     }
 
     fn tessellator(&self, wing: &str) -> ApiResult<nodus_recon::subdiv::Tessellator> {
@@ -588,6 +605,11 @@ async fn accuracy_inputs(
         let mut conn = db.read().acquire().await?;
         store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?
     };
+    let mut offsets = Vec::with_capacity(cameras.len());
+    for &c in &cameras {
+        offsets.push(store::frames::offset(db.read(), c).await?);
+    }
+    let masks_total = rows.len();
     let (blobs, result) = (blobs.clone(), r.result_sha256.clone());
     let cams = cameras.clone();
     tokio::task::spawn_blocking(move || -> ApiResult<AccuracyInputs> {
@@ -598,13 +620,23 @@ async fn accuracy_inputs(
             let Some(camera) = cams.iter().position(|&c| c == m.camera_id) else {
                 continue;
             };
+            // Masks on camera frames outside the reconstructed trial frames have no surface.
+            let (frame, time) = nodus_recon::sync::trial_frame_of(m.frame, offsets[camera]);
+            let Ok(frame) = usize::try_from(frame) else {
+                continue;
+            };
+            if frame >= rec.frames {
+                continue;
+            }
             let png = blobs.get(&m.sha256).map_err(anyhow::Error::from)?;
             let mask = decode_mask(&png)?;
             masks.push((
                 m.wing,
                 SegmentedViewOwned {
                     camera,
-                    frame: m.frame as usize,
+                    frame,
+                    camera_frame: m.frame,
+                    time,
                 },
                 mask,
             ));
@@ -612,6 +644,7 @@ async fn accuracy_inputs(
         Ok(AccuracyInputs {
             rec,
             wings,
+            masks_total,
             cameras: cams,
             views,
             masks,
@@ -635,44 +668,28 @@ pub(crate) async fn score(
     tokio::task::spawn_blocking(move || -> ApiResult<AccuracyDto> {
         let mut scores: Vec<FrameScore> = Vec::new();
         for w in &inputs.rec.wings {
-            let views: Vec<SegmentedView> = inputs
-                .masks
-                .iter()
-                .filter(|(name, _, _)| *name == w.name)
+            let mine = || inputs.masks.iter().filter(|(name, _, _)| *name == w.name);
+            if mine().next().is_none() {
+                continue;
+            }
+            let tess = inputs.tessellator(&w.name)?;
+            // Masks at a trial frame's own time share that frame's surfaces.
+            let views: Vec<SegmentedView> = mine()
+                .filter(|(_, v, _)| v.time == v.frame as f64)
                 .map(|(_, v, mask)| SegmentedView {
                     camera: v.camera,
                     frame: v.frame,
                     mask,
                 })
                 .collect();
-            if views.is_empty() {
-                continue;
-            }
-            let tess = inputs.tessellator(&w.name)?;
-            let controls: Vec<(usize, Method, Vec<nalgebra::Vector3<f64>>)> = w
-                .frames
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| views.iter().any(|v| v.frame == *j))
-                .flat_map(|(j, f)| {
-                    [
-                        (
-                            Method::Deformable,
-                            f.fit.fitted().map(|d| d.control.clone()),
-                        ),
-                        (Method::RigidPaper, rigid(&f.paper)),
-                        (Method::RigidBestFit, rigid(&f.best_fit)),
-                    ]
-                    .into_iter()
-                    .filter_map(move |(m, c)| {
-                        c.map(|c| {
-                            (
-                                j,
-                                m,
-                                c.iter().map(|p| nalgebra::Vector3::from(*p)).collect(),
-                            )
-                        })
-                    })
+            let methods = [Method::Deformable, Method::RigidPaper, Method::RigidBestFit];
+            let inputs = &inputs;
+            let controls: Vec<(usize, Method, Vec<nalgebra::Vector3<f64>>)> = (0..w.frames.len())
+                .filter(|j| views.iter().any(|v| v.frame == *j))
+                .flat_map(|j| {
+                    methods
+                        .into_iter()
+                        .filter_map(move |m| Some((j, m, inputs.control_at(&w.name, j, m)?)))
                 })
                 .collect();
             let surfaces: Vec<FrameSurface> = controls
@@ -689,17 +706,48 @@ pub(crate) async fn score(
                 surfaces,
             };
             scores.extend(accuracy::accuracy_for(&rec, &inputs.views, &views));
+            // Masks of cameras with a sub-frame offset: the surface at their own time.
+            for (_, v, mask) in mine().filter(|(_, v, _)| v.time != v.frame as f64) {
+                for method in methods {
+                    let Some(control) = inputs.control_for(&w.name, v, method) else {
+                        continue;
+                    };
+                    let (vertices, triangles) = accuracy::tessellate(&tess, &control);
+                    scores.push(FrameScore {
+                        wing: w.name.clone(),
+                        camera: v.camera,
+                        frame: v.frame,
+                        method,
+                        score: accuracy::score_view(
+                            &inputs.views[v.camera],
+                            &vertices,
+                            &triangles,
+                            mask,
+                        ),
+                    });
+                }
+            }
         }
         let table2 = accuracy::table2(&scores)
             .into_iter()
             .map(table_row)
             .collect();
+        let view_of = |s: &FrameScore| {
+            inputs
+                .masks
+                .iter()
+                .find(|(w, v, _)| *w == s.wing && v.camera == s.camera && v.frame == s.frame)
+                .map(|(_, v, _)| *v)
+                .expect("every score is of a mask")
+        };
         let views = scores
             .iter()
             .map(|s| ViewScoreDto {
                 wing: s.wing.clone(),
                 camera_id: inputs.cameras[s.camera],
                 frame: s.frame as i64,
+                camera_frame: view_of(s).camera_frame,
+                time_frames: view_of(s).time,
                 method: s.method.as_str().into(),
                 true_positive: s.score.counts.true_positive as u64,
                 false_positive: s.score.counts.false_positive as u64,
@@ -711,7 +759,7 @@ pub(crate) async fn score(
             .collect();
         Ok(AccuracyDto {
             reconstruction_id,
-            masks: inputs.masks.len(),
+            masks: inputs.masks_total,
             table2,
             views,
         })

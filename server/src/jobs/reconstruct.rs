@@ -120,6 +120,15 @@ impl Inputs {
                 version: t.version,
             })
             .collect();
+        // The cameras' frame offsets, in the calibration's camera order (its DLTs' order),
+        // are part of the options when any is set: changing one makes reconstructions stale.
+        let mut offsets = Vec::new();
+        for c in store::calibrations::cameras(&mut *conn, calibration.calibration_id).await? {
+            offsets.push(store::frames::offset(&mut *conn, c.camera_id).await?);
+        }
+        if offsets.iter().all(|&o| o == 0.0) {
+            offsets.clear();
+        }
         Ok(Ok(Inputs {
             trial_id: d.trial_id,
             digitization_id,
@@ -128,7 +137,7 @@ impl Inputs {
             calibration_id: calibration.calibration_id,
             calibration_version: calibration.version,
             templates,
-            options: default_options(&trial),
+            options: default_options(&trial, offsets),
         }))
     }
 
@@ -202,10 +211,12 @@ impl Inputs {
     }
 }
 
-/// The pipeline's default options for a trial: its frame rate, up axis and image convention.
-fn default_options(trial: &store::trials::Trial) -> serde_json::Value {
+/// The pipeline's default options for a trial: its frame rate, up axis and image convention,
+/// and the cameras' frame offsets (empty when all are 0).
+fn default_options(trial: &store::trials::Trial, frame_offsets: Vec<f64>) -> serde_json::Value {
     let mut o = PipelineOptions {
         frame_rate_hz: Some(trial.frame_rate_hz),
+        frame_offsets,
         ..PipelineOptions::default()
     };
     if let Some(c) =

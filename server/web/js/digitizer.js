@@ -18,6 +18,10 @@
 // Tracing (key t): an expert outlines a wing in one view and frame as a polygon, saved as that
 // wing's mask (PUT /cameras/{id}/frames/{f}/masks/{wing} with {"polygon": …}, the trial's
 // image convention); the trial's masks (GET /trials/{id}/masks) are drawn as outlines.
+//
+// Frame offsets (PUT /cameras/{id}/frame-offset, DLTdv semantics): at trial frame G each view
+// shows its camera's frame G + ⌊offset⌋, clicks are stored at G, and masks are stored at the
+// camera frame they were traced on. The sub-frame remainder is applied by the reconstruction.
 
 import { api, all, describe, isNetworkError } from './api.js';
 import { el, clear, toast, crumbs } from './ui.js';
@@ -64,23 +68,28 @@ export async function digitizerPage(main, me, digId) {
   ]);
   const calibration = cals.results[0] || null;
   const masks = await all(`/trials/${trial.id}/masks`).catch(() => []);
+  // Frame offsets (DLTdv): trial frame G shows camera c's frame G + ⌊offset_c⌋.
+  const sync = await api('GET', `/trials/${trial.id}/frames`).catch(() => null);
+  const whole = new Map((sync ? sync.cameras : []).map((c) => [c.camera_id, c.offset.whole_frames]));
   const serverPoints = (await pointsRes.json()).points;
   const etag = pointsRes.headers.get('ETag') || `"v${dig.version}"`;
-  const d = new Digitizer({ main, me, dig, trial, cameras, calibration, templates, masks, serverPoints, version: Number(etag.replace(/\D/g, '')) });
+  const d = new Digitizer({ main, me, dig, trial, cameras, calibration, templates, masks, whole, serverPoints, version: Number(etag.replace(/\D/g, '')) });
   return () => d.destroy();
 }
 
 class Digitizer {
-  constructor({ main, me, dig, trial, cameras, calibration, templates, masks, serverPoints, version }) {
+  constructor({ main, me, dig, trial, cameras, calibration, templates, masks, whole, serverPoints, version }) {
     Object.assign(this, { main, me, dig, trial, cameras, calibration, version });
+    this.whole = whole || new Map(); // camera id → whole-frame offset
+    this.polys = new Map(); // "cam|frame|wing" → {polygon: [[u, v], …] (trial convention), saved, dirty}
     this.wingNames = templates.map((t) => t.name);
     this.trace = false;
     this.traceWing = this.wingNames[0] || null;
     this.canTrace = me.role !== 'viewer' && this.wingNames.length > 0;
-    this.polys = new Map(); // "cam|frame|wing" → {polygon: [[u, v], …] (trial convention), saved, dirty}
+    // Masks are stored by camera frame; `frame` in these keys is the trial frame.
     for (const m of masks) {
       const poly = m.polygon ? m.polygon.map((q) => q.slice()) : null;
-      this.polys.set(`${m.camera_id}|${m.frame}|${m.wing}`, { polygon: poly, saved: poly && poly.map((q) => q.slice()), dirty: false, source: m.source });
+      this.polys.set(`${m.camera_id}|${m.frame - this.offsetOf(m.camera_id)}|${m.wing}`, { polygon: poly, saved: poly && poly.map((q) => q.slice()), dirty: false, source: m.source });
     }
     this.blind = dig.blind;
     this.editable = me.role !== 'viewer' && dig.state !== 'completed' && (me.id === dig.operator_id || me.role === 'admin');
@@ -275,6 +284,9 @@ class Digitizer {
     this.drawAll();
   }
 
+  /** Camera `camId`'s whole-frame offset: trial frame G is its camera frame G + offset. */
+  offsetOf(camId) { return this.whole.get(camId) || 0; }
+
   loadImage(cam, frame) {
     if (frame < 0 || frame >= this.trial.frame_count) return;
     const k = `${cam.id}|${frame}`;
@@ -284,7 +296,7 @@ class Digitizer {
     this.images.set(k, img);
     img.onload = () => { if (frame === this.frame) this.drawAll(); };
     img.onerror = () => { this.images.set(k, 'missing'); if (frame === this.frame) this.drawAll(); };
-    img.src = frameUrl(cam.id, frame);
+    img.src = frameUrl(cam.id, frame + this.offsetOf(cam.id));
     if (this.images.size > 400) this.images.delete(this.images.keys().next().value);
   }
 
@@ -564,7 +576,7 @@ class Digitizer {
   async traceSave(view) {
     const poly = this.poly(view);
     if (!poly || !poly.polygon || poly.polygon.length < 3) { toast('A mask needs at least 3 vertices.', true); return; }
-    const url = `/cameras/${view.cam.id}/frames/${this.frame}/masks/${encodeURIComponent(this.traceWing)}`;
+    const url = `/cameras/${view.cam.id}/frames/${this.frame + this.offsetOf(view.cam.id)}/masks/${encodeURIComponent(this.traceWing)}`;
     try {
       await api('PUT', url, { body: { polygon: poly.polygon } });
       poly.saved = poly.polygon.map((q) => q.slice());
