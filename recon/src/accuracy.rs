@@ -96,11 +96,7 @@ impl ViewCamera {
         vertices: &[Vector3<f64>],
         faces: &[[usize; 3]],
     ) -> Vec<[Vector2<f64>; 3]> {
-        let p: Vec<Option<Vector2<f64>>> = vertices.iter().map(|v| self.project(v)).collect();
-        faces
-            .iter()
-            .filter_map(|f| Some([p[f[0]]?, p[f[1]]?, p[f[2]]?]))
-            .collect()
+        crate::raster::project_triangles_with(|v| self.project(v), vertices, faces)
     }
 }
 

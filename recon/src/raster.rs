@@ -163,7 +163,17 @@ pub fn project_triangles(
     vertices: &[Vector3<f64>],
     faces: &[[usize; 3]],
 ) -> Vec<[Vector2<f64>; 3]> {
-    let projected: Vec<Option<Vector2<f64>>> = vertices.iter().map(|v| dlt.project(v)).collect();
+    project_triangles_with(|v| dlt.project(v), vertices, faces)
+}
+
+/// [`project_triangles`] through any projection (`None`: no finite image; such triangles
+/// are dropped).
+pub fn project_triangles_with(
+    project: impl Fn(&Vector3<f64>) -> Option<Vector2<f64>>,
+    vertices: &[Vector3<f64>],
+    faces: &[[usize; 3]],
+) -> Vec<[Vector2<f64>; 3]> {
+    let projected: Vec<Option<Vector2<f64>>> = vertices.iter().map(project).collect();
     faces
         .iter()
         .filter_map(|f| Some([projected[f[0]]?, projected[f[1]]?, projected[f[2]]?]))

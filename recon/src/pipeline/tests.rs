@@ -40,20 +40,26 @@ pub(crate) fn inputs(b: &Bundle) -> Inputs {
 }
 
 pub(crate) fn run(b: &Bundle, xypts_path: &str) -> Reconstruction {
-    let inp = inputs(b);
     let (xy, _) = points::parse_xypts(b.text(xypts_path).unwrap()).unwrap();
-    let options = PipelineOptions::default();
+    run_points(&inputs(b), &xy, &PipelineOptions::default()).unwrap()
+}
+
+/// The pipeline on `xy` with the bundle's cameras and wings `inp`.
+fn run_points(
+    inp: &Inputs,
+    xy: &points::XyPoints,
+    options: &PipelineOptions,
+) -> Result<Reconstruction, PipelineError> {
     reconstruct(
         &PipelineInput {
             dlts: &inp.dlts,
             profiles: None,
-            points: &xy,
+            points: xy,
             wings: &inp.wings,
-            options: &options,
+            options,
         },
         &mut NoProgress,
     )
-    .unwrap()
 }
 
 /// RMS over every chord-wise cut of every measured wing-frame of (twist error °, camber
@@ -556,16 +562,7 @@ fn frame_offsets_move_the_clicks_to_the_trial_times() {
             frame_offsets: offsets,
             ..PipelineOptions::default()
         };
-        reconstruct(
-            &PipelineInput {
-                dlts: &inp.dlts,
-                profiles: None,
-                points: &xy,
-                wings: &inp.wings,
-                options: &options,
-            },
-            &mut NoProgress,
-        )
+        run_points(&inp, &xy, &options)
     };
     let residual = |rec: &Reconstruction| {
         let r: Vec<f64> = rec
