@@ -177,10 +177,11 @@ async fn a_reconstruction_serves_figures_surfaces_and_accuracy() {
     assert_eq!(res.status(), 200);
     assert_eq!(png_size(&res.bytes().await.unwrap()), (1024, 1024));
 
-    // A camera with a frame offset: trial frame G shows its camera frame G + 3, so a mask
-    // traced on camera frame n + 3 belongs to trial frame n and scores exactly what the same
-    // mask on camera frame n scored without the offset; with 3.5 it shows trial time
-    // n − 0.5 and is scored against the surface interpolated between frames n − 1 and n.
+    // A camera with a frame offset: trial frame G shows its camera frame G + 3, so in a
+    // reconstruction made with that offset a mask traced on camera frame n + 3 belongs to
+    // trial frame n and scores exactly what the same mask on camera frame n scored without
+    // it; with 3.5 it shows trial time n − 0.5 and is scored against the surface
+    // interpolated between frames n − 1 and n.
     let v0 = views
         .iter()
         .find(|x| x["frame"].as_i64().unwrap() > 0 && x["method"] == "deformable")
@@ -224,8 +225,22 @@ async fn a_reconstruction_serves_figures_surfaces_and_accuracy() {
             .json(&json!({"offset_frames": o}))
             .send()
     };
-    assert_eq!(set_offset(3.0).await.unwrap().status(), 200);
-    let shifted: Value = body_json(get(&app, &format!("{base}/accuracy")).await).await;
+    // A reconstruction keeps the offsets it was made with: the offset makes it stale, and a
+    // new one uses it.
+    let digitization = rec["inputs"]["digitization_id"].as_i64().unwrap();
+    let redo = |o: f64| {
+        let app = &app;
+        let set_offset = &set_offset;
+        async move {
+            assert_eq!(set_offset(o).await.unwrap().status(), 200);
+            let job = submit(app, &app.admin_token, digitization).await;
+            let done = wait_done(app, job["id"].as_i64().unwrap(), Duration::from_secs(600)).await;
+            let r = reconstruction_of(app, &done).await;
+            format!("/api/v1/reconstructions/{}", r["id"])
+        }
+    };
+    let base3 = redo(3.0).await;
+    let shifted: Value = body_json(get(&app, &format!("{base3}/accuracy")).await).await;
     let originals: Vec<&Value> = views
         .iter()
         .filter(|x| x["wing"] == w0.as_str() && x["camera_id"] == c0 && x["frame"] == n0)
@@ -242,8 +257,8 @@ async fn a_reconstruction_serves_figures_surfaces_and_accuracy() {
         assert_eq!(m["time_frames"].as_f64(), Some(n0 as f64));
         assert!(originals.iter().any(|o| same(o, m)), "{m} vs {originals:?}");
     }
-    assert_eq!(set_offset(3.5).await.unwrap().status(), 200);
-    let half: Value = body_json(get(&app, &format!("{base}/accuracy")).await).await;
+    let base35 = redo(3.5).await;
+    let half: Value = body_json(get(&app, &format!("{base35}/accuracy")).await).await;
     let between: Vec<&Value> = half["views"]
         .as_array()
         .unwrap()

@@ -311,7 +311,8 @@ pub struct ViewScoreDto {
     pub wing: String,
     pub camera_id: i64,
     /// The trial frame (0-based): the mask's camera frame minus the camera's whole-frame
-    /// offset, the frame whose clicks were made on the image the expert traced.
+    /// offset (as the reconstruction recorded it), the frame whose clicks were made on the
+    /// image the expert traced.
     pub frame: i64,
     /// The camera frame the mask was traced on.
     pub camera_frame: i64,
@@ -605,10 +606,6 @@ async fn accuracy_inputs(
         let mut conn = db.read().acquire().await?;
         store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?
     };
-    let mut offsets = Vec::with_capacity(cameras.len());
-    for &c in &cameras {
-        offsets.push(store::frames::offset(db.read(), c).await?);
-    }
     let masks_total = rows.len();
     let (blobs, result) = (blobs.clone(), r.result_sha256.clone());
     let cams = cameras.clone();
@@ -620,8 +617,16 @@ async fn accuracy_inputs(
             let Some(camera) = cams.iter().position(|&c| c == m.camera_id) else {
                 continue;
             };
-            // Masks on camera frames outside the reconstructed trial frames have no surface.
-            let (frame, time) = nodus_recon::sync::trial_frame_of(m.frame, offsets[camera]);
+            // The frame offsets the reconstruction was made with (none recorded: all 0), so
+            // that its accuracy depends on its own inputs only. Masks on camera frames outside
+            // the reconstructed trial frames have no surface.
+            let offset = rec
+                .options
+                .frame_offsets
+                .get(camera)
+                .copied()
+                .unwrap_or(0.0);
+            let (frame, time) = nodus_recon::sync::trial_frame_of(m.frame, offset);
             let Ok(frame) = usize::try_from(frame) else {
                 continue;
             };
