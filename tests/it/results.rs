@@ -240,6 +240,16 @@ async fn a_reconstruction_serves_figures_surfaces_and_accuracy() {
         }
     };
     let base3 = redo(3.0).await;
+    let old = body_json(get(&app, &base).await).await;
+    assert_eq!(old["stale"], true, "{old}");
+    assert!(
+        old["stale_reasons"]
+            .to_string()
+            .contains("frame offsets are [")
+            && old["stale_reasons"].to_string().contains("were none"),
+        "{}",
+        old["stale_reasons"]
+    );
     let shifted: Value = body_json(get(&app, &format!("{base3}/accuracy")).await).await;
     let originals: Vec<&Value> = views
         .iter()

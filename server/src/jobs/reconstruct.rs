@@ -204,7 +204,25 @@ impl Inputs {
                 show(&self.templates)
             ));
         }
-        if now.options != self.options {
+        // The cameras' frame offsets travel in the options; name them when they are what moved.
+        let offsets = |o: &serde_json::Value| o.get("frame_offsets").cloned();
+        let without = |o: &serde_json::Value| {
+            let mut o = o.clone();
+            if let Some(m) = o.as_object_mut() {
+                m.remove("frame_offsets");
+            }
+            o
+        };
+        if offsets(&now.options) != offsets(&self.options) {
+            let show =
+                |o: Option<serde_json::Value>| o.map_or("none".to_owned(), |v| v.to_string());
+            out.push(format!(
+                "the cameras' frame offsets are {}, were {}",
+                show(offsets(&now.options)),
+                show(offsets(&self.options))
+            ));
+        }
+        if without(&now.options) != without(&self.options) {
             out.push("the pipeline options changed".into());
         }
         out
