@@ -311,14 +311,29 @@ struct Archive<W: Write + Seek> {
     entries: Vec<Entry>,
 }
 
+/// The options of every zip entry Nodus writes: deflated, a fixed timestamp (so that an
+/// archive is a deterministic function of its contents), mode 0644, ZIP64 only when needed.
+pub(crate) fn entry_options(len: usize) -> SimpleFileOptions {
+    SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .last_modified_time(zip::DateTime::default())
+        .unix_permissions(0o644)
+        .large_file(len as u64 >= u32::MAX as u64)
+}
+
+/// A small archive of `files` (name, bytes) in memory, entries as [`entry_options`].
+pub(crate) fn zip_of(files: &[(String, Vec<u8>)]) -> zip::result::ZipResult<Vec<u8>> {
+    let mut w = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    for (name, bytes) in files {
+        w.start_file(name.as_str(), entry_options(bytes.len()))?;
+        w.write_all(bytes)?;
+    }
+    Ok(w.finish()?.into_inner())
+}
+
 impl<W: Write + Seek> Archive<W> {
     fn add(&mut self, name: &str, bytes: &[u8]) -> Result<(), ExportError> {
-        let opts = SimpleFileOptions::default()
-            .compression_method(zip::CompressionMethod::Deflated)
-            .last_modified_time(zip::DateTime::default())
-            .unix_permissions(0o644)
-            .large_file(bytes.len() as u64 >= u32::MAX as u64);
-        self.w.start_file(name, opts)?;
+        self.w.start_file(name, entry_options(bytes.len()))?;
         self.w.write_all(bytes)?;
         self.entries.push(Entry {
             name: name.to_owned(),

@@ -26,7 +26,6 @@
 //! smooth surfaces when the reconstruction is made, and nothing here touches the stored
 //! result.
 
-use std::io::Write;
 
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
@@ -998,21 +997,6 @@ pub struct FrameQuery {
     pub level: Option<usize>,
 }
 
-/// A wing name as a file name (ASCII letters, digits, `-`, `_`; anything else `_`).
-fn file_part(name: &str) -> String {
-    let s: String = name
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_') {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    if s.is_empty() { "wing".into() } else { s }
-}
-
 /// One wing of one frame with its mesosurface as a ZIP of Wavefront OBJ (`v` mm in the
 /// trial's frame, `vt` = (u, 1 − v), `vn` of the displaced surface), its MTL and the venation
 /// texture PNG (`map_Kd` and `map_d`, when the template has one).
@@ -1078,7 +1062,7 @@ async fn mesosurface_zip(
             let mesh = w.frame(rec, frame)?.ok_or_else(|| {
                 ApiError::Conflict(format!("wing {wing:?} was not fitted in frame {frame}"))
             })?;
-            let stem = file_part(&wing);
+            let stem = crate::figures::file_part(&wing);
             let (mtl_name, png_name) = (format!("{stem}.mtl"), format!("{stem}.png"));
             let obj = obj_with_uv(&mesh, &wing, Some((&mtl_name, "venation")));
             let texture_ref = w.texture_png.as_ref().map(|_| png_name.as_str());
@@ -1089,24 +1073,10 @@ async fn mesosurface_zip(
             if let Some(png) = &w.texture_png {
                 files.push((png_name, png.clone()));
             }
-            zip_files(&files)
+            Ok(crate::exports::zip_of(&files).map_err(anyhow::Error::from)?)
         },
     )
     .await
-}
-
-fn zip_files(files: &[(String, Vec<u8>)]) -> ApiResult<Vec<u8>> {
-    let mut zip = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    // A fixed timestamp keeps the archive a deterministic function of its contents.
-    let options = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        .last_modified_time(zip::DateTime::default());
-    for (name, bytes) in files {
-        zip.start_file(name.as_str(), options)
-            .map_err(anyhow::Error::from)?;
-        zip.write_all(bytes).map_err(anyhow::Error::from)?;
-    }
-    Ok(zip.finish().map_err(anyhow::Error::from)?.into_inner())
 }
 
 /// Fig 10E of one wing (called from the figures route): the corrugation sections at 30, 50
