@@ -180,8 +180,8 @@ async fn a_reconstruction_serves_figures_surfaces_and_accuracy() {
     // A camera with a frame offset: trial frame G shows its camera frame G + 3, so in a
     // reconstruction made with that offset a mask traced on camera frame n + 3 belongs to
     // trial frame n and scores exactly what the same mask on camera frame n scored without
-    // it; with 3.5 it shows trial time n − 0.5 and is scored against the surface
-    // interpolated between frames n − 1 and n.
+    // it; with 3.25 (camera frame G + 3 shows time G − 0.25, DLTdv rounding) it is scored
+    // against the surface interpolated between frames n − 1 and n.
     let v0 = views
         .iter()
         .find(|x| x["frame"].as_i64().unwrap() > 0 && x["method"] == "deformable")
@@ -267,22 +267,22 @@ async fn a_reconstruction_serves_figures_surfaces_and_accuracy() {
         assert_eq!(m["time_frames"].as_f64(), Some(n0 as f64));
         assert!(originals.iter().any(|o| same(o, m)), "{m} vs {originals:?}");
     }
-    let base35 = redo(3.5).await;
-    let half: Value = body_json(get(&app, &format!("{base35}/accuracy")).await).await;
+    let base325 = redo(3.25).await;
+    let half: Value = body_json(get(&app, &format!("{base325}/accuracy")).await).await;
     let between: Vec<&Value> = half["views"]
         .as_array()
         .unwrap()
         .iter()
         .filter(|x| x["wing"] == w0.as_str() && x["camera_id"] == c0 && x["frame"] == n0)
         .collect();
-    assert!(!between.is_empty(), "scored at time {}", n0 as f64 - 0.5);
+    assert!(!between.is_empty(), "scored at time {}", n0 as f64 - 0.25);
     eprintln!(
-        "mask of {w0}, camera {c0}, frame {n0}: {} at its own time, {} half a frame earlier",
+        "mask of {w0}, camera {c0}, frame {n0}: {} at its own time, {} a quarter frame earlier",
         moved[0]["accuracy"], between[0]["accuracy"]
     );
     for b in &between {
         assert_eq!(b["camera_frame"], n0 + 3);
-        assert_eq!(b["time_frames"].as_f64(), Some(n0 as f64 - 0.5));
+        assert_eq!(b["time_frames"].as_f64(), Some(n0 as f64 - 0.25));
         assert!(b["accuracy"].as_f64().unwrap() > 0.5, "{b}");
     }
     assert_eq!(set_offset(0.0).await.unwrap().status(), 200);

@@ -137,7 +137,7 @@ pub struct PipelineOptions {
     pub min_stroke_amplitude_deg: f64,
     /// Per camera (in the coefficients' order), its frame offset o_c (frames; trial frame G
     /// is camera frame G + o_c, [`crate::sync`]), or empty when the cameras are synchronous.
-    /// The clicks are assumed made on camera frames G + ⌊o_c⌋; the sub-frame remainders move
+    /// The clicks are assumed made on camera frames G + round(o_c); the remainders move
     /// them to the trial's times before triangulation ([`crate::sync::clicks_at_trial_times`]).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub frame_offsets: Vec<f64>,

@@ -1401,21 +1401,22 @@ pub struct FrameOffset {
 pub struct FrameOffsetDto {
     pub camera_id: i64,
     pub offset_frames: f64,
-    /// ⌊offset⌋: trial frame G shows camera frame G + `whole_frames` …
+    /// round(offset) (halves away from zero, as DLTdv 8's `round(G + offset)`): trial frame G
+    /// shows camera frame G + `whole_frames` …
     pub whole_frames: i64,
-    /// … and offset − ⌊offset⌋ ∈ [0, 1) of the way to the next one (2D points are
-    /// interpolated linearly in time).
+    /// … exposed `subframe` = offset − round(offset) ∈ [−½, ½] frames before trial time G (2D
+    /// points are interpolated linearly in time, `nodus_recon::sync`).
     pub subframe: f64,
 }
 
 impl FrameOffsetDto {
     pub fn new(camera_id: i64, offset_frames: f64) -> Self {
-        let whole = offset_frames.floor();
+        let (whole, subframe) = nodus_recon::sync::split_offset(offset_frames);
         Self {
             camera_id,
             offset_frames,
-            whole_frames: whole as i64,
-            subframe: offset_frames - whole,
+            whole_frames: whole,
+            subframe,
         }
     }
 }

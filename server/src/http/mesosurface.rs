@@ -26,7 +26,6 @@
 //! smooth surfaces when the reconstruction is made, and nothing here touches the stored
 //! result.
 
-
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;

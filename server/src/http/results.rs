@@ -316,8 +316,9 @@ pub struct ViewScoreDto {
     pub frame: i64,
     /// The camera frame the mask was traced on.
     pub camera_frame: i64,
-    /// The trial time the mask shows, frames: camera frame − offset. Below `frame` with a
-    /// sub-frame offset, when the surface is interpolated between `frame` − 1 and `frame`.
+    /// The trial time the mask shows, frames: camera frame − offset. Off `frame` by up to ½
+    /// with a sub-frame offset, when the surface is interpolated between `frame` and its
+    /// neighbour on that side.
     pub time_frames: f64,
     /// `deformable`, `rigid-paper` or `rigid-best-fit`.
     pub method: String,
@@ -552,8 +553,9 @@ impl AccuracyInputs {
     }
 
     /// The control points of `wing`'s surface by `method` at the time of the mask `view`: its
-    /// trial frame, or with a sub-frame offset between that frame and the one before
-    /// (`recon::sync::surface_at`); `None` where a needed frame has no such surface.
+    /// trial frame, or with a sub-frame offset between that frame and its neighbour on the
+    /// mask's side (`recon::sync::surface_at`); `None` where a needed frame has no such
+    /// surface.
     fn control_for(
         &self,
         wing: &str,
@@ -565,8 +567,13 @@ impl AccuracyInputs {
         if s == 0.0 {
             return Some(at);
         }
-        let before = self.control_at(wing, view.frame.checked_sub(1)?, method)?;
-        Some(nodus_recon::sync::surface_at(&before, &at, s))
+        let other = if s > 0.0 {
+            view.frame.checked_sub(1)?
+        } else {
+            view.frame + 1
+        };
+        let neighbour = self.control_at(wing, other, method)?;
+        Some(nodus_recon::sync::surface_at(&neighbour, &at, s))
     }
 
     fn tessellator(&self, wing: &str) -> ApiResult<nodus_recon::subdiv::Tessellator> {

@@ -20,7 +20,7 @@
 // image convention); the trial's masks (GET /trials/{id}/masks) are drawn as outlines.
 //
 // Frame offsets (PUT /cameras/{id}/frame-offset, DLTdv semantics): at trial frame G each view
-// shows its camera's frame G + ⌊offset⌋, clicks are stored at G, and masks are stored at the
+// shows its camera's frame G + round(offset) (as DLTdv 8), clicks are stored at G, and masks are stored at the
 // camera frame they were traced on. The sub-frame remainder is applied by the reconstruction.
 
 import { api, all, describe, isNetworkError } from './api.js';
@@ -68,7 +68,7 @@ export async function digitizerPage(main, me, digId) {
   ]);
   const calibration = cals.results[0] || null;
   const masks = await all(`/trials/${trial.id}/masks`).catch(() => []);
-  // Frame offsets (DLTdv): trial frame G shows camera c's frame G + ⌊offset_c⌋.
+  // Frame offsets (DLTdv): trial frame G shows camera c's frame G + round(offset_c).
   const sync = await api('GET', `/trials/${trial.id}/frames`).catch(() => null);
   const whole = new Map((sync ? sync.cameras : []).map((c) => [c.camera_id, c.offset.whole_frames]));
   const serverPoints = (await pointsRes.json()).points;
