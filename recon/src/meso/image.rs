@@ -29,19 +29,8 @@ impl GrayImage16 {
     /// # Errors
     /// [`MesoError::Png`] for bytes that are not a PNG or an image that is not grayscale.
     pub fn from_png(bytes: &[u8]) -> Result<Self, MesoError> {
-        let mut decoder = png::Decoder::new(Cursor::new(bytes));
         // Expand palettes and sub-byte depths to whole bytes; 16-bit samples stay 16-bit.
-        decoder.set_transformations(png::Transformations::EXPAND);
-        let mut reader = decoder
-            .read_info()
-            .map_err(|e| MesoError::Png(e.to_string()))?;
-        let size = reader
-            .output_buffer_size()
-            .ok_or_else(|| MesoError::Png("image too large".into()))?;
-        let mut buf = vec![0; size];
-        let info = reader
-            .next_frame(&mut buf)
-            .map_err(|e| MesoError::Png(e.to_string()))?;
+        let (buf, info) = decode_png(bytes, true)?;
         if info.color_type != png::ColorType::Grayscale {
             return Err(MesoError::Png(format!(
                 "a height map must be a grayscale PNG, got {:?}",
@@ -102,6 +91,32 @@ pub(crate) fn bilinear(w: usize, h: usize, uv: [f64; 2], at: impl Fn(usize, usiz
     let top = at(c, r) * (1.0 - fc) + at(c1, r) * fc;
     let bottom = at(c, r1) * (1.0 - fc) + at(c1, r1) * fc;
     top * (1.0 - fr) + bottom * fr
+}
+
+/// Decodes PNG bytes into the first frame's samples and its info; with `expand`, palettes
+/// and sub-byte depths are expanded to whole bytes (`png::Transformations::EXPAND`).
+///
+/// # Errors
+/// [`MesoError::Png`] for bytes that are not a PNG, or too large an image.
+pub(crate) fn decode_png(
+    bytes: &[u8],
+    expand: bool,
+) -> Result<(Vec<u8>, png::OutputInfo), MesoError> {
+    let mut decoder = png::Decoder::new(Cursor::new(bytes));
+    if expand {
+        decoder.set_transformations(png::Transformations::EXPAND);
+    }
+    let mut reader = decoder
+        .read_info()
+        .map_err(|e| MesoError::Png(e.to_string()))?;
+    let size = reader
+        .output_buffer_size()
+        .ok_or_else(|| MesoError::Png("image too large".into()))?;
+    let mut buf = vec![0; size];
+    let info = reader
+        .next_frame(&mut buf)
+        .map_err(|e| MesoError::Png(e.to_string()))?;
+    Ok((buf, info))
 }
 
 /// PNG bytes of raw samples (the `png` crate writing to memory cannot fail for a valid size).

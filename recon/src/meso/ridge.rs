@@ -73,8 +73,6 @@
 //!   MICCAI 1998, LNCS 1496:130–137 (the same Hessian eigenvalues, the combination of
 //!   [`frangi`]).
 
-use std::io::Cursor;
-
 use super::MesoError;
 
 /// A single-channel f64 image, row-major, row 0 at the top (intensity in any unit; veins
@@ -118,18 +116,7 @@ impl RidgeImage {
     /// # Errors
     /// [`MesoError::Png`] if the bytes are not a PNG.
     pub fn from_png(bytes: &[u8]) -> Result<Self, MesoError> {
-        let mut decoder = png::Decoder::new(Cursor::new(bytes));
-        decoder.set_transformations(png::Transformations::EXPAND);
-        let mut reader = decoder
-            .read_info()
-            .map_err(|e| MesoError::Png(e.to_string()))?;
-        let size = reader
-            .output_buffer_size()
-            .ok_or_else(|| MesoError::Png("image too large".into()))?;
-        let mut buf = vec![0; size];
-        let info = reader
-            .next_frame(&mut buf)
-            .map_err(|e| MesoError::Png(e.to_string()))?;
+        let (buf, info) = super::image::decode_png(bytes, true)?;
         let channels = info.color_type.samples();
         let (w, h) = (info.width as usize, info.height as usize);
         let samples: Vec<f64> = match info.bit_depth {

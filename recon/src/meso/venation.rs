@@ -20,7 +20,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::MesoError;
-use super::image::{bilinear, encode_png};
+use super::image::{bilinear, decode_png, encode_png};
 use super::ridge::{FrangiParams, RidgeImage, frangi, sato};
 use super::uv::Chord;
 
@@ -101,17 +101,7 @@ impl RgbaTexture {
     /// # Errors
     /// [`MesoError::Png`] for bytes that are not an 8-bit RGBA PNG.
     pub fn from_png(bytes: &[u8]) -> Result<Self, MesoError> {
-        let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
-        let mut reader = decoder
-            .read_info()
-            .map_err(|e| MesoError::Png(e.to_string()))?;
-        let size = reader
-            .output_buffer_size()
-            .ok_or_else(|| MesoError::Png("image too large".into()))?;
-        let mut buf = vec![0; size];
-        let info = reader
-            .next_frame(&mut buf)
-            .map_err(|e| MesoError::Png(e.to_string()))?;
+        let (mut buf, info) = decode_png(bytes, false)?;
         if info.color_type != png::ColorType::Rgba || info.bit_depth != png::BitDepth::Eight {
             return Err(MesoError::Png(format!(
                 "a texture is an 8-bit RGBA PNG, got {:?} at {:?}",
