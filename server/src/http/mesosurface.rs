@@ -909,6 +909,32 @@ pub struct MesoQuery {
     pub level: Option<usize>,
 }
 
+/// The level to tessellate at: the one asked for, else the reconstruction's, within 1 … MAX.
+fn level_of(rec: &Reconstruction, level: Option<usize>) -> usize {
+    level.unwrap_or(rec.options.level).clamp(1, MAX_LEVEL)
+}
+
+/// 404 for a frame index beyond the reconstruction's frames.
+fn check_frame(rec: &Reconstruction, frame: usize) -> ApiResult<()> {
+    if frame >= rec.frames {
+        return Err(ApiError::NotFound(format!(
+            "frame {frame} is beyond the reconstruction's {} frames",
+            rec.frames
+        )));
+    }
+    Ok(())
+}
+
+/// The cache recipe of a per-frame mesosurface file: its kind, a hash of the wing asked for
+/// (empty: all), the frame, the level asked for (0: the reconstruction's) and the inputs' key.
+fn frame_recipe(kind: &str, wing: &str, frame: i64, level: Option<usize>, key: &str) -> String {
+    format!(
+        "{kind}:{}:f{frame}:L{}:{key}",
+        crate::blobs::hex(&Sha256::digest(wing.as_bytes())),
+        level.map_or(0, |l| l),
+    )
+}
+
 fn check_level(level: Option<usize>) -> ApiResult<Option<usize>> {
     match level {
         Some(l) if l == 0 || l > MAX_LEVEL => Err(ApiError::invalid(
@@ -956,7 +982,7 @@ async fn mesosurface_glb(
         "model/gltf-binary",
         &headers,
         move |rec, wings| {
-            let level = level.unwrap_or(rec.options.level).clamp(1, MAX_LEVEL);
+            let level = level_of(rec, level);
             let rate = rate
                 .or(rec.options.frame_rate_hz)
                 .filter(|r| *r > 0.0)
@@ -1030,13 +1056,7 @@ async fn mesosurface_zip(
             "reconstruction {reconstruction_id} has no wing {wing:?}"
         )));
     }
-    let recipe = format!(
-        "meso-zip:{}:f{}:L{}:{}",
-        crate::blobs::hex(&Sha256::digest(wing.as_bytes())),
-        q.frame,
-        level.map_or(0, |l| l),
-        meso.key
-    );
+    let recipe = frame_recipe("meso-zip", &wing, q.frame, level, &meso.key);
     let blobs = state.blobs.clone();
     let frame = q.frame as usize;
     super::results::derived(
@@ -1046,13 +1066,8 @@ async fn mesosurface_zip(
         "application/zip",
         &headers,
         move |rec, wings| {
-            if frame >= rec.frames {
-                return Err(ApiError::NotFound(format!(
-                    "frame {frame} is beyond the reconstruction's {} frames",
-                    rec.frames
-                )));
-            }
-            let level = level.unwrap_or(rec.options.level).clamp(1, MAX_LEVEL);
+            check_frame(rec, frame)?;
+            let level = level_of(rec, level);
             let mut only = meso.clone();
             only.wings.retain(|w| w.name == wing);
             let w = prepare(&blobs, rec, wings, &only, level)?
@@ -1197,14 +1212,12 @@ async fn render_png(
         }
         meso.wings.retain(|m| &m.name == w);
     }
-    let recipe = format!(
-        "meso-render:{}:f{}:L{}:{}",
-        crate::blobs::hex(&Sha256::digest(
-            q.wing.clone().unwrap_or_default().as_bytes()
-        )),
+    let recipe = frame_recipe(
+        "meso-render",
+        q.wing.as_deref().unwrap_or_default(),
         q.frame,
-        level.map_or(0, |l| l),
-        meso.key
+        level,
+        &meso.key,
     );
     let blobs = state.blobs.clone();
     let frame = q.frame as usize;
@@ -1215,13 +1228,8 @@ async fn render_png(
         "image/png",
         &headers,
         move |rec, wings| {
-            if frame >= rec.frames {
-                return Err(ApiError::NotFound(format!(
-                    "frame {frame} is beyond the reconstruction's {} frames",
-                    rec.frames
-                )));
-            }
-            let level = level.unwrap_or(rec.options.level).clamp(1, MAX_LEVEL);
+            check_frame(rec, frame)?;
+            let level = level_of(rec, level);
             let prepared = prepare(&blobs, rec, wings, &meso, level)?;
             let mut meshes = Vec::new();
             for w in &prepared {
