@@ -754,12 +754,13 @@ pub(crate) async fn score(
         };
         let views = scores
             .iter()
-            .map(|s| ViewScoreDto {
+            .map(|s| (s, view_of(s)))
+            .map(|(s, v)| ViewScoreDto {
                 wing: s.wing.clone(),
                 camera_id: inputs.cameras[s.camera],
                 frame: s.frame as i64,
-                camera_frame: view_of(s).camera_frame,
-                time_frames: view_of(s).time,
+                camera_frame: v.camera_frame,
+                time_frames: v.time,
                 method: s.method.as_str().into(),
                 true_positive: s.score.counts.true_positive as u64,
                 false_positive: s.score.counts.false_positive as u64,
