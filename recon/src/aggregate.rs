@@ -43,6 +43,7 @@ use crate::formats::points::XyPoints;
 use crate::gapfill::Provenance;
 use crate::measure::{CutMetrics, Direction};
 use crate::pipeline::Reconstruction;
+use crate::stats::median;
 
 /// The schema string of [`Aggregate`]'s JSON.
 pub const SCHEMA: &str = "nodus-aggregate/1";
@@ -205,16 +206,6 @@ pub struct Aggregate {
 
 /// Key of one cut: (wing, frame index, direction, station index).
 type CutKey = (String, usize, u8, usize);
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
 
 /// Pools `recs` (operator name, reconstruction) (module docs). Reconstructions should be of
 /// the same trial (same wings, points and frames); what one lacks simply has fewer values.

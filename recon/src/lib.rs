@@ -31,6 +31,7 @@
 //! - `measure`: least-squares plane, plane–mesh sections, twist, camber and stroke timing.
 //! - `meso`: the mesosurface: template UV, height maps, displacement, venation textures.
 //! - `pipeline`: the whole reconstruction of one digitization (triangulate → fill → fit → measure).
+//! - `stats`: order statistics (the median) shared by the pooling modules.
 //! - `synth`: synthetic dragonfly trials with known ground truth.
 //! - `sync`: per-camera frame offsets (clicks and masks at the trial's times).
 //! - `template`: wing templates, the control meshes surfaces are fitted from.
@@ -48,6 +49,7 @@ pub mod measure;
 pub mod meso;
 pub mod pipeline;
 pub mod raster;
+mod stats;
 pub mod subdiv;
 pub mod sync;
 pub mod synth;

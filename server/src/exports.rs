@@ -610,6 +610,24 @@ fn readme(
         rec.points.len(),
         rec.interpolated_fraction
     );
+    let noise = rec
+        .fitted
+        .noise
+        .map_or("no observed sample".to_owned(), |n| {
+            format!(
+                "{:.3} px of click noise, {:.4} mm per coordinate over {} samples",
+                n.click_px, n.marker_mm, n.samples
+            )
+        });
+    let _ = writeln!(
+        o,
+        "  fit: thin-plate λ = {:.4} ({}; marker noise {noise})",
+        rec.fit_options().lambda,
+        match rec.options.fit.lambda_rule {
+            nodus_recon::fit::noise::LambdaRule::NoiseScaled => "noise-scaled",
+            nodus_recon::fit::noise::LambdaRule::Fixed => "fixed",
+        }
+    );
     let kinds: Vec<&str> = options.surfaces.iter().map(|s| s.as_str()).collect();
     let formats: Vec<&str> = options.formats.iter().map(|f| f.ext()).collect();
     let _ = writeln!(

@@ -199,6 +199,7 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
         std::fs::read_to_string(out.join("reconstruction.json")).unwrap()
     );
     assert!(entry("README.txt").contains("clicks (xypts): "));
+    assert!(entry("README.txt").contains("fit: thin-plate λ = "));
     assert!(entry("markers.csv").starts_with("point,frame,x_mm"));
     let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
     for w in wings {
@@ -213,6 +214,56 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
         assert!(names.contains(&format!("wings/{w}/control-deformable.csv")));
     }
     assert!(names.contains(&"wings-deformable.glb".to_string()));
+
+    // The fit's λ follows op1's own marker noise (0.7 px clicks, 0.3 px bias, gross errors):
+    // σ̂ near 0.7 px, λ = 0.1·(σ̂/σ_ref)² with σ_ref = 0.7 px · 0.1778 mm/px.
+    let fitted = &rec["fitted"];
+    let click = fitted["noise"]["click_px"].as_f64().unwrap();
+    let marker = fitted["noise"]["marker_mm"].as_f64().unwrap();
+    let lambda = fitted["lambda"].as_f64().unwrap();
+    assert!((0.5..1.2).contains(&click), "σ̂ {click} px");
+    let expected = 0.1 * (marker / (0.7 * 0.1778)).powi(2);
+    assert!(
+        (lambda - expected).abs() < 1e-12,
+        "λ {lambda} vs {expected}"
+    );
+    // The truth's exact projections: no noise, λ at its floor 1e-3; `--lambda-rule fixed`
+    // keeps the configured λ whatever the noise.
+    let truth = bundle.join("truth/markers/xypts.csv");
+    for (extra, want) in [
+        (vec![], 1e-3),
+        (vec!["--lambda-rule", "fixed", "--lambda", "0.05"], 0.05),
+    ] {
+        let out3 = dir.path().join(format!("r3-{}", extra.len()));
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            "reconstruct".as_ref(),
+            "--coefs".as_ref(),
+            coefs.as_os_str(),
+            "--xypts".as_ref(),
+            truth.as_os_str(),
+            "--template".as_ref(),
+            templates[0].as_os_str(),
+            "--out".as_ref(),
+            out3.as_os_str(),
+        ];
+        args.extend(extra.iter().map(std::ffi::OsStr::new));
+        let r = run(&args);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let rec: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out3.join("reconstruction.json")).unwrap(),
+        )
+        .unwrap();
+        assert!(rec["fitted"]["noise"]["click_px"].as_f64().unwrap() < 1e-3);
+        assert_eq!(rec["fitted"]["lambda"].as_f64().unwrap(), want, "{extra:?}");
+        assert_eq!(
+            rec["options"]["fit"]["lambda_rule"],
+            if extra.is_empty() {
+                "noise-scaled"
+            } else {
+                "fixed"
+            }
+        );
+    }
 
     // A template whose marker is not in the point file: a clear error, no output.
     let mut t: serde_json::Value =

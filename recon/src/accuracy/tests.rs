@@ -308,7 +308,8 @@ mod synthetic {
     use rand_distr::{Distribution, Normal};
 
     use super::*;
-    use crate::fit::{Baseline, FitModel, FitOptions};
+    use crate::fit::noise::{Observation, estimate, scaled_lambda, triangulation_gain};
+    use crate::fit::{Baseline, DEFAULT_LAMBDA, FitModel, FitOptions};
     use crate::synth::{self, SynthOptions, Trial, render::wing_mask};
     use crate::triangulate::{Mode, triangulate_point};
 
@@ -331,6 +332,7 @@ mod synthetic {
         wi: usize,
         f: usize,
         noise: Option<(&Normal<f64>, &mut ChaCha8Rng)>,
+        observations: &mut Vec<Observation>,
     ) -> Vec<Option<Vector3<f64>>> {
         let Some((noise, rng)) = noise else {
             return t.frames[f].wings[wi]
@@ -352,9 +354,13 @@ mod synthetic {
                         })
                     })
                     .collect();
-                triangulate_point(&dlts, &uvs, Mode::Optimal)
-                    .ok()
-                    .map(|x| x.xyz())
+                let x = triangulate_point(&dlts, &uvs, Mode::Optimal).ok()?;
+                observations.push(Observation {
+                    residual_px: x.residual_px,
+                    cameras: uvs.iter().filter(|u| u.is_some()).count(),
+                    gain_mm_per_px: triangulation_gain(&dlts, &uvs, &x.xyz())?,
+                });
+                Some(x.xyz())
             })
             .collect()
     }
@@ -365,8 +371,32 @@ mod synthetic {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let dlts: Vec<ViewCamera> = t.cameras.iter().map(|c| c.dlt.into()).collect();
         let mut scores = Vec::new();
+        // Triangulate everything first: the fit's λ follows the trial's marker noise as in the
+        // pipeline (`fit::noise`; exact markers: σ̂ = 0, λ at its floor).
+        let mut observations = Vec::new();
+        let all: Vec<Vec<Vec<Option<Vector3<f64>>>>> = (0..t.wings.len())
+            .map(|wi| {
+                (0..t.frames.len())
+                    .map(|f| {
+                        markers(
+                            t,
+                            wi,
+                            f,
+                            sigma_px.map(|_| (&normal, &mut rng)),
+                            &mut observations,
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        let sigma_mm = estimate(&observations).map_or(0.0, |e| e.marker_mm);
+        let options = FitOptions {
+            lambda: scaled_lambda(DEFAULT_LAMBDA, sigma_mm),
+            ..FitOptions::default()
+        };
+        eprintln!("σ={sigma_px:?}: λ = {:.4}", options.lambda);
         for (wi, w) in t.wings.iter().enumerate() {
-            let model = FitModel::new(&w.template, FitOptions::default()).unwrap();
+            let model = FitModel::new(&w.template, options).unwrap();
             let tess = model.tessellator(3).unwrap();
             let masks: Vec<(usize, usize, Mask)> = (0..t.frames.len())
                 .flat_map(|f| {
@@ -377,16 +407,15 @@ mod synthetic {
                 })
                 .collect();
             let mut controls = Vec::new();
-            for f in 0..t.frames.len() {
-                let m = markers(t, wi, f, sigma_px.map(|_| (&normal, &mut rng)));
-                if let Ok(fit) = model.fit(&m) {
+            for (f, m) in all[wi].iter().enumerate() {
+                if let Ok(fit) = model.fit(m) {
                     controls.push((f, Method::Deformable, fit.control));
                 }
                 for (b, method) in [
                     (Baseline::Paper, Method::RigidPaper),
                     (Baseline::BestFit, Method::RigidBestFit),
                 ] {
-                    if let Ok(r) = model.rigid(b, &m) {
+                    if let Ok(r) = model.rigid(b, m) {
                         controls.push((f, method, r.control));
                     }
                 }
@@ -479,17 +508,19 @@ mod synthetic {
     /// boundary curve cuts inside the beta chord between stations and at the tip), which caps
     /// every method near 0.93.
     #[test]
-    #[ignore = "measured: deformable 0.9228, rigid-paper 0.9063, rigid-best-fit 0.9132 (199 \
-                views, 89 edge-on); the synth template's outline caps a_t at ≈0.933"]
+    #[ignore = "measured: deformable 0.9321 at the noise-scaled λ = 1e-3 (0.9228 at the old \
+                fixed 0.1), rigid-paper 0.9063, rigid-best-fit 0.9132 (200 views, 88 edge-on); \
+                the synth template's outline caps a_t at ≈0.933"]
     fn noise_free_markers() {
         check(&evaluate(&trial(), None), 0.97);
     }
 
     /// From 0.7 px clicks: mean a_t ≥ 0.93, rigid baselines clearly lower.
     #[test]
-    #[ignore = "measured: deformable 0.8737 (186 views), rigid-paper 0.9033 (108 views: its \
-                3 markers are often not all seen), rigid-best-fit 0.8702; capped like \
-                noise_free_markers, and the fit loses 0.05 to the noise"]
+    #[ignore = "measured: deformable 0.9087 at the noise-scaled λ = 0.094 (172 views), \
+                rigid-paper 0.9033 (108 views: its 3 markers are often not all seen), \
+                rigid-best-fit 0.8702; capped like noise_free_markers, and the fit loses 0.02 \
+                to the noise"]
     fn clicks_with_0_7_px_noise() {
         check(&evaluate(&trial(), Some(0.7)), 0.93);
     }
@@ -503,7 +534,7 @@ mod synthetic {
         let get = |m: Method| r.iter().find(|x| x.0 == m).unwrap().1;
         let d = get(Method::Deformable);
         for m in [Method::RigidPaper, Method::RigidBestFit] {
-            // Measured margins 0.017 (paper) and 0.010 (best-fit); 0.005 leaves room for
+            // Measured margins 0.026 (paper) and 0.019 (best-fit); 0.005 leaves room for
             // fit changes without letting the order flip.
             assert!(
                 get(m) < d - 0.005,

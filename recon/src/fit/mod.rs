@@ -23,10 +23,14 @@
 //! - `solve`: [`FitModel::fit`], the per-frame IRLS.
 //! - `baseline`: the rigid `paper` and `best-fit` baselines ([`FitModel::rigid`]).
 //! - `cv`: leave-one-marker-out prediction and the choice of λ.
+//! - `noise`: the trial's marker noise from its residuals, and λ scaled to it.
 //!
 //! # The default λ
 //! [`DEFAULT_LAMBDA`] was chosen by leave-one-marker-out cross-validation on synthetic trials
-//! (`cv::cross_validate_lambda`; numbers in that module's docs).
+//! with 0.7 px clicks (`cv::cross_validate_lambda`; numbers in that module's docs). The
+//! pipeline scales it to each trial's own marker noise, estimated from the triangulation
+//! residuals: λ = 0.1·(σ̂/σ_ref)², clamped to [1e-3, 1] (`noise`; the rule `fixed` keeps λ as
+//! configured). [`FitModel`] itself takes λ as given.
 //!
 //! # Minimum marker count
 //! [`DEFAULT_MIN_MARKERS`] = 4. Three non-collinear markers fix the rigid alignment but leave
@@ -59,6 +63,7 @@
 pub mod baseline;
 pub mod cv;
 pub mod model;
+pub mod noise;
 pub mod prior;
 pub mod rigid;
 pub mod solve;

@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use super::*;
+use crate::fit::noise;
 use crate::synth::{self, SynthOptions, Trial};
 use crate::triangulate::{Mode, triangulate_point};
 
@@ -52,6 +53,15 @@ fn true_markers(wi: usize, f: usize) -> Vec<Option<Vector3<f64>>> {
 /// Per wing, per frame, per marker.
 type MarkerSets = Vec<Vec<Vec<Option<Vector3<f64>>>>>;
 
+/// The noise observations of [`noisy_markers`]' triangulations, as the pipeline collects them
+/// (`fit::noise`).
+fn noisy_observations(sigma_px: f64, seed: u64) -> &'static [noise::Observation] {
+    noisy_markers(sigma_px, seed);
+    NOISY_OBSERVATIONS.get().unwrap()
+}
+
+static NOISY_OBSERVATIONS: OnceLock<Vec<noise::Observation>> = OnceLock::new();
+
 /// Markers triangulated from true projections plus N(0, σ²) px per image coordinate in every
 /// camera that sees the marker (`Trial::visible`); `None` with fewer than 2 views. This
 /// emulates an operator's click noise without the synthetic operators' bias and gross errors.
@@ -64,7 +74,8 @@ fn noisy_markers(sigma_px: f64, seed: u64) -> &'static MarkerSets {
         let nc = dlts.len();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let noise = Normal::new(0.0, sigma_px).unwrap();
-        (0..t.wings.len())
+        let mut observations = Vec::new();
+        let sets = (0..t.wings.len())
             .map(|wi| {
                 let nm = t.wings[wi].markers.len();
                 (0..t.frames.len())
@@ -83,15 +94,26 @@ fn noisy_markers(sigma_px: f64, seed: u64) -> &'static MarkerSets {
                                         })
                                     })
                                     .collect();
-                                triangulate_point(&dlts, &uvs, Mode::Optimal)
-                                    .ok()
-                                    .map(|x| x.xyz())
+                                let x = triangulate_point(&dlts, &uvs, Mode::Optimal).ok()?;
+                                observations.push(noise::Observation {
+                                    residual_px: x.residual_px,
+                                    cameras: uvs.iter().filter(|u| u.is_some()).count(),
+                                    gain_mm_per_px: noise::triangulation_gain(
+                                        &dlts,
+                                        &uvs,
+                                        &x.xyz(),
+                                    )
+                                    .unwrap(),
+                                });
+                                Some(x.xyz())
                             })
                             .collect()
                     })
                     .collect()
             })
-            .collect()
+            .collect();
+        NOISY_OBSERVATIONS.set(observations).unwrap();
+        sets
     })
 }
 
@@ -461,11 +483,21 @@ mod quality {
     /// where the `paper` baseline's three markers are visible, so that every comparison is on
     /// the same frames; then the counts of accepted frames, paper frames and refused frames.
     fn surface_errors(
+        lambda: f64,
         markers: &dyn Fn(usize, usize) -> Vec<Option<Vector3<f64>>>,
     ) -> ([f64; 2], [f64; 2], [usize; 3]) {
         let (mut all, mut paper) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
         let mut refused = 0;
-        for (wi, m) in models().iter().enumerate() {
+        let options = FitOptions {
+            lambda,
+            ..FitOptions::default()
+        };
+        let models: Vec<FitModel> = trial()
+            .wings
+            .iter()
+            .map(|w| FitModel::new(&w.template, options).unwrap())
+            .collect();
+        for (wi, m) in models.iter().enumerate() {
             for f in 0..trial().frames.len() {
                 let mk = markers(wi, f);
                 let Ok(fit) = m.fit(&mk) else {
@@ -571,11 +603,15 @@ mod quality {
     /// Noise-free markers: the deformable surface (level-3 limit tessellation, every vertex's
     /// distance to the exact true surface) within 0.05 mm RMS; rigid baselines far worse.
     #[test]
-    #[ignore = "target not met: 0.180 mm (paper 0.281, best-fit 0.213); the template's control-space floor is 0.076 mm (test control_space_floor), and the thin-plate prior at λ = 0.1 leaves 0.12 mm residuals on exact markers (0.04 mm at λ = 1e-3, surface 0.11 mm)"]
+    #[ignore = "target not met: 0.111 mm at the noise-scaled λ = 1e-3 (0.180 at the old fixed λ = 0.1; best-fit 0.215, paper 0.286); the template's control-space floor is 0.077 mm (test control_space_floor): 3 control vertices per chord cannot hold the cubic camber line, and a denser cage (floor 0.040) still fits 0.085 mm, because 16 markers do not pin the shape between them"]
     fn noise_free_surface_within_0_05_mm() {
-        let ([d, b], [dp, p], [n, np, refused]) = surface_errors(&|wi, f| true_markers(wi, f));
+        // Exact markers: the pipeline's estimate σ̂ is 0 (test `noise_estimate::exact_clicks_give_no_noise`),
+        // so the noise-scaled λ is its floor.
+        let lambda = noise::scaled_lambda(DEFAULT_LAMBDA, 0.0);
+        let ([d, b], [dp, p], [n, np, refused]) =
+            surface_errors(lambda, &|wi, f| true_markers(wi, f));
         eprintln!(
-            "noise-free surface RMS: deformable {d:.4} mm vs best-fit {b:.4} mm ({n} wing-frames, {refused} refused); deformable {dp:.4} mm vs paper {p:.4} mm ({np} with the paper markers)"
+            "noise-free surface RMS (λ = {lambda}): deformable {d:.4} mm vs best-fit {b:.4} mm ({n} wing-frames, {refused} refused); deformable {dp:.4} mm vs paper {p:.4} mm ({np} with the paper markers)"
         );
         assert!(d < 0.05, "deformable {d}");
         assert!(b > 3.0 * d && p > 3.0 * dp, "baselines {b} {p} vs {d} {dp}");
@@ -585,7 +621,7 @@ mod quality {
     /// (frames whose visible markers constrain the placement poorly are refused, module docs of
     /// `fit`, "Poorly constrained frames").
     #[test]
-    #[ignore = "target not met: 0.194 mm (best-fit 0.210 on the same 17 accepted wing-frames; 0.175 vs paper 0.258 on 12): the triangulated markers themselves err by 0.21 mm RMS, on top of the 0.076 mm template floor"]
+    #[ignore = "target not met: 0.195 mm at the noise-scaled λ = 0.107 (best-fit 0.210 on the same 17 accepted wing-frames; 0.178 vs paper 0.261 on 12): the triangulated markers themselves err by 0.21 mm RMS, on top of the 0.077 mm template floor"]
     fn noisy_surface_within_0_15_mm() {
         let noisy = noisy_markers(0.7, 1);
         let mut e3 = Vec::new();
@@ -601,9 +637,14 @@ mod quality {
                 }
             }
         }
-        let ([d, b], [dp, p], [n, np, refused]) = surface_errors(&|wi, f| noisy[wi][f].clone());
+        // λ from the triangulations' own residuals, as the pipeline sets it.
+        let sigma = noise::estimate(noisy_observations(0.7, 1)).unwrap();
+        let lambda = noise::scaled_lambda(DEFAULT_LAMBDA, sigma.marker_mm);
+        let ([d, b], [dp, p], [n, np, refused]) =
+            surface_errors(lambda, &|wi, f| noisy[wi][f].clone());
         eprintln!(
-            "0.7 px: marker 3D error RMS {:.4} mm; surface RMS: deformable {d:.4} mm vs best-fit {b:.4} mm ({n} wing-frames, {refused} refused or with < 4 markers); deformable {dp:.4} mm vs paper {p:.4} mm ({np} with the paper markers)",
+            "0.7 px (σ̂ {:.3} px, λ = {lambda:.4}): marker 3D error RMS {:.4} mm; surface RMS: deformable {d:.4} mm vs best-fit {b:.4} mm ({n} wing-frames, {refused} refused or with < 4 markers); deformable {dp:.4} mm vs paper {p:.4} mm ({np} with the paper markers)",
+            sigma.click_px,
             rms(&e3)
         );
         assert!(d < 0.15, "deformable {d}");
@@ -687,5 +728,153 @@ mod quality {
             "default {} vs best {best}",
             total[k].sqrt()
         );
+    }
+}
+
+/// The marker-noise estimate and the λ it sets (`fit::noise`).
+mod noise_estimate {
+    use super::*;
+    use crate::fit::noise::{
+        MAX_LAMBDA, MIN_LAMBDA, Observation, REFERENCE_MARKER_NOISE_MM, estimate, scaled_lambda,
+        triangulation_gain,
+    };
+
+    /// Every visible marker of the shared trial clicked with N(0, σ²) px per coordinate and,
+    /// with probability `gross`, one camera's click thrown 3–10 px off; triangulated like the
+    /// pipeline (optimal mode), as the estimator's observations.
+    fn observations(sigma_px: f64, gross: f64, seed: u64) -> Vec<Observation> {
+        let t = trial();
+        let dlts: Vec<_> = t.cameras.iter().map(|c| c.dlt_dltdv()).collect();
+        let nc = dlts.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, sigma_px).unwrap();
+        let mut out = Vec::new();
+        for wi in 0..t.wings.len() {
+            let nm = t.wings[wi].markers.len();
+            for f in 0..t.frames.len() {
+                for m in 0..nm {
+                    let mut uvs: Vec<Option<Vector2<f64>>> = (0..nc)
+                        .map(|c| {
+                            let k = (f * nm + m) * nc + c;
+                            let uv = t.projections[wi][k]?;
+                            t.visible[wi][k].then(|| {
+                                uv + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng))
+                            })
+                        })
+                        .collect();
+                    if rand::Rng::random::<f64>(&mut rng) < gross {
+                        let c = rand::Rng::random_range(&mut rng, 0..nc);
+                        let a = rand::Rng::random::<f64>(&mut rng) * std::f64::consts::TAU;
+                        let r = rand::Rng::random_range(&mut rng, 3.0..10.0);
+                        if let Some(uv) = &mut uvs[c] {
+                            *uv += Vector2::new(r * a.cos(), r * a.sin());
+                        }
+                    }
+                    let Ok(x) = triangulate_point(&dlts, &uvs, Mode::Optimal) else {
+                        continue;
+                    };
+                    let cameras = uvs.iter().filter(|u| u.is_some()).count();
+                    out.push(Observation {
+                        residual_px: x.residual_px,
+                        cameras,
+                        gain_mm_per_px: triangulation_gain(&dlts, &uvs, &x.xyz()).unwrap(),
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// The median-of-scaled-residuals estimate recovers the injected click noise within 5 %
+    /// over the recipe's sweep (0.3–1.5 px), with 2 % gross mis-clicks mixed in.
+    #[test]
+    fn recovers_the_click_noise() {
+        for (sigma, seed) in [(0.3, 11), (0.7, 12), (1.5, 13)] {
+            // 4 noise draws of the trial: 1024 samples, so the median's own scatter (≈ 1.6 %
+            // of σ for k = 3) leaves the 5 % tolerance at about 3 standard errors.
+            let obs: Vec<Observation> = (0..4)
+                .flat_map(|r| observations(sigma, 0.02, 100 * seed + r))
+                .collect();
+            let e = estimate(&obs).unwrap();
+            eprintln!(
+                "σ = {sigma} px: σ̂ = {:.4} px over {} samples, gain {:.4} mm/px, {:.4} mm",
+                e.click_px, e.samples, e.gain_mm_per_px, e.marker_mm
+            );
+            assert_relative_eq!(e.click_px, sigma, max_relative = 0.05);
+        }
+    }
+
+    /// The first-order gain matches the scatter of triangulated points: the per-coordinate
+    /// RMS error of 0.7 px clicks over the trial's markers is 0.7·g within 10 % (the gain is
+    /// a median, the RMS a mean over markers seen by 2 or 3 cameras).
+    #[test]
+    fn gain_predicts_the_3d_scatter() {
+        let t = trial();
+        let dlts: Vec<_> = t.cameras.iter().map(|c| c.dlt_dltdv()).collect();
+        let noisy = noisy_markers(0.7, 1);
+        let (mut s2, mut n, mut gains) = (0.0, 0, Vec::new());
+        for (wi, frames) in noisy.iter().enumerate() {
+            for (f, markers) in frames.iter().enumerate() {
+                let nm = t.wings[wi].markers.len();
+                for (m, x) in markers.iter().enumerate() {
+                    let Some(x) = x else { continue };
+                    let truth = t.frames[f].wings[wi].markers[m];
+                    s2 += (x - truth).norm_squared() / 3.0;
+                    n += 1;
+                    let uvs: Vec<Option<Vector2<f64>>> = (0..dlts.len())
+                        .map(|c| {
+                            let k = (f * nm + m) * dlts.len() + c;
+                            t.visible[wi][k].then(|| t.projections[wi][k]).flatten()
+                        })
+                        .collect();
+                    gains.push(triangulation_gain(&dlts, &uvs, &truth).unwrap());
+                }
+            }
+        }
+        gains.sort_by(f64::total_cmp);
+        let g = gains[gains.len() / 2];
+        let rms = (s2 / n as f64).sqrt();
+        eprintln!(
+            "per-coordinate RMS {rms:.4} mm vs 0.7·g = {:.4} mm",
+            0.7 * g
+        );
+        assert_relative_eq!(rms, 0.7 * g, max_relative = 0.1);
+    }
+
+    /// [`REFERENCE_MARKER_NOISE_MM`] is 0.7 px through the median gain of the trial the
+    /// default λ was cross-validated on (`quality::lambda_default_is_near_the_cv_optimum`).
+    #[test]
+    fn reference_is_the_cv_rig() {
+        let e = estimate(&observations(0.7, 0.0, 14)).unwrap();
+        eprintln!("median gain {:.5} mm/px", e.gain_mm_per_px);
+        assert_relative_eq!(
+            0.7 * e.gain_mm_per_px,
+            REFERENCE_MARKER_NOISE_MM,
+            max_relative = 0.01
+        );
+    }
+
+    /// λ_ref at the reference noise, quadratic in σ̂, clamped at both ends.
+    #[test]
+    fn lambda_scales_with_the_noise_squared() {
+        let r = REFERENCE_MARKER_NOISE_MM;
+        assert_relative_eq!(scaled_lambda(0.1, r), 0.1, epsilon = 1e-15);
+        assert_relative_eq!(scaled_lambda(0.1, 2.0 * r), 0.4, epsilon = 1e-15);
+        assert_relative_eq!(scaled_lambda(0.1, 0.5 * r), 0.025, epsilon = 1e-15);
+        assert_eq!(scaled_lambda(0.1, 0.0), MIN_LAMBDA);
+        assert_eq!(scaled_lambda(0.1, 100.0 * r), MAX_LAMBDA);
+        // A configured λ outside the bounds is kept at the reference noise, and the bounds
+        // stretch to it.
+        assert_relative_eq!(scaled_lambda(3.0, r), 3.0, epsilon = 1e-15);
+        assert_eq!(scaled_lambda(3.0, 100.0 * r), 3.0);
+        assert_eq!(scaled_lambda(1e-4, 0.0), 1e-4);
+    }
+
+    /// Exact clicks: the residuals vanish and so does σ̂ (λ then sits at its floor).
+    #[test]
+    fn exact_clicks_give_no_noise() {
+        let e = estimate(&observations(1e-9, 0.0, 15)).unwrap();
+        assert!(e.click_px < 1e-6, "{}", e.click_px);
+        assert_eq!(scaled_lambda(0.1, e.marker_mm), MIN_LAMBDA);
     }
 }

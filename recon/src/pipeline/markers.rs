@@ -5,7 +5,9 @@
 //! and back — and triangulated when ≥ 2 cameras saw it; the DLTdv residual
 //! sqrt(Σ(Δu²+Δv²)/(2n−3)) px is kept. Rays that do not determine a point (parallel) count
 //! as missing. Each point's track is then gap-filled ([`crate::gapfill::fill_track`],
-//! interior gaps ≤ `max_gap` frames, never extrapolated).
+//! interior gaps ≤ `max_gap` frames, never extrapolated). Every observed sample also yields
+//! an observation for the trial's noise estimate ([`crate::fit::noise`]): its residual,
+//! camera count and triangulation gain.
 //!
 //! # Units
 //! mm (world), px (residuals).
@@ -16,6 +18,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::{PipelineError, PipelineInput};
 use crate::camera::ImageConvention;
+use crate::fit::noise::{self, Observation};
 use crate::gapfill::{self, Provenance};
 use crate::triangulate::{self, TriangulateError};
 
@@ -67,8 +70,8 @@ fn undistort(
     Ok(ul0.convert_point(convention, h, &ideal))
 }
 
-/// Triangulates and gap-fills every point (module docs); `progress(fraction, message)` is
-/// called between frames.
+/// Triangulates and gap-fills every point (module docs), with one noise observation per
+/// observed sample; `progress(fraction, message)` is called between frames.
 ///
 /// # Errors
 /// [`PipelineError::Click`] for a click that is not finite or cannot be undistorted;
@@ -76,7 +79,7 @@ fn undistort(
 pub(super) fn triangulate_all(
     input: &PipelineInput,
     progress: &mut dyn FnMut(f64, &str) -> ControlFlow<()>,
-) -> Result<Vec<PointTrack>, PipelineError> {
+) -> Result<(Vec<PointTrack>, Vec<Observation>), PipelineError> {
     let subframe: Vec<f64> = input
         .options
         .frame_offsets
@@ -91,6 +94,7 @@ pub(super) fn triangulate_all(
     let (frames, n_points, n_cams) = (xy.frames(), xy.names.len(), input.dlts.len());
     let mut raw: Vec<Vec<PointSample>> = vec![Vec::with_capacity(frames); n_points];
     let mut views = vec![None; n_cams];
+    let mut observations = Vec::new();
     let click_error = |f: usize, p: usize, c: usize, reason: String| PipelineError::Click {
         frame: f + 1,
         point: xy.names[p].clone(),
@@ -122,14 +126,24 @@ pub(super) fn triangulate_all(
             };
             let sample =
                 match triangulate::triangulate_point(input.dlts, &views, input.options.mode) {
-                    Ok(t) => PointSample {
-                        xyz_mm: Some(t.xyz_mm),
-                        provenance: Provenance::Observed,
-                        residual_px: Some(t.residual_px),
-                        cameras,
-                        outlier_camera: t.outlier.map(|o| o.camera),
-                        wing_frame: false,
-                    },
+                    Ok(t) => {
+                        if let Some(gain) = noise::triangulation_gain(input.dlts, &views, &t.xyz())
+                        {
+                            observations.push(Observation {
+                                residual_px: t.residual_px,
+                                cameras,
+                                gain_mm_per_px: gain,
+                            });
+                        }
+                        PointSample {
+                            xyz_mm: Some(t.xyz_mm),
+                            provenance: Provenance::Observed,
+                            residual_px: Some(t.residual_px),
+                            cameras,
+                            outlier_camera: t.outlier.map(|o| o.camera),
+                            wing_frame: false,
+                        }
+                    }
                     Err(
                         TriangulateError::TooFewViews { .. } | TriangulateError::Degenerate { .. },
                     ) => missing,
@@ -143,7 +157,7 @@ pub(super) fn triangulate_all(
             samples.push(sample);
         }
     }
-    Ok(raw
+    let tracks = raw
         .into_iter()
         .zip(&xy.names)
         .map(|(mut samples, name)| {
@@ -166,5 +180,6 @@ pub(super) fn triangulate_all(
                 samples,
             }
         })
-        .collect())
+        .collect();
+    Ok((tracks, observations))
 }

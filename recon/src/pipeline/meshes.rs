@@ -59,8 +59,8 @@ pub fn export_view_of(
                     wing: w.name.clone(),
                     source,
                 };
-                let model = FitModel::new(&input.template, rec.options.fit.to_fit_options())
-                    .map_err(template_error)?;
+                let model =
+                    FitModel::new(&input.template, rec.fit_options()).map_err(template_error)?;
                 let tess = model
                     .tessellator(rec.options.level)
                     .map_err(template_error)?;

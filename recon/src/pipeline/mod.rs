@@ -10,6 +10,9 @@
 //!    ([`crate::gapfill`]), every sample `observed`, `interpolated` or `missing`. The
 //!    interpolated samples of each wing's markers are then re-bridged in the wing's own
 //!    frame where its pose is known ([`wingfill`]: the shape changes slowly, the pose fast).
+//!    The observed samples' residuals give the trial's marker noise σ̂, and with it the fit's
+//!    λ ([`crate::fit::noise`], rule `noise-scaled`; both recorded in
+//!    [`Reconstruction::fitted`]).
 //! 2. [`wing`]: each wing's template markers are mapped to point columns by name (a template
 //!    marker with no point column is [`PipelineError::MissingPoint`]). Per frame: the deformable
 //!    fit ([`crate::fit::FitModel::fit`]) and both rigid baselines (`paper`, `best-fit`); a
@@ -43,6 +46,7 @@ use std::ops::ControlFlow;
 
 use crate::camera::{Dlt, ImageConvention};
 use crate::distortion::CameraProfile;
+use crate::fit::noise::{LambdaRule, NoiseEstimate};
 use crate::fit::{FitError, FitOptions};
 use crate::formats::points::XyPoints;
 use crate::measure::{BoundaryError, Stations};
@@ -51,7 +55,7 @@ use crate::triangulate::Mode;
 
 pub use markers::{PointSample, PointTrack};
 pub use meshes::{Surfaces, export_view, export_view_of};
-pub use output::{MARKERS_HEADER, PLANES_HEADER, Reconstruction, SCHEMA};
+pub use output::{Fitted, MARKERS_HEADER, PLANES_HEADER, Reconstruction, SCHEMA};
 pub use wing::{
     DeformableFit, FrameFitOutcome, RigidOutcome, StrokeOutcome, WingFrameResult,
     WingReconstruction,
@@ -70,8 +74,12 @@ pub struct WingInput {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default)]
 pub struct FitSettings {
-    /// Thin-plate weight λ (dimensionless).
+    /// Thin-plate weight λ (dimensionless); with the `noise-scaled` rule, its value at the
+    /// reference marker noise ([`crate::fit::noise`]).
     pub lambda: f64,
+    /// How λ is set: `noise-scaled` (default: λ·(σ̂/σ_ref)² from the trial's own residuals,
+    /// clamped) or `fixed`.
+    pub lambda_rule: LambdaRule,
     /// Huber threshold k, mm. JSON cannot hold ∞: use a large number to disable Huber.
     pub huber_k_mm: f64,
     /// Frames with fewer visible markers are not fitted.
@@ -86,6 +94,7 @@ impl Default for FitSettings {
         let o = FitOptions::default();
         Self {
             lambda: o.lambda,
+            lambda_rule: LambdaRule::default(),
             huber_k_mm: o.huber_k_mm,
             min_markers: o.min_markers,
             tolerance_mm: o.tolerance_mm,
@@ -95,7 +104,18 @@ impl Default for FitSettings {
 }
 
 impl FitSettings {
-    /// The fit's own option type.
+    /// The λ the fit uses given the trial's noise estimate (`None`: no observed sample, so
+    /// the configured λ).
+    pub fn effective_lambda(&self, noise: Option<&NoiseEstimate>) -> f64 {
+        match (self.lambda_rule, noise) {
+            (LambdaRule::NoiseScaled, Some(n)) => {
+                crate::fit::noise::scaled_lambda(self.lambda, n.marker_mm)
+            }
+            _ => self.lambda,
+        }
+    }
+
+    /// The fit's own option type, with the configured λ.
     pub fn to_fit_options(self) -> FitOptions {
         FitOptions {
             lambda: self.lambda,
@@ -312,15 +332,24 @@ pub fn reconstruct(
 ) -> Result<Reconstruction, PipelineError> {
     validate(input)?;
     // Prepare every wing before the long work, so that bad templates fail fast.
-    let prepared = input
+    let mut prepared = input
         .wings
         .iter()
         .map(|w| wing::Prepared::new(w, &input.points.names, input.options))
         .collect::<Result<Vec<_>, _>>()?;
     let frames = input.points.frames();
-    let mut points = markers::triangulate_all(input, &mut |f, msg| {
+    let (mut points, observations) = markers::triangulate_all(input, &mut |f, msg| {
         progress.step(TRIANGULATION_SHARE * f, msg)
     })?;
+    let noise = crate::fit::noise::estimate(&observations);
+    let lambda = input.options.fit.effective_lambda(noise.as_ref());
+    for p in &mut prepared {
+        p.set_lambda(lambda)
+            .map_err(|source| PipelineError::Template {
+                wing: p.name().to_owned(),
+                source,
+            })?;
+    }
     let mut claimed = vec![false; points.len()];
     for p in &prepared {
         p.refill_gaps(&mut points, &mut claimed, input.options.max_gap);
@@ -343,6 +372,7 @@ pub fn reconstruct(
     }
     Ok(Reconstruction::new(
         input.options.clone(),
+        Fitted { noise, lambda },
         frames,
         points,
         wings,

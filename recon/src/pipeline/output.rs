@@ -21,6 +21,7 @@
 use super::PipelineOptions;
 use super::markers::PointTrack;
 use super::wing::{StrokeOutcome, WingReconstruction};
+use crate::fit::noise::NoiseEstimate;
 use crate::gapfill::{Provenance, interpolated_fraction};
 use crate::measure::{MetricsRow, metrics_csv, stroke_csv};
 
@@ -78,12 +79,28 @@ pub struct Reconstruction {
     pub points: Vec<PointTrack>,
     /// interpolated / (observed + interpolated) over every point and frame (paper: 4.8 %).
     pub interpolated_fraction: f64,
+    /// What the fit was run with, beyond `options`.
+    #[serde(default)]
+    pub fitted: Fitted,
     pub wings: Vec<WingReconstruction>,
+}
+
+/// The settings the fit derived from the trial itself.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Fitted {
+    /// The marker noise estimated from the triangulation residuals
+    /// ([`crate::fit::noise::estimate`]); `None` without observed samples.
+    pub noise: Option<NoiseEstimate>,
+    /// The thin-plate λ every frame was fitted with
+    /// ([`super::FitSettings::effective_lambda`]); 0 in reconstructions stored before it was
+    /// recorded, which were fitted with `options.fit.lambda`.
+    pub lambda: f64,
 }
 
 impl Reconstruction {
     pub(super) fn new(
         options: PipelineOptions,
+        fitted: Fitted,
         frames: usize,
         points: Vec<PointTrack>,
         wings: Vec<WingReconstruction>,
@@ -98,8 +115,22 @@ impl Reconstruction {
             first_frame: 1,
             frames,
             interpolated_fraction: interpolated_fraction(&prov),
+            fitted,
             points,
             wings,
+        }
+    }
+
+    /// The fit options every frame was fitted with: `options.fit` with the effective λ.
+    pub fn fit_options(&self) -> crate::fit::FitOptions {
+        let lambda = if self.fitted.lambda > 0.0 {
+            self.fitted.lambda
+        } else {
+            self.options.fit.lambda
+        };
+        crate::fit::FitOptions {
+            lambda,
+            ..self.options.fit.to_fit_options()
         }
     }
 

@@ -92,8 +92,10 @@ pub(crate) fn errors_against_truth(
 }
 
 #[test]
-#[ignore = "fit-limited: measured noise-free chord-wise twist RMS 2.45°, camber ratio RMS 0.031 \
-            (864 cuts, seed 7, 24 frames); span-wise 864 cuts, twist 0.72°, camber 0.011"]
+#[ignore = "fit-limited: measured noise-free chord-wise twist RMS 1.145°, camber ratio RMS \
+            0.0155 at the noise-scaled λ = 1e-3 (2.45° / 0.031 at the old fixed 0.1; 864 cuts, \
+            seed 7, 24 frames); span-wise 864 cuts, twist 0.39°, camber 0.012. Inside the \
+            issue's 2° / 0.02, not inside this test's half of them"]
 fn noise_free_projections_recover_the_true_metrics() {
     let b = trial_bundle();
     let rec = run(&b, TRUTH_XYPTS);
@@ -348,12 +350,12 @@ fn a_rigidly_moved_flat_template_measures_flat() {
 /// errors): twist within 2° RMS and camber ratio within 0.02 RMS per chord-wise cut over the
 /// stroke, against the dense-surface truth.
 #[test]
-#[ignore = "fit-limited: measured twist RMS 2.82°, camber ratio RMS 0.030 (op1, seed 7, \
-            24 frames). Decomposed: exact clicks with op1's visibility (30 % of marker-moments \
-            unobserved) give 2.74° / 0.030, and 0.7 px noise with every marker visible 2.52° \
-            (1.54° at λ = 0.01), so click noise is not what fails: the thin-plate prior at the \
-            CV-chosen λ = 0.1 flattens the twist where markers are missing, and 2 markers per \
-            chord at most stations carry no camber at all"]
+#[ignore = "fit-limited: measured twist RMS 2.90°, camber ratio RMS 0.030 (op1, seed 7, \
+            24 frames, noise-scaled λ ≈ 0.11). Decomposed: exact clicks with op1's visibility \
+            (30 % of marker-moments unobserved) give 2.74° / 0.030 at λ = 0.1, and 0.7 px noise \
+            with every marker visible 2.52° (1.54° at λ = 0.01), so click noise is not what \
+            fails: the thin-plate prior at the CV-chosen λ flattens the twist where markers are \
+            missing, and 2 markers per chord at most stations carry no camber at all"]
 fn operator_clicks_recover_twist_and_camber_within_the_issue_tolerance() {
     let b = trial_bundle();
     let rec = run(&b, &digitization_path("op1"));
@@ -461,7 +463,13 @@ fn the_markers_table_lists_every_point_and_frame_with_provenance() {
             ],
         },
     ];
-    let rec = Reconstruction::new(PipelineOptions::default(), 2, points, Vec::new());
+    let rec = Reconstruction::new(
+        PipelineOptions::default(),
+        Fitted::default(),
+        2,
+        points,
+        Vec::new(),
+    );
     let csv = rec.markers_csv();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines[0], MARKERS_HEADER.join(","));
@@ -514,7 +522,8 @@ fn wing_frame_gap_filling_beats_the_world_spline() {
         wings: &inp.wings,
         options: &options,
     };
-    let world = markers::triangulate_all(&input, &mut |_, _| ControlFlow::Continue(())).unwrap();
+    let (world, _) =
+        markers::triangulate_all(&input, &mut |_, _| ControlFlow::Continue(())).unwrap();
     let rec = reconstruct(&input, &mut NoProgress).unwrap();
     let (mut sw, mut sr, mut n, mut kept) = (0.0, 0.0, 0usize, 0usize);
     for (wi, w) in rec.wings.iter().enumerate() {

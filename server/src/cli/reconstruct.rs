@@ -23,6 +23,7 @@ use std::str::FromStr;
 use anyhow::{Context as _, bail};
 use nodus_recon::camera::ImageConvention;
 use nodus_recon::export::{self, GlbOptions};
+use nodus_recon::fit::noise::LambdaRule;
 use nodus_recon::formats::{coefs, points, profile};
 use nodus_recon::pipeline::{
     self, NoProgress, PipelineInput, PipelineOptions, Reconstruction, WingInput,
@@ -84,6 +85,20 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub frame_offsets: Vec<f64>,
+    /// Thin-plate weight λ of the fit; with `--lambda-rule noise-scaled`, its value at the
+    /// reference marker noise (`nodus_recon::fit::noise`).
+    #[arg(long, value_name = "L", default_value_t = nodus_recon::fit::DEFAULT_LAMBDA)]
+    pub lambda: f64,
+    /// `noise-scaled` (λ follows the trial's own triangulation residuals) or `fixed`.
+    #[arg(long, default_value = "noise-scaled")]
+    pub lambda_rule: LambdaRuleArg,
+}
+
+/// The `--lambda-rule` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum LambdaRuleArg {
+    NoiseScaled,
+    Fixed,
 }
 
 /// A signed world axis.
@@ -162,6 +177,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         up: args.up.0,
         frame_rate_hz: Some(args.frame_rate),
         frame_offsets: args.frame_offsets.clone(),
+        fit: pipeline::FitSettings {
+            lambda: args.lambda,
+            lambda_rule: match args.lambda_rule {
+                LambdaRuleArg::NoiseScaled => LambdaRule::NoiseScaled,
+                LambdaRuleArg::Fixed => LambdaRule::Fixed,
+            },
+            ..pipeline::FitSettings::default()
+        },
         ..PipelineOptions::default()
     };
     let rec = pipeline::reconstruct(
@@ -209,6 +232,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             rec.frames
         );
     }
+    if let Some(n) = rec.fitted.noise {
+        eprintln!(
+            "marker noise: {:.3} px of click noise, {:.4} mm per coordinate ({} samples)",
+            n.click_px, n.marker_mm, n.samples
+        );
+    }
+    eprintln!("fit: thin-plate λ = {:.4}", rec.fit_options().lambda);
     eprintln!(
         "interpolated fraction {:.4}; wrote {} files to {}",
         rec.interpolated_fraction,

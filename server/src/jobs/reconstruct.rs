@@ -383,6 +383,9 @@ fn compute(
         "frames": rec.frames,
         "points": rec.points.len(),
         "interpolated_fraction": rec.interpolated_fraction,
+        "click_noise_px": rec.fitted.noise.map(|n| n.click_px),
+        "marker_noise_mm": rec.fitted.noise.map(|n| n.marker_mm),
+        "fit_lambda": rec.fit_options().lambda,
         "wings": rec.wings.iter().map(|w| serde_json::json!({
             "name": w.name,
             "frames_fitted": w.fitted_count(),
