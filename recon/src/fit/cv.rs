@@ -12,16 +12,17 @@
 //!
 //! | λ | LOO RMS, 0.7 px clicks triangulated (mm) | LOO RMS, noise-free (mm) |
 //! |---|---|---|
-//! | 1e-3 | 0.367 | 0.175 |
-//! | 1e-2 | 0.327 | 0.173 |
-//! | 1e-1 | 0.305 | 0.202 |
-//! | 3e-1 | 0.302 | 0.217 |
-//! | 1    | 0.299 | 0.220 |
+//! | 1e-3 | 0.350 | 0.176 |
+//! | 1e-2 | 0.315 | 0.174 |
+//! | 1e-1 | 0.296 | 0.204 |
+//! | 3e-1 | 0.291 | 0.215 |
+//! | 1    | 0.289 | 0.218 |
 //!
 //! (Held-out fits refused as poorly constrained are skipped.) The noisy curve is flat beyond
-//! λ ≈ 0.1 (within 2.1 % of the grid's best at λ = 1) while
+//! λ ≈ 0.1 (within 2.3 % of the grid's best at λ = 1) while
 //! the noise-free one rises with λ, so [`super::DEFAULT_LAMBDA`] = 0.1 is the knee: the least
-//! smoothing that is within a few per cent of the CV optimum on realistic data.
+//! smoothing that is within a few per cent of the CV optimum on realistic data. That is λ at
+//! 0.7 px clicks; the pipeline scales it to each trial's own noise ([`super::noise`]).
 //!
 //! # Units
 //! mm.

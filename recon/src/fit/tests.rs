@@ -603,7 +603,7 @@ mod quality {
     /// Noise-free markers: the deformable surface (level-3 limit tessellation, every vertex's
     /// distance to the exact true surface) within 0.05 mm RMS; rigid baselines far worse.
     #[test]
-    #[ignore = "target not met: 0.111 mm at the noise-scaled λ = 1e-3 (0.180 at the old fixed λ = 0.1; best-fit 0.215, paper 0.286); the template's control-space floor is 0.077 mm (test control_space_floor): 3 control vertices per chord cannot hold the cubic camber line, and a denser cage (floor 0.040) still fits 0.085 mm, because 16 markers do not pin the shape between them"]
+    #[ignore = "target not met: 0.080 mm at the noise-scaled λ = 1e-3 (best-fit 0.192, paper 0.257; 0.111 with the marker-only cage, 0.180 at the old fixed λ = 0.1); the template's control-space floor is 0.037 mm (test control_space_floor), the rest is the thin-plate interpolation between 16 markers, which do not pin the cubic camber line between them"]
     fn noise_free_surface_within_0_05_mm() {
         // Exact markers: the pipeline's estimate σ̂ is 0 (test `noise_estimate::exact_clicks_give_no_noise`),
         // so the noise-scaled λ is its floor.
@@ -621,7 +621,7 @@ mod quality {
     /// (frames whose visible markers constrain the placement poorly are refused, module docs of
     /// `fit`, "Poorly constrained frames").
     #[test]
-    #[ignore = "target not met: 0.195 mm at the noise-scaled λ = 0.107 (best-fit 0.210 on the same 17 accepted wing-frames; 0.178 vs paper 0.261 on 12): the triangulated markers themselves err by 0.21 mm RMS, on top of the 0.077 mm template floor"]
+    #[ignore = "target not met: 0.186 mm at the noise-scaled λ = 0.107 (best-fit 0.197 on the same 17 accepted wing-frames; 0.159 vs paper 0.237 on 12): the triangulated markers themselves err by 0.21 mm RMS (0.12 mm per coordinate), on top of the 0.037 mm template floor"]
     fn noisy_surface_within_0_15_mm() {
         let noisy = noisy_markers(0.7, 1);
         let mut e3 = Vec::new();

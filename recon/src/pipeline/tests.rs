@@ -92,10 +92,11 @@ pub(crate) fn errors_against_truth(
 }
 
 #[test]
-#[ignore = "fit-limited: measured noise-free chord-wise twist RMS 1.145°, camber ratio RMS \
-            0.0155 at the noise-scaled λ = 1e-3 (2.45° / 0.031 at the old fixed 0.1; 864 cuts, \
-            seed 7, 24 frames); span-wise 864 cuts, twist 0.39°, camber 0.012. Inside the \
-            issue's 2° / 0.02, not inside this test's half of them"]
+#[ignore = "fit-limited: measured noise-free chord-wise twist RMS 0.947°, camber ratio RMS \
+            0.0159 at the noise-scaled λ = 1e-3 (864 cuts, seed 7, 24 frames); span-wise 864 \
+            cuts, twist 0.41°, camber 0.012. Twist is inside this test's half of the issue's \
+            2°, camber (0.02) only inside the issue's own tolerance: 2 markers per chord at most \
+            stations leave the camber line to the thin-plate prior"]
 fn noise_free_projections_recover_the_true_metrics() {
     let b = trial_bundle();
     let rec = run(&b, TRUTH_XYPTS);
@@ -350,12 +351,12 @@ fn a_rigidly_moved_flat_template_measures_flat() {
 /// errors): twist within 2° RMS and camber ratio within 0.02 RMS per chord-wise cut over the
 /// stroke, against the dense-surface truth.
 #[test]
-#[ignore = "fit-limited: measured twist RMS 2.90°, camber ratio RMS 0.030 (op1, seed 7, \
-            24 frames, noise-scaled λ ≈ 0.11). Decomposed: exact clicks with op1's visibility \
-            (30 % of marker-moments unobserved) give 2.74° / 0.030 at λ = 0.1, and 0.7 px noise \
-            with every marker visible 2.52° (1.54° at λ = 0.01), so click noise is not what \
-            fails: the thin-plate prior at the CV-chosen λ flattens the twist where markers are \
-            missing, and 2 markers per chord at most stations carry no camber at all"]
+#[ignore = "fit-limited: measured twist RMS 2.98°, camber ratio RMS 0.030 (op1, seed 7, \
+            24 frames, noise-scaled λ ≈ 0.11). Decomposed (marker-only cage): exact clicks with \
+            op1's visibility (30 % of marker-moments unobserved) give 2.74° / 0.030 at λ = 0.1, \
+            and 0.7 px noise with every marker visible 2.52° (1.54° at λ = 0.01), so click \
+            noise is not what fails: the thin-plate prior at the CV-chosen λ flattens the twist \
+            where markers are missing, and 2 markers per chord at most stations carry no camber"]
 fn operator_clicks_recover_twist_and_camber_within_the_issue_tolerance() {
     let b = trial_bundle();
     let rec = run(&b, &digitization_path("op1"));

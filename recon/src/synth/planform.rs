@@ -21,6 +21,13 @@
 //! markers (η = c − 0.2 mm) at the stations with the widest gap behind the last row. The
 //! defaults give 16 markers per wing (paper: 15–16).
 //!
+//! The template ([`Planform::template`]) is a cage whose boundary is the outline itself
+//! (leading and trailing edge, hinge, a short tip edge), with outline columns between the
+//! marker stations; its flat limit surface covers the planform to 0.9 % (forewing) and
+//! 1.5 % (hindwing, at the anal lobe's root) of its area, where the marker-only cage
+//! left 6–7 % uncovered (a 0.2 mm strip along the whole leading edge, the trailing edge
+//! between stations, the root and the tip).
+//!
 //! # References
 //! - Koehler et al. (2012): R_fore 35.03 mm, R_hind 33.21 mm, mid-span chords 7.39 / 9.21 mm,
 //!   5.3 × 3.6 mm marker grid [P].
@@ -34,6 +41,22 @@ use crate::template::{CageVertex, Template, TemplateError};
 pub const MARKER_SPAN_STEP_MM: f64 = 5.3;
 /// Chord-wise grid spacing of the ink markers, mm (Koehler et al. 2012).
 pub const MARKER_CHORD_STEP_MM: f64 = 3.6;
+/// Largest span-wise distance between two template columns, mm ([`Planform::template`]):
+/// two outline columns between marker stations 5.3 mm apart, so that the cage's cubic
+/// boundary curves follow the curved root, anal lobe and tip of the outline between them.
+/// (With one, 2.7 mm apart, the interpolating solve folds faces along the thin edge strips.)
+pub const OUTLINE_STEP_MM: f64 = 1.8;
+/// The tip column sits this far inside the span, mm ([`Planform::template`]): the beta
+/// chord there is still ≈ 1.7 mm (forewing), so the tip edge is short.
+pub const TIP_INSET_MM: f64 = 0.5;
+/// A marker this close to the leading or trailing edge stands for it: no outline point is
+/// added beside it, mm ([`Planform::template`]).
+pub const EDGE_EPS_MM: f64 = 0.05;
+/// A marker nearer than this to an edge point gets a helper vertex on its other side, mm
+/// (`Planform::station_column`).
+pub const HELPER_TRIGGER_MM: f64 = 0.5;
+/// The largest distance from a marker to its helper vertex, mm (`Planform::station_column`).
+pub const HELPER_MAX_OFFSET_MM: f64 = 1.0;
 /// Ink marker diameter, mm (Dong, Tecplot article; science.md §1.1).
 pub const MARKER_DIAMETER_MM: f64 = 0.5;
 
@@ -215,43 +238,152 @@ impl Planform {
     }
 
     /// The wing's template on `markers` (as made by [`Planform::markers`], whose names it
-    /// keeps): a hinge column (leading and trailing point of the root chord), one
-    /// column per marker station (its markers, plus the trailing-edge point when it lies more
-    /// than 0.8 mm behind the last marker) and the apex, zipped by [`Template::from_columns`],
-    /// then solved by [`Template::into_interpolating`] so that each marker is the **limit
-    /// point** of its control vertex on the flat wing (and each outline vertex's limit point
-    /// is its outline point).
+    /// keeps): columns of cage vertices from root to tip, zipped by
+    /// [`Template::from_columns`] and solved by [`Template::into_interpolating`] so that each
+    /// marker is the **limit point** of its control vertex on the flat wing and each other
+    /// vertex's limit point is its given point. The cage's boundary is the wing's outline
+    /// (geometry.md §2.3: "extra control vertices only where the outline needs them"):
+    /// - one column per marker station ([`Planform::station_column`]): its markers between
+    ///   the leading-edge point (η = 0) and the trailing-edge point (η = c), with a helper
+    ///   vertex beside a marker that sits close to an edge;
+    /// - the hinge column (ξ = 0) at the first station's chord fractions;
+    /// - outline columns wherever two columns would be more than [`OUTLINE_STEP_MM`] apart,
+    ///   evenly spaced, at the neighbours' chord fractions (blended where both have as many
+    ///   points, else the longer one's), so that the boundary curves follow the root, the
+    ///   anal lobe and the tip between marker stations;
+    /// - the tip column at ξ = R − [`TIP_INSET_MM`], the last column's fractions again: its
+    ///   edges are the `tip` boundary (the beta tip is blunt, so a short tip edge follows it
+    ///   better than a fan to one apex point).
     ///
     /// # Errors
     /// Only if `markers` is empty or repeats a name (see [`Template::from_columns`]), or the
     /// solve folds a face ([`Template::into_interpolating`]); the built-in planforms do neither.
     pub fn template(&self, name: &str, markers: &[MarkerSpot]) -> Result<Template, TemplateError> {
         let (root, tip) = Self::root_and_tip(markers);
+        let c_bar = self.mean_chord_mm();
         let point = |xi: f64, eta: f64, marker: Option<String>| CageVertex {
-            xy: [xi, self.leading_edge_y(xi) + eta],
+            xy: [xi, self.leading_edge_y_with_mean_chord(xi, c_bar) + eta],
             marker,
         };
-        let mut columns = vec![vec![
-            point(0.0, 0.0, None),
-            point(0.0, self.chord(0.0), None),
-        ]];
+        let outline = |xi: f64, fractions: &[f64]| Column {
+            xi,
+            fractions: fractions.to_vec(),
+            vertices: fractions
+                .iter()
+                .map(|&f| point(xi, f * self.chord(xi), None))
+                .collect(),
+        };
+        let mut columns: Vec<Column> = Vec::new();
+        // Appends `next` after outline columns that keep neighbours ≤ OUTLINE_STEP_MM apart.
+        let push = |columns: &mut Vec<Column>, next: Column| {
+            if let Some(prev) = columns.last().cloned() {
+                let extra = ((next.xi - prev.xi) / OUTLINE_STEP_MM).ceil() as usize;
+                for k in 1..extra {
+                    let t = k as f64 / extra as f64;
+                    let fractions = blend(&prev.fractions, &next.fractions, t);
+                    columns.push(outline(prev.xi + t * (next.xi - prev.xi), &fractions));
+                }
+            }
+            columns.push(next);
+        };
         let n_stations = markers.last().map_or(0, |m| m.station + 1);
         for s in 0..n_stations {
-            let mut col = Vec::new();
-            let mut xi = 0.0;
-            let mut last_eta = 0.0;
-            for m in markers.iter().filter(|m| m.station == s) {
-                col.push(point(m.xi_mm, m.eta_mm, Some(m.name.clone())));
-                xi = m.xi_mm;
-                last_eta = m.eta_mm;
-            }
+            let at: Vec<&MarkerSpot> = markers.iter().filter(|m| m.station == s).collect();
+            let (xi, etas) = self.station_column(&at);
             let c = self.chord(xi);
-            if c - last_eta > 0.8 {
-                col.push(point(xi, c, None));
+            let next = Column {
+                xi,
+                fractions: etas.iter().map(|e| e.0 / c).collect(),
+                vertices: etas.into_iter().map(|(eta, m)| point(xi, eta, m)).collect(),
+            };
+            if columns.is_empty() {
+                columns.push(outline(0.0, &next.fractions));
             }
-            columns.push(col);
+            push(&mut columns, next);
         }
-        columns.push(vec![point(self.span_mm, 0.0, None)]);
+        if let Some(last) = columns.last().cloned() {
+            push(
+                &mut columns,
+                outline(self.span_mm - TIP_INSET_MM, &last.fractions),
+            );
+        }
+        let columns: Vec<Vec<CageVertex>> = columns.into_iter().map(|c| c.vertices).collect();
         Template::from_columns(name, &columns, &root, &tip)?.into_interpolating()
+    }
+
+    /// The chord-wise points (η mm, marker name) of one station's column, leading edge
+    /// first: the leading-edge point (η = 0) and trailing-edge point (η = c) unless a marker
+    /// lies within [`EDGE_EPS_MM`] of them, the station's markers, and a helper vertex next
+    /// to each marker that sits a distance d < [`HELPER_TRIGGER_MM`] from an edge point,
+    /// h = min(5d, [`HELPER_MAX_OFFSET_MM`]) from it on its other side (when the neighbour
+    /// there is farther than 6d).
+    ///
+    /// Why the helper: a regular interior vertex's limit point is
+    /// (16v + 4Σ edge neighbours + Σ face neighbours)/36 (geometry.md §1.5). For a marker at
+    /// distance d from the edge whose other chord-wise neighbour is h away, making its limit
+    /// point the marker puts its control vertex at (36d − 6h)/24 from the edge: outside the
+    /// wing, and the cage folded, once h > 6d (1.2 mm for the 0.2 mm leading-edge row, where
+    /// the next marker row is 3.6 mm away). At h = 5d the control vertex sits d/4 inside; the
+    /// cap keeps a helper beside a marker that is farther from its edge (the forewing's last
+    /// station: d = 0.46 mm, where h = 2.3 mm folds the irregular tip faces and 1 mm does
+    /// not).
+    fn station_column(&self, at: &[&MarkerSpot]) -> (f64, Vec<(f64, Option<String>)>) {
+        let xi = at[0].xi_mm;
+        let c = self.chord(xi);
+        let helper = |d: f64| (5.0 * d).min(HELPER_MAX_OFFSET_MM);
+        let mut etas: Vec<(f64, Option<String>)> = Vec::new();
+        let first = at[0].eta_mm;
+        let last = at[at.len() - 1].eta_mm;
+        if first > EDGE_EPS_MM {
+            etas.push((0.0, None));
+        }
+        for (k, m) in at.iter().enumerate() {
+            let prev = if k == 0 { 0.0 } else { at[k - 1].eta_mm };
+            let next = at.get(k + 1).map_or(c, |n| n.eta_mm);
+            // Close to the trailing edge: a helper before the marker.
+            let d = c - m.eta_mm;
+            if k + 1 == at.len()
+                && d > EDGE_EPS_MM
+                && d < HELPER_TRIGGER_MM
+                && m.eta_mm - prev > 6.0 * d
+            {
+                etas.push((m.eta_mm - helper(d), None));
+            }
+            etas.push((m.eta_mm, Some(m.name.clone())));
+            // Close to the leading edge: a helper after the marker.
+            let d = m.eta_mm;
+            if k == 0 && d > EDGE_EPS_MM && d < HELPER_TRIGGER_MM && next - m.eta_mm > 6.0 * d {
+                etas.push((m.eta_mm + helper(d), None));
+            }
+        }
+        if c - last > EDGE_EPS_MM {
+            etas.push((c, None));
+        }
+        (xi, etas)
+    }
+}
+
+/// One template column under construction: its span station ξ (mm), the chord fractions
+/// η/c of its points and the points themselves.
+#[derive(Clone)]
+struct Column {
+    xi: f64,
+    fractions: Vec<f64>,
+    vertices: Vec<CageVertex>,
+}
+
+/// Chord fractions of an outline column `t` of the way from a column with fractions `a` to
+/// one with `b`: blended where both have as many points, else the longer one's, so that a
+/// thin strip along an edge stays as thin.
+fn blend(a: &[f64], b: &[f64], t: f64) -> Vec<f64> {
+    if a.len() == b.len() {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (1.0 - t) * x + t * y)
+            .collect()
+    } else if a.len() > b.len() {
+        a.to_vec()
+    } else {
+        b.to_vec()
     }
 }
