@@ -110,10 +110,21 @@ pub fn cross_validate_lambda(
     frames: &[Vec<Option<Vector3<f64>>>],
     lambdas: &[f64],
 ) -> Result<Vec<LambdaScore>, FitError> {
+    // The stencils and thin-plate matrix are λ-independent: build them once.
+    let Some(&first) = lambdas.first() else {
+        return Ok(Vec::new());
+    };
+    let model0 = FitModel::new(
+        template,
+        FitOptions {
+            lambda: first,
+            ..base
+        },
+    )?;
     lambdas
         .iter()
         .map(|&lambda| {
-            let model = FitModel::new(template, FitOptions { lambda, ..base })?;
+            let model = model0.with_lambda(lambda)?;
             let r = leave_one_out(&model, frames, None)?;
             Ok(LambdaScore {
                 lambda,

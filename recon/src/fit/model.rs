@@ -42,7 +42,6 @@ pub struct FitModel {
     /// m × N marker limit stencils.
     pub(crate) a: DMatrix<f64>,
     /// The unscaled thin-plate matrix Q.
-    #[cfg_attr(not(test), allow(dead_code))]
     pub(crate) q: DMatrix<f64>,
     /// λ S Q + ε I.
     pub(crate) g: DMatrix<f64>,
@@ -90,13 +89,8 @@ impl FitModel {
             &refiner.limit_stencils(PRIOR_LEVEL)?,
             &template.vertices,
         );
-        let mean_diag = tp.q.diagonal().mean();
         let rest: Vec<Vector3<f64>> = template.vertices.iter().map(|&v| v.into()).collect();
-        let scale = options.lambda * tp.area_mm2;
-        let g = &tp.q * scale + DMatrix::identity(n, n) * (RIDGE * scale * mean_diag);
-        let full = Cholesky::new(a.transpose() * &a + &g).ok_or(FitError::Singular)?;
-        let full_gain = full.solve(&a.transpose());
-        let hat = &a * &full_gain;
+        let Factored { g, full_gain, hat } = factor(&a, &tp.q, tp.area_mm2, options.lambda)?;
         let rows = (0..a.nrows())
             .map(|j| {
                 (0..n)
@@ -122,6 +116,29 @@ impl FitModel {
             full_gain,
             hat,
             area_mm2: tp.area_mm2,
+        })
+    }
+
+    /// The same model with thin-plate weight `lambda`: only the λ-dependent parts (G, the
+    /// all-visible factorization, gain and hat matrix) are recomputed; the stencils, the
+    /// thin-plate matrix and the rest cage are shared with `self`.
+    ///
+    /// # Errors
+    /// [`FitError::InvalidOption`] for an out-of-range λ, [`FitError::Singular`] if the normal
+    /// equations cannot be factored.
+    pub fn with_lambda(&self, lambda: f64) -> Result<FitModel, FitError> {
+        let options = FitOptions {
+            lambda,
+            ..self.options
+        };
+        options.validate()?;
+        let Factored { g, full_gain, hat } = factor(&self.a, &self.q, self.area_mm2, lambda)?;
+        Ok(FitModel {
+            options,
+            g,
+            full_gain,
+            hat,
+            ..self.clone()
         })
     }
 
@@ -219,6 +236,30 @@ impl FitModel {
 }
 
 /// `a_jᵀ P` from the sparse row `row` of A.
+/// The λ-dependent parts of a [`FitModel`].
+struct Factored {
+    g: DMatrix<f64>,
+    full_gain: DMatrix<f64>,
+    hat: DMatrix<f64>,
+}
+
+/// G = λ S Q + ε I, the Cholesky factor of AᵀA + G, the gain (AᵀA + G)⁻¹ Aᵀ and the hat
+/// matrix A (AᵀA + G)⁻¹ Aᵀ (module docs).
+fn factor(
+    a: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    area_mm2: f64,
+    lambda: f64,
+) -> Result<Factored, FitError> {
+    let n = q.nrows();
+    let scale = lambda * area_mm2;
+    let g = q * scale + DMatrix::identity(n, n) * (RIDGE * scale * q.diagonal().mean());
+    let full = Cholesky::new(a.transpose() * a + &g).ok_or(FitError::Singular)?;
+    let full_gain = full.solve(&a.transpose());
+    let hat = a * &full_gain;
+    Ok(Factored { g, full_gain, hat })
+}
+
 pub(crate) fn limit_row(row: &[(usize, f64)], control: &[Vector3<f64>]) -> Vector3<f64> {
     row.iter()
         .fold(Vector3::zeros(), |s, &(k, w)| s + w * control[k])

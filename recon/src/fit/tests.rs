@@ -318,6 +318,38 @@ mod model {
             r,
             Err(FitError::InvalidOption { name: "lambda", .. })
         ));
+        assert!(matches!(
+            models()[0].with_lambda(-1.0),
+            Err(FitError::InvalidOption { name: "lambda", .. })
+        ));
+    }
+
+    /// Re-factoring for another λ gives the model built for it from scratch.
+    #[test]
+    fn with_lambda_matches_a_fresh_model() {
+        let t = &trial().wings[2].template;
+        let fresh = FitModel::new(
+            t,
+            FitOptions {
+                lambda: 0.003,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        let re = models()[2].with_lambda(0.003).unwrap();
+        assert_eq!(re.options(), fresh.options());
+        for (x, y) in [
+            (&re.g, &fresh.g),
+            (&re.full_gain, &fresh.full_gain),
+            (&re.hat, &fresh.hat),
+        ] {
+            assert_relative_eq!(x, y, epsilon = 1e-12);
+        }
+        let mk = true_markers(2, 1);
+        let (a, b) = (re.fit(&mk).unwrap(), fresh.fit(&mk).unwrap());
+        for (p, q) in a.control.iter().zip(&b.control) {
+            assert_relative_eq!(p, q, epsilon = 1e-9);
+        }
     }
 }
 

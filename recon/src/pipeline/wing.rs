@@ -256,18 +256,14 @@ impl<'a> Prepared<'a> {
         &self.input.name
     }
 
-    /// Rebuilds the fit model with thin-plate weight `lambda` (the trial's effective λ,
+    /// Re-factors the fit model for thin-plate weight `lambda` (the trial's effective λ,
     /// known only after triangulation); a no-op when it is already that.
     ///
     /// # Errors
-    /// [`crate::fit::FitError`] from [`FitModel::new`] (an invalid λ).
+    /// [`crate::fit::FitError`] from [`FitModel::with_lambda`] (an invalid λ).
     pub(super) fn set_lambda(&mut self, lambda: f64) -> Result<(), crate::fit::FitError> {
         if self.model.options().lambda != lambda {
-            let options = crate::fit::FitOptions {
-                lambda,
-                ..*self.model.options()
-            };
-            self.model = FitModel::new(&self.input.template, options)?;
+            self.model = self.model.with_lambda(lambda)?;
         }
         Ok(())
     }
