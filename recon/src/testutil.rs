@@ -106,6 +106,26 @@ pub(crate) const CAVE_BATS_DIR: &str = concat!(
 /// File prefix of the cave-bats export.
 pub(crate) const CAVE_BATS_PREFIX: &str = "DLTdv7_data_20180817-P000-15000";
 
+/// The clicks of marker `m` of wing `wi` at frame `f` of a synthetic trial: its true
+/// projection plus N(0, σ²) px per image coordinate in every camera that sees it
+/// (`Trial::visible`), `None` in the others; the noise is drawn camera by camera, u then v.
+pub(crate) fn noisy_marker_clicks(
+    t: &crate::synth::Trial,
+    (wi, f, m): (usize, usize, usize),
+    noise: &Normal<f64>,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Option<Vector2<f64>>> {
+    let (nm, nc) = (t.wings[wi].markers.len(), t.cameras.len());
+    (0..nc)
+        .map(|c| {
+            let k = (f * nm + m) * nc + c;
+            let uv = t.projections[wi][k]?;
+            t.visible[wi][k]
+                .then(|| uv + Vector2::new(noise.sample(&mut *rng), noise.sample(&mut *rng)))
+        })
+        .collect()
+}
+
 /// Reads one cave-bats file, or says loudly why the test is skipped and returns `None`.
 pub(crate) fn cave_bats(file: &str) -> Option<String> {
     let path = format!("{CAVE_BATS_DIR}/{file}");

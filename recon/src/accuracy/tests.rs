@@ -305,12 +305,13 @@ mod synthetic {
 
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
-    use rand_distr::{Distribution, Normal};
+    use rand_distr::Normal;
 
     use super::*;
-    use crate::fit::noise::{Observation, estimate, scaled_lambda, triangulation_gain};
+    use crate::fit::noise::{Observation, estimate, scaled_lambda};
     use crate::fit::{Baseline, DEFAULT_LAMBDA, FitModel, FitOptions};
     use crate::synth::{self, SynthOptions, Trial, render::wing_mask};
+    use crate::testutil::noisy_marker_clicks;
     use crate::triangulate::{Mode, triangulate_point};
 
     /// One wing-beat (24 frames at 1000 fps, 42 Hz), 3 orthogonal 1024² cameras.
@@ -342,24 +343,11 @@ mod synthetic {
                 .collect();
         };
         let dlts: Vec<_> = t.cameras.iter().map(|c| c.dlt_dltdv()).collect();
-        let (nm, nc) = (t.wings[wi].markers.len(), dlts.len());
-        (0..nm)
+        (0..t.wings[wi].markers.len())
             .map(|m| {
-                let uvs: Vec<Option<Vector2<f64>>> = (0..nc)
-                    .map(|c| {
-                        let k = (f * nm + m) * nc + c;
-                        let uv = t.projections[wi][k]?;
-                        t.visible[wi][k].then(|| {
-                            uv + Vector2::new(noise.sample(&mut *rng), noise.sample(&mut *rng))
-                        })
-                    })
-                    .collect();
+                let uvs = noisy_marker_clicks(t, (wi, f, m), noise, rng);
                 let x = triangulate_point(&dlts, &uvs, Mode::Optimal).ok()?;
-                observations.push(Observation {
-                    residual_px: x.residual_px,
-                    cameras: uvs.iter().filter(|u| u.is_some()).count(),
-                    gain_mm_per_px: triangulation_gain(&dlts, &uvs, &x.xyz())?,
-                });
+                observations.push(Observation::of(&dlts, &uvs, &x)?);
                 Some(x.xyz())
             })
             .collect()

@@ -342,8 +342,8 @@ fn the_mean_over_operators_is_closer_to_truth_than_a_single_operator() {
     );
     // Against the truth both are almost all bias: the fit recovers almost no camber from 2
     // markers per chord (mean and median operator agree to 1e-5 here), and each operator's
-    // noise-scaled λ (0.10–0.22 here) sets its own twist bias, so the mean of 8 (2.695°)
-    // and the median operator (2.688°) differ by 0.3 %. They can only be required not to get
+    // noise-scaled λ (0.10–0.22 here) sets its own twist bias, so the mean of 8 (2.769°)
+    // and the median operator (2.757°) differ by 0.4 %. They can only be required not to get
     // worse by more than that; the comparisons with the noise-free reconstruction are what
     // measure averaging.
     assert!(mt < 1.005 * tt && mc < 1.001 * tc);

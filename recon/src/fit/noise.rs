@@ -47,6 +47,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::camera::Dlt;
 use crate::stats::median;
+use crate::triangulate::Triangulation;
 
 /// Per-coordinate marker noise (mm) at which [`super::DEFAULT_LAMBDA`] was cross-validated:
 /// 0.7 px clicks on the synthetic rig (3 cameras at 1.5 m, f = 7680 px), whose median
@@ -81,6 +82,19 @@ pub struct Observation {
     pub cameras: usize,
     /// Per-coordinate 3D error per px of click noise, mm/px ([`triangulation_gain`]).
     pub gain_mm_per_px: f64,
+}
+
+impl Observation {
+    /// The observation of one triangulated point: its residual and camera count, and the
+    /// gain through the cameras with a click in `uvs`; `None` where the gain is undefined
+    /// ([`triangulation_gain`]).
+    pub fn of(dlts: &[Dlt], uvs: &[Option<Vector2<f64>>], t: &Triangulation) -> Option<Self> {
+        Some(Self {
+            residual_px: t.residual_px,
+            cameras: t.camera_count,
+            gain_mm_per_px: triangulation_gain(dlts, uvs, &t.xyz())?,
+        })
+    }
 }
 
 /// The trial's marker noise.

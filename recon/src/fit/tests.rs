@@ -6,11 +6,12 @@ use approx::assert_relative_eq;
 use nalgebra::{Rotation3, Vector2, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::Normal;
 
 use super::*;
 use crate::fit::noise;
 use crate::synth::{self, SynthOptions, Trial};
+use crate::testutil::noisy_marker_clicks;
 use crate::triangulate::{Mode, triangulate_point};
 
 /// A short trial (6 frames spread over one wing-beat) shared by the tests; small because the
@@ -71,7 +72,6 @@ fn noisy_markers(sigma_px: f64, seed: u64) -> &'static MarkerSets {
     N.get_or_init(|| {
         let t = trial();
         let dlts: Vec<_> = t.cameras.iter().map(|c| c.dlt_dltdv()).collect();
-        let nc = dlts.len();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let noise = Normal::new(0.0, sigma_px).unwrap();
         let mut observations = Vec::new();
@@ -82,29 +82,9 @@ fn noisy_markers(sigma_px: f64, seed: u64) -> &'static MarkerSets {
                     .map(|f| {
                         (0..nm)
                             .map(|m| {
-                                let uvs: Vec<Option<Vector2<f64>>> = (0..nc)
-                                    .map(|c| {
-                                        let k = (f * nm + m) * nc + c;
-                                        let uv = t.projections[wi][k]?;
-                                        t.visible[wi][k].then(|| {
-                                            uv + Vector2::new(
-                                                noise.sample(&mut rng),
-                                                noise.sample(&mut rng),
-                                            )
-                                        })
-                                    })
-                                    .collect();
+                                let uvs = noisy_marker_clicks(t, (wi, f, m), &noise, &mut rng);
                                 let x = triangulate_point(&dlts, &uvs, Mode::Optimal).ok()?;
-                                observations.push(noise::Observation {
-                                    residual_px: x.residual_px,
-                                    cameras: uvs.iter().filter(|u| u.is_some()).count(),
-                                    gain_mm_per_px: noise::triangulation_gain(
-                                        &dlts,
-                                        &uvs,
-                                        &x.xyz(),
-                                    )
-                                    .unwrap(),
-                                });
+                                observations.push(noise::Observation::of(&dlts, &uvs, &x).unwrap());
                                 Some(x.xyz())
                             })
                             .collect()
@@ -785,15 +765,7 @@ mod noise_estimate {
             let nm = t.wings[wi].markers.len();
             for f in 0..t.frames.len() {
                 for m in 0..nm {
-                    let mut uvs: Vec<Option<Vector2<f64>>> = (0..nc)
-                        .map(|c| {
-                            let k = (f * nm + m) * nc + c;
-                            let uv = t.projections[wi][k]?;
-                            t.visible[wi][k].then(|| {
-                                uv + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng))
-                            })
-                        })
-                        .collect();
+                    let mut uvs = noisy_marker_clicks(t, (wi, f, m), &noise, &mut rng);
                     if rand::Rng::random::<f64>(&mut rng) < gross {
                         let c = rand::Rng::random_range(&mut rng, 0..nc);
                         let a = rand::Rng::random::<f64>(&mut rng) * std::f64::consts::TAU;
@@ -805,12 +777,7 @@ mod noise_estimate {
                     let Ok(x) = triangulate_point(&dlts, &uvs, Mode::Optimal) else {
                         continue;
                     };
-                    let cameras = uvs.iter().filter(|u| u.is_some()).count();
-                    out.push(Observation {
-                        residual_px: x.residual_px,
-                        cameras,
-                        gain_mm_per_px: triangulation_gain(&dlts, &uvs, &x.xyz()).unwrap(),
-                    });
+                    out.push(Observation::of(&dlts, &uvs, &x).unwrap());
                 }
             }
         }

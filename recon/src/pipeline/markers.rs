@@ -18,7 +18,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::{PipelineError, PipelineInput};
 use crate::camera::ImageConvention;
-use crate::fit::noise::{self, Observation};
+use crate::fit::noise::Observation;
 use crate::gapfill::{self, Provenance};
 use crate::triangulate::{self, TriangulateError};
 
@@ -127,14 +127,7 @@ pub(super) fn triangulate_all(
             let sample =
                 match triangulate::triangulate_point(input.dlts, &views, input.options.mode) {
                     Ok(t) => {
-                        if let Some(gain) = noise::triangulation_gain(input.dlts, &views, &t.xyz())
-                        {
-                            observations.push(Observation {
-                                residual_px: t.residual_px,
-                                cameras,
-                                gain_mm_per_px: gain,
-                            });
-                        }
+                        observations.extend(Observation::of(input.dlts, &views, &t));
                         PointSample {
                             xyz_mm: Some(t.xyz_mm),
                             provenance: Provenance::Observed,
