@@ -619,14 +619,18 @@ fn readme(
                 n.click_px, n.marker_mm, n.samples
             )
         });
+    let rule = |r| match r {
+        nodus_recon::fit::noise::NoiseRule::NoiseScaled => "noise-scaled",
+        nodus_recon::fit::noise::NoiseRule::Fixed => "fixed",
+    };
+    let fit = rec.fit_options();
     let _ = writeln!(
         o,
-        "  fit: thin-plate λ = {:.4} ({}; marker noise {noise})",
-        rec.fit_options().lambda,
-        match rec.options.fit.lambda_rule {
-            nodus_recon::fit::noise::LambdaRule::NoiseScaled => "noise-scaled",
-            nodus_recon::fit::noise::LambdaRule::Fixed => "fixed",
-        }
+        "  fit: thin-plate λ = {:.4} ({}), Huber k = {:.3} mm ({}); marker noise {noise}",
+        fit.lambda,
+        rule(rec.options.fit.lambda_rule),
+        fit.huber_k_mm,
+        rule(rec.options.fit.huber_rule),
     );
     let kinds: Vec<&str> = options.surfaces.iter().map(|s| s.as_str()).collect();
     let formats: Vec<&str> = options.formats.iter().map(|f| f.ext()).collect();

@@ -198,8 +198,9 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
         entry("reconstruction.json"),
         std::fs::read_to_string(out.join("reconstruction.json")).unwrap()
     );
-    assert!(entry("README.txt").contains("clicks (xypts): "));
-    assert!(entry("README.txt").contains("fit: thin-plate λ = "));
+    let readme = entry("README.txt");
+    assert!(readme.contains("clicks (xypts): "));
+    assert!(readme.contains("fit: thin-plate λ = "));
     assert!(entry("markers.csv").starts_with("point,frame,x_mm"));
     let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
     for w in wings {
@@ -227,12 +228,30 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
         (lambda - expected).abs() < 1e-12,
         "λ {lambda} vs {expected}"
     );
-    // The truth's exact projections: no noise, λ at its floor 1e-3; `--lambda-rule fixed`
-    // keeps the configured λ whatever the noise.
+    // Huber's k: the configured 0.25 mm raised to 2.795 σ̂ where that is larger.
+    let k = fitted["huber_k_mm"].as_f64().unwrap();
+    let expected_k = (2.795_483 * marker).max(0.25);
+    assert!((k - expected_k).abs() < 1e-12, "k {k} vs {expected_k}");
+    assert!(readme.contains(&format!("Huber k = {k:.3} mm (noise-scaled)")));
+    // The truth's exact projections: no noise, λ at its floor 1e-3 and k at the configured
+    // 0.25 mm; the `fixed` rules keep the configured values whatever the noise.
     let truth = bundle.join("truth/markers/xypts.csv");
-    for (extra, want) in [
-        (vec![], 1e-3),
-        (vec!["--lambda-rule", "fixed", "--lambda", "0.05"], 0.05),
+    for (extra, want, want_k) in [
+        (vec![], 1e-3, 0.25),
+        (
+            vec![
+                "--lambda-rule",
+                "fixed",
+                "--lambda",
+                "0.05",
+                "--huber-rule",
+                "fixed",
+                "--huber-k",
+                "0.4",
+            ],
+            0.05,
+            0.4,
+        ),
     ] {
         let out3 = dir.path().join(format!("r3-{}", extra.len()));
         let mut args: Vec<&std::ffi::OsStr> = vec![
@@ -256,13 +275,17 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
         assert!(rec["fitted"]["noise"]["click_px"].as_f64().unwrap() < 1e-3);
         assert_eq!(rec["fitted"]["lambda"].as_f64().unwrap(), want, "{extra:?}");
         assert_eq!(
-            rec["options"]["fit"]["lambda_rule"],
-            if extra.is_empty() {
-                "noise-scaled"
-            } else {
-                "fixed"
-            }
+            rec["fitted"]["huber_k_mm"].as_f64().unwrap(),
+            want_k,
+            "{extra:?}"
         );
+        let rule = if extra.is_empty() {
+            "noise-scaled"
+        } else {
+            "fixed"
+        };
+        assert_eq!(rec["options"]["fit"]["lambda_rule"], rule);
+        assert_eq!(rec["options"]["fit"]["huber_rule"], rule);
     }
 
     // A template whose marker is not in the point file: a clear error, no output.

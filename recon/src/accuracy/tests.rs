@@ -308,8 +308,8 @@ mod synthetic {
     use rand_distr::Normal;
 
     use super::*;
-    use crate::fit::noise::{Observation, estimate, scaled_lambda};
-    use crate::fit::{Baseline, DEFAULT_LAMBDA, FitModel, FitOptions};
+    use crate::fit::noise::{Observation, estimate, scaled_options};
+    use crate::fit::{Baseline, FitModel, FitOptions};
     use crate::synth::{self, SynthOptions, Trial, render::wing_mask};
     use crate::testutil::noisy_marker_clicks;
     use crate::triangulate::{Mode, triangulate_point};
@@ -377,7 +377,7 @@ mod synthetic {
         let dlts: Vec<ViewCamera> = t.cameras.iter().map(|c| c.dlt.into()).collect();
         let mut scores = Vec::new();
         // Triangulate everything first: the fit's λ follows the trial's marker noise as in the
-        // pipeline (`fit::noise`; exact markers: σ̂ = 0, λ at its floor).
+        // pipeline, and so does Huber's k (`fit::noise`; exact markers: σ̂ = 0, λ at its floor).
         let mut observations = Vec::new();
         let all: Vec<Vec<Vec<Option<Vector3<f64>>>>> = (0..t.wings.len())
             .map(|wi| {
@@ -395,11 +395,11 @@ mod synthetic {
             })
             .collect();
         let sigma_mm = estimate(&observations).map_or(0.0, |e| e.marker_mm);
-        let options = FitOptions {
-            lambda: scaled_lambda(DEFAULT_LAMBDA, sigma_mm),
-            ..FitOptions::default()
-        };
-        eprintln!("σ={sigma_px:?}: λ = {:.4}", options.lambda);
+        let options = scaled_options(FitOptions::default(), sigma_mm);
+        eprintln!(
+            "σ={sigma_px:?}: λ = {:.4}, Huber k = {:.3} mm",
+            options.lambda, options.huber_k_mm
+        );
         for (wi, w) in t.wings.iter().enumerate() {
             let model = FitModel::new(&w.template, options).unwrap();
             let tess = model.tessellator(3).unwrap();
@@ -569,11 +569,12 @@ mod synthetic {
 
     /// From 0.7 px clicks: mean a_t ≥ 0.93, rigid baselines clearly lower.
     #[test]
-    #[ignore = "not met for rigid-best-fit: deformable 0.9370 (172 views; λ = 0.094), \
-                rigid-paper 0.028 ± 0.002 below on 108 shared views (worse in 98), but \
-                rigid-best-fit only 0.007 ± 0.001 below on 171 (worse in 111): at 0.7 px the \
-                deformable surface is barely nearer the truth than the best-fit plate \
-                (0.186 vs 0.197 mm, fit::tests::quality)"]
+    #[ignore = "not met for rigid-best-fit: deformable 0.9373 (172 views; λ = 0.094, \
+                k = 0.337 mm), rigid-paper 0.029 ± 0.002 below on 108 shared views (worse in \
+                98), but rigid-best-fit only 0.007 ± 0.001 below on 171 (worse in 112): at \
+                0.7 px the deformable surface is barely nearer the truth than the best-fit \
+                plate (0.178 vs 0.197 mm, fit::tests::quality), because the recipe's wings \
+                deform by ≈ 1 px (best-fit rigid error 0.19 mm noise-free)"]
     fn clicks_with_0_7_px_noise() {
         let (means, paired) = evaluate(&trial(), Some(0.7));
         check_deformable(&means, 0.93, 150);

@@ -30,7 +30,8 @@
 //! with 0.7 px clicks (`cv::cross_validate_lambda`; numbers in that module's docs). The
 //! pipeline scales it to each trial's own marker noise, estimated from the triangulation
 //! residuals: λ = 0.1·(σ̂/σ_ref)², clamped to [1e-3, 1] (`noise`; the rule `fixed` keeps λ as
-//! configured). [`FitModel`] itself takes λ as given.
+//! configured). Huber's k follows the noise too: k = max(0.25 mm, 2.795 σ̂), the 95 % point
+//! of a clean marker's 3D error norm. [`FitModel`] itself takes λ and k as given.
 //!
 //! # Minimum marker count
 //! [`DEFAULT_MIN_MARKERS`] = 4. Three non-collinear markers fix the rigid alignment but leave
@@ -82,6 +83,8 @@ use crate::template::TemplateError;
 pub const DEFAULT_LAMBDA: f64 = 0.1;
 /// Default Huber threshold k, mm: 2.5 σ for σ ≈ 0.1 mm, the per-coordinate triangulation
 /// error of 0.7 px clicks at 0.195 mm/px seen by 2–3 cameras (geometry.md §2.3: k ≈ 2.5σ).
+/// k compares a 3D residual norm, so the pipeline raises it to 2.795 σ̂ of the trial's own
+/// noise where that is larger (`noise`); 0.25 mm is then its floor.
 pub const DEFAULT_HUBER_K_MM: f64 = 0.25;
 /// Frames whose visible markers have an alignment noise gain above this are refused with
 /// [`FitError::PoorlyConstrained`] (module docs, [`FitModel::alignment_gain`]).

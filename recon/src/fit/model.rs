@@ -142,6 +142,21 @@ impl FitModel {
         })
     }
 
+    /// The same model with Huber threshold `k_mm` (nothing is re-factored: k only enters the
+    /// per-frame IRLS weights).
+    ///
+    /// # Errors
+    /// [`FitError::InvalidOption`] for k ≤ 0 or NaN.
+    pub fn with_huber_k(mut self, k_mm: f64) -> Result<FitModel, FitError> {
+        let options = FitOptions {
+            huber_k_mm: k_mm,
+            ..self.options
+        };
+        options.validate()?;
+        self.options = options;
+        Ok(self)
+    }
+
     /// The options the model was built with.
     pub fn options(&self) -> &FitOptions {
         &self.options

@@ -1,5 +1,5 @@
-//! The trial's marker noise, estimated from its own triangulation residuals, and the thin-plate
-//! weight λ scaled to it.
+//! The trial's marker noise, estimated from its own triangulation residuals, and the two fit
+//! settings scaled to it: the thin-plate weight λ and Huber's threshold k.
 //!
 //! # Why λ follows the noise
 //! The fit trades the markers against the thin-plate prior. In the Bayesian reading of the
@@ -16,6 +16,25 @@
 //!
 //! with λ_ref the configured λ (0.1), σ_ref = [`REFERENCE_MARKER_NOISE_MM`] the marker noise
 //! λ_ref was cross-validated at, and σ̂ the trial's own per-coordinate marker noise.
+//!
+//! # Why Huber's k follows the noise
+//! The IRLS weights of [`super::solve`] compare each marker's **3D** residual norm with k. For
+//! clean markers with per-coordinate noise σ, that norm is σ·χ₃, and P(χ₃ > 2) = 26 %: a k of
+//! 2σ treats a quarter of good markers as outliers and smooths the surface more than λ says.
+//! The configured [`super::DEFAULT_HUBER_K_MM`] = 0.25 mm is 2.0σ at the reference noise: on
+//! 0.7 px clicks it down-weighted 28 of 218 clean markers, against 9 at the scaled k (test
+//! `noise_estimate::huber_k_spares_clean_markers_and_catches_gross_ones`), and the surface
+//! RMS fell from 0.186 to 0.178 mm when k was scaled (`quality::noisy_surface_within_0_15_mm`).
+//! So the default rule raises k to the 95 % point of the clean norm,
+//!
+//! ```text
+//! k = max(k_ref, HUBER_SIGMAS · σ̂),   HUBER_SIGMAS = sqrt(χ²₃(0.95)) = 2.795
+//! ```
+//!
+//! with k_ref the configured k, which stays the floor: exact markers (σ̂ = 0) still leave
+//! residuals of up to 0.19 mm where the prior resists the deformation, and gross mis-clicks
+//! (3–10 px, ≥ 0.5 mm) are far above either bound. Fit residuals are smaller than the marker
+//! noise (the fit absorbs part of it), so fewer than 5 % of clean markers cross k.
 //!
 //! # The estimate σ̂
 //! Each observed sample i, clicked in n_i ≥ 2 cameras, has the DLTdv residual
@@ -62,14 +81,19 @@ pub const MIN_LAMBDA: f64 = 1e-3;
 /// beyond it the fit tends to the rigid template.
 pub const MAX_LAMBDA: f64 = 1.0;
 
-/// How the fit's λ is set.
+/// sqrt(χ²₃(0.95)): Huber's k in units of the per-coordinate marker noise, the 95 % point of
+/// a clean marker's 3D error norm (module docs).
+pub const HUBER_SIGMAS: f64 = 2.795_483;
+
+/// How a noise-dependent fit setting (λ, Huber's k) is set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum LambdaRule {
-    /// λ = λ_ref·(σ̂/σ_ref)², clamped (module docs).
+pub enum NoiseRule {
+    /// Scaled to the trial's noise: λ = λ_ref·(σ̂/σ_ref)², clamped; k = max(k_ref, 2.795 σ̂)
+    /// (module docs).
     #[default]
     NoiseScaled,
-    /// λ as configured, whatever the noise.
+    /// As configured, whatever the noise.
     Fixed,
 }
 
@@ -179,4 +203,21 @@ pub fn estimate(observations: &[Observation]) -> Option<NoiseEstimate> {
 pub fn scaled_lambda(lambda_ref: f64, marker_noise_mm: f64) -> f64 {
     (lambda_ref * (marker_noise_mm / REFERENCE_MARKER_NOISE_MM).powi(2))
         .clamp(MIN_LAMBDA.min(lambda_ref), MAX_LAMBDA.max(lambda_ref))
+}
+
+/// Huber's k = max(k_ref, [`HUBER_SIGMAS`]·σ̂) for per-coordinate marker noise σ̂ (mm): the
+/// configured k, raised where the trial's noise would make it flag clean markers (module docs).
+pub fn scaled_huber_k(k_ref_mm: f64, marker_noise_mm: f64) -> f64 {
+    k_ref_mm.max(HUBER_SIGMAS * marker_noise_mm)
+}
+
+/// `base` with both noise-scaled settings for per-coordinate marker noise σ̂ (mm): λ from
+/// [`scaled_lambda`] with `base.lambda` as λ_ref, k from [`scaled_huber_k`] with
+/// `base.huber_k_mm` as k_ref (what the pipeline's default rules give).
+pub fn scaled_options(base: super::FitOptions, marker_noise_mm: f64) -> super::FitOptions {
+    super::FitOptions {
+        lambda: scaled_lambda(base.lambda, marker_noise_mm),
+        huber_k_mm: scaled_huber_k(base.huber_k_mm, marker_noise_mm),
+        ..base
+    }
 }

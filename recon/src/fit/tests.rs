@@ -495,15 +495,11 @@ mod quality {
     /// where the `paper` baseline's three markers are visible, so that every comparison is on
     /// the same frames; then the counts of accepted frames, paper frames and refused frames.
     fn surface_errors(
-        lambda: f64,
+        options: FitOptions,
         markers: &dyn Fn(usize, usize) -> Vec<Option<Vector3<f64>>>,
     ) -> ([f64; 2], [f64; 2], [usize; 3]) {
         let (mut all, mut paper) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
         let mut refused = 0;
-        let options = FitOptions {
-            lambda,
-            ..FitOptions::default()
-        };
         let models: Vec<FitModel> = trial()
             .wings
             .iter()
@@ -612,16 +608,105 @@ mod quality {
         }
     }
 
+    /// What exact markers can pin down: each of the recipe's deformation fields alone
+    /// (science.md §4.3, at the baseline amplitudes), added as z to the flat template and
+    /// sampled only at the markers, then fitted at the noise-free λ. Measured on the level-3
+    /// limit tessellation as the RMS of z minus the field at the vertex's flat (x, y):
+    /// - affine fields are reproduced to the fit's 1e-6 mm tolerance (the prior's null space);
+    /// - the linear twist gradient (0.5 °/mm about the leading edge) and the span-wise bending
+    ///   δ = 0.03R are reproduced to < 0.03 mm (measured 0.009 and 0.002 mm on the forewing,
+    ///   0.027 and 0.007 mm on the wider hindwing);
+    /// - the chord-wise camber line κc·(27/4)η′(1 − η′)², κ = 0.04, is not. The recipe's rows
+    ///   every 3.6 mm from η = 0.2 mm put 2 markers (η = 0.2, 3.8 mm) on most forewing chords
+    ///   (4.3–7.4 mm) and 2–3 on the hindwing's (6.3–11 mm): the trailing half of most sections
+    ///   carries no marker, and no smooth interpolant through them knows that the camber peaks
+    ///   at a third of the chord and returns to the chord line at the trailing edge. It alone
+    ///   leaves 0.081 mm (fore) and 0.090 mm (hind, at the same κ), which is the noise-free
+    ///   surface error of the whole trial (`noise_free_surface_within_0_05_mm`).
+    ///   The assertion that it stays above 0.05 mm is the evidence for that test's ignore: if
+    ///   it fails, the noise-free target may have become reachable.
+    #[test]
+    fn exact_markers_pin_twist_and_bending_but_not_camber() {
+        let options = noise::scaled_options(FitOptions::default(), 0.0);
+        for wi in [0, 2] {
+            let w = &trial().wings[wi];
+            let (pf, r, cbar) = (&w.planform, w.planform.span_mm, mean_chords()[wi]);
+            let section = move |x: f64, y: f64| {
+                let x = x.clamp(0.0, r);
+                let (c, le) = (pf.chord(x), pf.leading_edge_y_with_mean_chord(x, cbar));
+                (c, ((y - le) / c).clamp(0.0, 1.0))
+            };
+            type Field<'a> = Box<dyn Fn(f64, f64) -> f64 + 'a>;
+            let fields: [(&str, Field); 4] = [
+                ("affine", Box::new(|x, y| 0.3 + 0.01 * x - 0.02 * y)),
+                (
+                    "twist",
+                    Box::new(move |x, y| {
+                        let (c, e) = section(x, y);
+                        0.5_f64.to_radians() * x * e * c
+                    }),
+                ),
+                ("bending", Box::new(move |x, _| 0.03 * r * (x / r).powi(2))),
+                (
+                    "camber",
+                    Box::new(move |x, y| {
+                        let (c, e) = section(x, y);
+                        0.04 * c * 6.75 * e * (1.0 - e).powi(2)
+                    }),
+                ),
+            ];
+            let model = FitModel::new(&w.template, options).unwrap();
+            let tess = model.tessellator(3).unwrap();
+            let rest: Vec<[f64; 3]> = model
+                .rest_control()
+                .iter()
+                .map(|p| [p.x, p.y, p.z])
+                .collect();
+            let flat = tess.stencils().positions(&rest);
+            let mut errors = Vec::new();
+            for (name, field) in &fields {
+                let markers: Vec<Option<Vector3<f64>>> = model
+                    .rest_markers()
+                    .iter()
+                    .map(|p| Some(Vector3::new(p.x, p.y, field(p.x, p.y))))
+                    .collect();
+                let fit = model.fit(&markers).unwrap();
+                let pts: Vec<[f64; 3]> = fit.control.iter().map(|p| [p.x, p.y, p.z]).collect();
+                let dz: Vec<f64> = tess
+                    .stencils()
+                    .positions(&pts)
+                    .iter()
+                    .zip(&flat)
+                    .map(|(q, q0)| q[2] - field(q0[0], q0[1]))
+                    .collect();
+                eprintln!(
+                    "wing {wi} ({}): {name} leaves {:.4} mm RMS",
+                    w.template.name,
+                    rms(&dz)
+                );
+                errors.push(rms(&dz));
+            }
+            assert!(errors[0] < 1e-6, "affine {}", errors[0]); // the fit's tolerance and ridge
+            assert!(errors[1] < 0.03 && errors[2] < 0.03, "{errors:?}");
+            assert!(
+                errors[3] > 0.05,
+                "camber {} mm: revisit the noise-free ignore",
+                errors[3]
+            );
+        }
+    }
+
     /// Noise-free markers: the deformable surface (level-3 limit tessellation, every vertex's
     /// distance to the exact true surface) within 0.05 mm RMS; rigid baselines far worse.
     #[test]
-    #[ignore = "target not met: 0.080 mm at the noise-scaled λ = 1e-3 (best-fit 0.192, paper 0.257; 0.111 with the marker-only cage, 0.180 at the old fixed λ = 0.1); the template's control-space floor is 0.037 mm (test control_space_floor), the rest is the thin-plate interpolation between 16 markers, which do not pin the cubic camber line between them"]
+    #[ignore = "target not met: 0.080 mm at the noise-scaled λ = 1e-3 (best-fit 0.192, paper 0.257; 0.111 with the marker-only cage, 0.180 at the old fixed λ = 0.1); the template's control-space floor is 0.037 mm (test control_space_floor); the recipe's camber line alone, sampled at its 16 markers, leaves 0.081 mm (test exact_markers_pin_twist_and_bending_but_not_camber): most chords carry 2 markers, none on their trailing half"]
     fn noise_free_surface_within_0_05_mm() {
         // Exact markers: the pipeline's estimate σ̂ is 0 (test `noise_estimate::exact_clicks_give_no_noise`),
-        // so the noise-scaled λ is its floor.
-        let lambda = noise::scaled_lambda(DEFAULT_LAMBDA, 0.0);
+        // so the noise-scaled λ is its floor and Huber's k the configured one.
+        let options = noise::scaled_options(FitOptions::default(), 0.0);
+        let lambda = options.lambda;
         let ([d, b], [dp, p], [n, np, refused]) =
-            surface_errors(lambda, &|wi, f| true_markers(wi, f));
+            surface_errors(options, &|wi, f| true_markers(wi, f));
         eprintln!(
             "noise-free surface RMS (λ = {lambda}): deformable {d:.4} mm vs best-fit {b:.4} mm ({n} wing-frames, {refused} refused); deformable {dp:.4} mm vs paper {p:.4} mm ({np} with the paper markers)"
         );
@@ -633,7 +718,7 @@ mod quality {
     /// (frames whose visible markers constrain the placement poorly are refused, module docs of
     /// `fit`, "Poorly constrained frames").
     #[test]
-    #[ignore = "target not met: 0.186 mm at the noise-scaled λ = 0.107 (best-fit 0.197 on the same 17 accepted wing-frames; 0.159 vs paper 0.237 on 12): the triangulated markers themselves err by 0.21 mm RMS (0.12 mm per coordinate), on top of the 0.037 mm template floor"]
+    #[ignore = "target not met: 0.178 mm at the noise-scaled λ = 0.107 and k = 0.359 mm (best-fit 0.197 on the same 17 accepted wing-frames; 0.155 vs paper 0.237 on 12): the triangulated markers themselves err by 0.21 mm RMS (0.12 mm per coordinate), on top of the camber the markers cannot carry (0.08 mm, exact_markers_pin_twist_and_bending_but_not_camber); λ = 0.01 would give 0.160 mm but contradicts the leave-one-marker-out choice of λ"]
     fn noisy_surface_within_0_15_mm() {
         let noisy = noisy_markers(0.7, 1);
         let mut e3 = Vec::new();
@@ -649,13 +734,14 @@ mod quality {
                 }
             }
         }
-        // λ from the triangulations' own residuals, as the pipeline sets it.
+        // λ and Huber's k from the triangulations' own residuals, as the pipeline sets them.
         let sigma = noise::estimate(noisy_observations(0.7, 1)).unwrap();
-        let lambda = noise::scaled_lambda(DEFAULT_LAMBDA, sigma.marker_mm);
+        let options = noise::scaled_options(FitOptions::default(), sigma.marker_mm);
+        let (lambda, k) = (options.lambda, options.huber_k_mm);
         let ([d, b], [dp, p], [n, np, refused]) =
-            surface_errors(lambda, &|wi, f| noisy[wi][f].clone());
+            surface_errors(options, &|wi, f| noisy[wi][f].clone());
         eprintln!(
-            "0.7 px (σ̂ {:.3} px, λ = {lambda:.4}): marker 3D error RMS {:.4} mm; surface RMS: deformable {d:.4} mm vs best-fit {b:.4} mm ({n} wing-frames, {refused} refused or with < 4 markers); deformable {dp:.4} mm vs paper {p:.4} mm ({np} with the paper markers)",
+            "0.7 px (σ̂ {:.3} px, λ = {lambda:.4}, k = {k:.3} mm): marker 3D error RMS {:.4} mm; surface RMS: deformable {d:.4} mm vs best-fit {b:.4} mm ({n} wing-frames, {refused} refused or with < 4 markers); deformable {dp:.4} mm vs paper {p:.4} mm ({np} with the paper markers)",
             sigma.click_px,
             rms(&e3)
         );
@@ -747,23 +833,37 @@ mod quality {
 mod noise_estimate {
     use super::*;
     use crate::fit::noise::{
-        MAX_LAMBDA, MIN_LAMBDA, Observation, REFERENCE_MARKER_NOISE_MM, estimate, scaled_lambda,
-        triangulation_gain,
+        HUBER_SIGMAS, MAX_LAMBDA, MIN_LAMBDA, Observation, REFERENCE_MARKER_NOISE_MM, estimate,
+        scaled_huber_k, scaled_lambda, scaled_options, triangulation_gain,
     };
 
     /// Every visible marker of the shared trial clicked with N(0, σ²) px per coordinate and,
     /// with probability `gross`, one camera's click thrown 3–10 px off; triangulated like the
     /// pipeline (optimal mode), as the estimator's observations.
     fn observations(sigma_px: f64, gross: f64, seed: u64) -> Vec<Observation> {
+        clicked(sigma_px, gross, seed).2
+    }
+
+    /// The clicks of [`observations`] triangulated: per wing, frame and marker the point
+    /// (`None` with fewer than 2 views) and whether one of its clicks was thrown off; then the
+    /// observations.
+    fn clicked(
+        sigma_px: f64,
+        gross: f64,
+        seed: u64,
+    ) -> (MarkerSets, Vec<Vec<Vec<bool>>>, Vec<Observation>) {
         let t = trial();
         let dlts: Vec<_> = t.cameras.iter().map(|c| c.dlt_dltdv()).collect();
         let nc = dlts.len();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let noise = Normal::new(0.0, sigma_px).unwrap();
         let mut out = Vec::new();
+        let (mut sets, mut thrown) = (Vec::new(), Vec::new());
         for wi in 0..t.wings.len() {
             let nm = t.wings[wi].markers.len();
+            let (mut wing_sets, mut wing_thrown) = (Vec::new(), Vec::new());
             for f in 0..t.frames.len() {
+                let (mut points, mut off) = (vec![None; nm], vec![false; nm]);
                 for m in 0..nm {
                     let mut uvs = noisy_marker_clicks(t, (wi, f, m), &noise, &mut rng);
                     if rand::Rng::random::<f64>(&mut rng) < gross {
@@ -772,16 +872,22 @@ mod noise_estimate {
                         let r = rand::Rng::random_range(&mut rng, 3.0..10.0);
                         if let Some(uv) = &mut uvs[c] {
                             *uv += Vector2::new(r * a.cos(), r * a.sin());
+                            off[m] = true;
                         }
                     }
                     let Ok(x) = triangulate_point(&dlts, &uvs, Mode::Optimal) else {
                         continue;
                     };
                     out.push(Observation::of(&dlts, &uvs, &x).unwrap());
+                    points[m] = Some(x.xyz());
                 }
+                wing_sets.push(points);
+                wing_thrown.push(off);
             }
+            sets.push(wing_sets);
+            thrown.push(wing_thrown);
         }
-        out
+        (sets, thrown, out)
     }
 
     /// The median-of-scaled-residuals estimate recovers the injected click noise within 5 %
@@ -875,5 +981,94 @@ mod noise_estimate {
         let e = estimate(&observations(1e-9, 0.0, 15)).unwrap();
         assert!(e.click_px < 1e-6, "{}", e.click_px);
         assert_eq!(scaled_lambda(0.1, e.marker_mm), MIN_LAMBDA);
+    }
+
+    /// P(χ²₃ > x), the integral of the χ²₃ density sqrt(t)·e^(−t/2)/sqrt(2π) from x (Simpson):
+    /// [`HUBER_SIGMAS`]² is the 95 % point, and k = 2σ leaves 26 % of clean markers beyond it.
+    #[test]
+    fn huber_sigmas_is_the_chi3_95_percent_point() {
+        let tail = |x: f64| {
+            let (b, n) = (x + 120.0, 200_000);
+            let h = (b - x) / n as f64;
+            let pdf = |t: f64| t.sqrt() * (-t / 2.0).exp() / (2.0 * std::f64::consts::PI).sqrt();
+            let inner: f64 = (1..n)
+                .map(|i| pdf(x + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 })
+                .sum();
+            (pdf(x) + inner + pdf(b)) * h / 3.0
+        };
+        assert_relative_eq!(tail(HUBER_SIGMAS.powi(2)), 0.05, epsilon = 1e-6);
+        assert_relative_eq!(tail(4.0), 0.2615, epsilon = 1e-4);
+        let r = REFERENCE_MARKER_NOISE_MM;
+        assert_eq!(scaled_huber_k(0.25, 0.0), 0.25);
+        assert_relative_eq!(scaled_huber_k(0.25, r), HUBER_SIGMAS * r, epsilon = 1e-15);
+        assert_relative_eq!(
+            scaled_huber_k(0.25, 2.0 * r),
+            2.0 * HUBER_SIGMAS * r,
+            epsilon = 1e-15
+        );
+        assert_eq!(scaled_huber_k(1.0, r), 1.0);
+    }
+
+    /// On 0.7 px clicks with 5 % gross mis-clicks (more than the recipe's 1–2 %, for a count
+    /// worth judging), the noise-scaled k leaves clean markers at full weight (≤ 5 %
+    /// down-weighted, the χ₃ bound of the module docs) and still down-weights most markers
+    /// with a thrown click, while the fixed 0.25 mm flags over twice as many clean markers. The
+    /// thrown clicks it spares are the ones the triangulation and fit absorb, and the surface
+    /// ends nearer the truth than with the fixed k (measured: 9/218 clean and 9/14 thrown
+    /// down-weighted, 0.180 mm; fixed: 28/218 and 13/14, 0.185 mm).
+    #[test]
+    fn huber_k_spares_clean_markers_and_catches_gross_ones() {
+        let (sets, thrown, obs) = clicked(0.7, 0.05, 31);
+        let sigma = estimate(&obs).unwrap();
+        let scaled = scaled_options(FitOptions::default(), sigma.marker_mm);
+        let fixed = FitOptions {
+            huber_k_mm: DEFAULT_HUBER_K_MM,
+            ..scaled
+        };
+        let (mut counts, mut surfaces) = (Vec::new(), Vec::new());
+        for options in [scaled, fixed] {
+            // [clean down-weighted, clean, thrown down-weighted, thrown]
+            let mut c = [0usize; 4];
+            let mut surface = Vec::new();
+            for (wi, w) in trial().wings.iter().enumerate() {
+                let model = FitModel::new(&w.template, options).unwrap();
+                for (f, markers) in sets[wi].iter().enumerate() {
+                    let Ok(fit) = model.fit(markers) else {
+                        continue;
+                    };
+                    surface.push(surface_rms(&model, wi, f, &fit.control));
+                    for (j, wt) in fit.weights.iter().enumerate() {
+                        let Some(wt) = wt else { continue };
+                        let k = if thrown[wi][f][j] { 2 } else { 0 };
+                        c[k + 1] += 1;
+                        c[k] += usize::from(*wt < 1.0);
+                    }
+                }
+            }
+            eprintln!(
+                "k = {:.3} mm (λ {:.4}): clean {}/{} down-weighted, thrown {}/{}; surface RMS {:.4} mm",
+                options.huber_k_mm,
+                options.lambda,
+                c[0],
+                c[1],
+                c[2],
+                c[3],
+                rms(&surface)
+            );
+            counts.push(c);
+            surfaces.push(rms(&surface));
+        }
+        let [s, f] = [counts[0], counts[1]];
+        assert!(surfaces[0] < surfaces[1], "surface RMS {surfaces:?}");
+        assert!(s[3] >= 5, "too few thrown clicks to judge: {s:?}");
+        assert!(
+            (s[0] as f64) <= 0.05 * s[1] as f64,
+            "scaled k flags clean markers: {s:?}"
+        );
+        assert!(2 * s[2] > s[3], "scaled k misses gross errors: {s:?}");
+        assert!(
+            f[0] > 2 * s[0].max(1),
+            "the fixed k flags no more clean markers: {f:?}"
+        );
     }
 }

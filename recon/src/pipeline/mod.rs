@@ -46,7 +46,7 @@ use std::ops::ControlFlow;
 
 use crate::camera::{Dlt, ImageConvention};
 use crate::distortion::CameraProfile;
-use crate::fit::noise::{LambdaRule, NoiseEstimate};
+use crate::fit::noise::{NoiseEstimate, NoiseRule};
 use crate::fit::{FitError, FitOptions};
 use crate::formats::points::XyPoints;
 use crate::measure::{BoundaryError, Stations};
@@ -79,9 +79,12 @@ pub struct FitSettings {
     pub lambda: f64,
     /// How λ is set: `noise-scaled` (default: λ·(σ̂/σ_ref)² from the trial's own residuals,
     /// clamped) or `fixed`.
-    pub lambda_rule: LambdaRule,
-    /// Huber threshold k, mm. JSON cannot hold ∞: use a large number to disable Huber.
+    pub lambda_rule: NoiseRule,
+    /// Huber threshold k, mm; with the `noise-scaled` rule, the smallest k (raised to
+    /// 2.795 σ̂, [`crate::fit::noise`]). JSON cannot hold ∞: use a large number to disable Huber.
     pub huber_k_mm: f64,
+    /// How k is set: `noise-scaled` (default: max(k, 2.795 σ̂)) or `fixed`.
+    pub huber_rule: NoiseRule,
     /// Frames with fewer visible markers are not fitted.
     pub min_markers: usize,
     /// Convergence: largest control-vertex move, mm.
@@ -94,8 +97,9 @@ impl Default for FitSettings {
         let o = FitOptions::default();
         Self {
             lambda: o.lambda,
-            lambda_rule: LambdaRule::default(),
+            lambda_rule: NoiseRule::default(),
             huber_k_mm: o.huber_k_mm,
+            huber_rule: NoiseRule::default(),
             min_markers: o.min_markers,
             tolerance_mm: o.tolerance_mm,
             max_iterations: o.max_iterations,
@@ -108,14 +112,24 @@ impl FitSettings {
     /// the configured λ).
     pub fn effective_lambda(&self, noise: Option<&NoiseEstimate>) -> f64 {
         match (self.lambda_rule, noise) {
-            (LambdaRule::NoiseScaled, Some(n)) => {
+            (NoiseRule::NoiseScaled, Some(n)) => {
                 crate::fit::noise::scaled_lambda(self.lambda, n.marker_mm)
             }
             _ => self.lambda,
         }
     }
 
-    /// The fit's own option type, with the configured λ.
+    /// Huber's k the fit uses given the trial's noise estimate (`None`: the configured k).
+    pub fn effective_huber_k(&self, noise: Option<&NoiseEstimate>) -> f64 {
+        match (self.huber_rule, noise) {
+            (NoiseRule::NoiseScaled, Some(n)) => {
+                crate::fit::noise::scaled_huber_k(self.huber_k_mm, n.marker_mm)
+            }
+            _ => self.huber_k_mm,
+        }
+    }
+
+    /// The fit's own option type, with the configured λ and k.
     pub fn to_fit_options(self) -> FitOptions {
         FitOptions {
             lambda: self.lambda,
@@ -343,8 +357,9 @@ pub fn reconstruct(
     })?;
     let noise = crate::fit::noise::estimate(&observations);
     let lambda = input.options.fit.effective_lambda(noise.as_ref());
+    let huber_k_mm = input.options.fit.effective_huber_k(noise.as_ref());
     for p in &mut prepared {
-        p.set_lambda(lambda)
+        p.set_noise_settings(lambda, huber_k_mm)
             .map_err(|source| PipelineError::Template {
                 wing: p.name().to_owned(),
                 source,
@@ -372,7 +387,11 @@ pub fn reconstruct(
     }
     Ok(Reconstruction::new(
         input.options.clone(),
-        Fitted { noise, lambda },
+        Fitted {
+            noise,
+            lambda,
+            huber_k_mm,
+        },
         frames,
         points,
         wings,

@@ -95,6 +95,11 @@ pub struct Fitted {
     /// ([`super::FitSettings::effective_lambda`]); 0 in reconstructions stored before it was
     /// recorded, which were fitted with `options.fit.lambda`.
     pub lambda: f64,
+    /// Huber's k every frame was fitted with, mm
+    /// ([`super::FitSettings::effective_huber_k`]); 0 in reconstructions stored before it
+    /// was recorded, which were fitted with `options.fit.huber_k_mm`.
+    #[serde(default)]
+    pub huber_k_mm: f64,
 }
 
 impl Reconstruction {
@@ -121,16 +126,14 @@ impl Reconstruction {
         }
     }
 
-    /// The fit options every frame was fitted with: `options.fit` with the effective λ.
+    /// The fit options every frame was fitted with: `options.fit` with the effective λ and k.
     pub fn fit_options(&self) -> crate::fit::FitOptions {
-        let lambda = if self.fitted.lambda > 0.0 {
-            self.fitted.lambda
-        } else {
-            self.options.fit.lambda
-        };
+        let configured = self.options.fit.to_fit_options();
+        let or = |derived: f64, configured: f64| if derived > 0.0 { derived } else { configured };
         crate::fit::FitOptions {
-            lambda,
-            ..self.options.fit.to_fit_options()
+            lambda: or(self.fitted.lambda, configured.lambda),
+            huber_k_mm: or(self.fitted.huber_k_mm, configured.huber_k_mm),
+            ..configured
         }
     }
 

@@ -351,8 +351,8 @@ fn a_rigidly_moved_flat_template_measures_flat() {
 /// errors): twist within 2° RMS and camber ratio within 0.02 RMS per chord-wise cut over the
 /// stroke, against the dense-surface truth.
 #[test]
-#[ignore = "fit-limited: measured twist RMS 2.98°, camber ratio RMS 0.030 (op1, seed 7, \
-            24 frames, noise-scaled λ ≈ 0.11). Decomposed (marker-only cage): exact clicks with \
+#[ignore = "fit-limited: measured twist RMS 2.95°, camber ratio RMS 0.030 (op1, seed 7, \
+            24 frames, noise-scaled λ ≈ 0.11 and Huber k). Decomposed (marker-only cage): exact clicks with \
             op1's visibility (30 % of marker-moments unobserved) give 2.74° / 0.030 at λ = 0.1, \
             and 0.7 px noise with every marker visible 2.52° (1.54° at λ = 0.01), so click \
             noise is not what fails: the thin-plate prior at the CV-chosen λ flattens the twist \

@@ -256,14 +256,23 @@ impl<'a> Prepared<'a> {
         &self.input.name
     }
 
-    /// Re-factors the fit model for thin-plate weight `lambda` (the trial's effective λ,
-    /// known only after triangulation); a no-op when it is already that.
+    /// Sets the fit model's thin-plate weight `lambda` and Huber threshold `huber_k_mm` (the
+    /// trial's effective values, known only after triangulation); re-factors only when λ
+    /// changes.
     ///
     /// # Errors
-    /// [`crate::fit::FitError`] from [`FitModel::with_lambda`] (an invalid λ).
-    pub(super) fn set_lambda(&mut self, lambda: f64) -> Result<(), crate::fit::FitError> {
+    /// [`crate::fit::FitError`] from [`FitModel::with_lambda`] or [`FitModel::with_huber_k`]
+    /// (an invalid value).
+    pub(super) fn set_noise_settings(
+        &mut self,
+        lambda: f64,
+        huber_k_mm: f64,
+    ) -> Result<(), crate::fit::FitError> {
         if self.model.options().lambda != lambda {
             self.model = self.model.with_lambda(lambda)?;
+        }
+        if self.model.options().huber_k_mm != huber_k_mm {
+            self.model = self.model.clone().with_huber_k(huber_k_mm)?;
         }
         Ok(())
     }

@@ -23,7 +23,7 @@ use std::str::FromStr;
 use anyhow::{Context as _, bail};
 use nodus_recon::camera::ImageConvention;
 use nodus_recon::export::{self, GlbOptions};
-use nodus_recon::fit::noise::LambdaRule;
+use nodus_recon::fit::noise::NoiseRule;
 use nodus_recon::formats::{coefs, points, profile};
 use nodus_recon::pipeline::{
     self, NoProgress, PipelineInput, PipelineOptions, Reconstruction, WingInput,
@@ -91,14 +91,30 @@ pub struct Args {
     pub lambda: f64,
     /// `noise-scaled` (λ follows the trial's own triangulation residuals) or `fixed`.
     #[arg(long, default_value = "noise-scaled")]
-    pub lambda_rule: LambdaRuleArg,
+    pub lambda_rule: NoiseRuleArg,
+    /// Huber threshold k of the fit, mm; with `--huber-rule noise-scaled`, the smallest k
+    /// (raised to 2.795 × the trial's marker noise, `nodus_recon::fit::noise`).
+    #[arg(long, value_name = "MM", default_value_t = nodus_recon::fit::DEFAULT_HUBER_K_MM)]
+    pub huber_k: f64,
+    /// `noise-scaled` (k follows the trial's own triangulation residuals) or `fixed`.
+    #[arg(long, default_value = "noise-scaled")]
+    pub huber_rule: NoiseRuleArg,
 }
 
-/// The `--lambda-rule` values.
+/// The `--lambda-rule` and `--huber-rule` values.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum LambdaRuleArg {
+pub enum NoiseRuleArg {
     NoiseScaled,
     Fixed,
+}
+
+impl From<NoiseRuleArg> for NoiseRule {
+    fn from(a: NoiseRuleArg) -> Self {
+        match a {
+            NoiseRuleArg::NoiseScaled => NoiseRule::NoiseScaled,
+            NoiseRuleArg::Fixed => NoiseRule::Fixed,
+        }
+    }
 }
 
 /// A signed world axis.
@@ -179,10 +195,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         frame_offsets: args.frame_offsets.clone(),
         fit: pipeline::FitSettings {
             lambda: args.lambda,
-            lambda_rule: match args.lambda_rule {
-                LambdaRuleArg::NoiseScaled => LambdaRule::NoiseScaled,
-                LambdaRuleArg::Fixed => LambdaRule::Fixed,
-            },
+            lambda_rule: args.lambda_rule.into(),
+            huber_k_mm: args.huber_k,
+            huber_rule: args.huber_rule.into(),
             ..pipeline::FitSettings::default()
         },
         ..PipelineOptions::default()
@@ -238,7 +253,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             n.click_px, n.marker_mm, n.samples
         );
     }
-    eprintln!("fit: thin-plate λ = {:.4}", rec.fit_options().lambda);
+    let fit = rec.fit_options();
+    eprintln!(
+        "fit: thin-plate λ = {:.4}, Huber k = {:.3} mm",
+        fit.lambda, fit.huber_k_mm
+    );
     eprintln!(
         "interpolated fraction {:.4}; wrote {} files to {}",
         rec.interpolated_fraction,

@@ -386,6 +386,7 @@ fn compute(
         "click_noise_px": rec.fitted.noise.map(|n| n.click_px),
         "marker_noise_mm": rec.fitted.noise.map(|n| n.marker_mm),
         "fit_lambda": rec.fit_options().lambda,
+        "fit_huber_k_mm": rec.fit_options().huber_k_mm,
         "wings": rec.wings.iter().map(|w| serde_json::json!({
             "name": w.name,
             "frames_fitted": w.fitted_count(),
