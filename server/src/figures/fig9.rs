@@ -207,18 +207,13 @@ fn draw_panel(
     }
     chart.draw_series(polygons).map_err(draw_err)?;
 
-    // The outline: edges used by one triangle only.
-    let mut uses: BTreeMap<(usize, usize), usize> = BTreeMap::new();
-    for t in &panel.triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            *uses.entry((a.min(b), a.max(b))).or_default() += 1;
-        }
-    }
-    let outline = uses.iter().filter(|(_, n)| **n == 1).map(|((a, b), _)| {
-        let (p, q) = (panel.points[*a], panel.points[*b]);
+    // The outline, one path per boundary loop: drawn edge by edge, the short edges of a fine
+    // tessellation round to zero-length paths, which the rasterizer cannot stroke.
+    let outline = boundary_loops(&panel.triangles).into_iter().map(|lp| {
         PathElement::new(
-            vec![(p[0], p[1]), (q[0], q[1])],
+            lp.iter()
+                .map(|&v| (panel.points[v][0], panel.points[v][1]))
+                .collect::<Vec<_>>(),
             RGBColor(60, 60, 60).stroke_width(2),
         )
     });
@@ -232,6 +227,45 @@ fn draw_panel(
         )))
         .map_err(draw_err)?;
     Ok(())
+}
+
+/// The boundary of a triangle mesh (the edges used by one triangle only) as chains of vertex
+/// indices, each closed (its first vertex repeated at the end) when the boundary closes, as it
+/// does on a manifold wing surface. Edges are followed in ascending order of their lowest
+/// unused neighbour, so the output does not depend on hashing.
+pub(super) fn boundary_loops(triangles: &[[usize; 3]]) -> Vec<Vec<usize>> {
+    let mut uses: BTreeMap<(usize, usize), usize> = BTreeMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *uses.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    let mut next: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for (&(a, b), _) in uses.iter().filter(|(_, n)| **n == 1) {
+        next.entry(a).or_default().push(b);
+        next.entry(b).or_default().push(a);
+    }
+    let mut loops = Vec::new();
+    while let Some((&start, _)) = next.iter().find(|(_, n)| !n.is_empty()) {
+        let mut chain = vec![start];
+        let mut at = start;
+        while let Some(to) = next
+            .get_mut(&at)
+            .and_then(|n| (!n.is_empty()).then(|| n.remove(0)))
+        {
+            if let Some(back) = next.get_mut(&to) {
+                back.retain(|&v| v != at);
+            }
+            chain.push(to);
+            at = to;
+            if to == start {
+                break;
+            }
+        }
+        loops.push(chain);
+    }
+    loops
 }
 
 /// A "nice" tick step (1, 2, 2.5 or 5 × 10ⁿ) giving about `count` steps over `span`.

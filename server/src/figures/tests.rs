@@ -27,6 +27,20 @@ fn count(doc: &roxmltree::Document, tag: &str) -> usize {
     doc.descendants().filter(|n| n.has_tag_name(tag)).count()
 }
 
+/// Every stroked `<polyline>` spans more than one point: one that collapses to a pixel is a
+/// path the rasterizer cannot stroke (tiny-skia logs "path stroking failed" for each).
+fn assert_no_point_paths(name: &str, svg: &str) {
+    let doc = parse(svg);
+    for n in doc.descendants().filter(|n| n.has_tag_name("polyline")) {
+        let pts: BTreeSet<&str> = n
+            .attribute("points")
+            .unwrap_or("")
+            .split_whitespace()
+            .collect();
+        assert!(pts.len() > 1, "{name}: a polyline collapses to {pts:?}");
+    }
+}
+
 fn texts(doc: &roxmltree::Document) -> Vec<String> {
     doc.descendants()
         .filter(|n| n.has_tag_name("text"))
@@ -522,6 +536,9 @@ fn from_reconstruction_feeds_the_pipeline_output() {
         sets[0].twist.axis,
         sets[0].wing
     );
+    for (name, bytes) in files.iter().filter(|(n, _)| n.ends_with(".svg")) {
+        assert_no_point_paths(name, std::str::from_utf8(bytes).unwrap());
+    }
     let names: Vec<&str> = files.iter().map(|(n, _)| n.as_str()).collect();
     let w = &sets[0].wing;
     assert_eq!(
@@ -531,4 +548,29 @@ fn from_reconstruction_feeds_the_pipeline_output() {
             .flat_map(|f| [format!("{f}-{w}.svg"), format!("{f}-{w}.png")])
             .collect::<Vec<_>>()
     );
+}
+
+/// The outline of Fig 9 is one closed path per boundary loop: on a grid of cells, the loop
+/// visits the 4(n − 1) boundary vertices once each and returns to its start.
+#[test]
+fn fig9_outline_is_one_closed_loop() {
+    let n = 5;
+    let (_, tris) = grid(n, |x, y| [x, y, 0.0]);
+    let loops = super::fig9::boundary_loops(&tris);
+    assert_eq!(loops.len(), 1);
+    let lp = &loops[0];
+    assert_eq!(lp.len(), 4 * (n - 1) + 1);
+    assert_eq!(lp.first(), lp.last());
+    let on_boundary = |v: usize| {
+        let (i, j) = (v % n, v / n);
+        v < n * n && (i == 0 || j == 0 || i == n - 1 || j == n - 1)
+    };
+    assert!(lp.iter().all(|&v| on_boundary(v)), "{lp:?}");
+    let distinct: BTreeSet<usize> = lp.iter().copied().collect();
+    assert_eq!(distinct.len(), 4 * (n - 1));
+    // Consecutive vertices share a boundary edge (one step along a side).
+    for w in lp.windows(2) {
+        let (a, b) = (w[0] as i64, w[1] as i64);
+        assert!((a - b).abs() == 1 || (a - b).abs() == n as i64, "{a} → {b}");
+    }
 }
