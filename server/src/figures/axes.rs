@@ -8,7 +8,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::FigureError;
-use super::input::{StrokeSeries, TimeAxis, TimeSeries};
+use super::input::{SeriesPoint, StrokeSeries, TimeAxis, TimeSeries};
 use super::style::{
     BLACK, FONT_FAMILY, GREY, LABEL_PT, LEGEND_PT, LIGHT_GREY, LINE_PX, PANEL_TITLE_PT, TICK_PT,
     station_colour, station_label,
@@ -201,17 +201,30 @@ pub(crate) fn draw_series_panel(
                     .map_err(draw_err)?;
             }
         }
-        chart
-            .draw_series(s.points.iter().filter_map(|p| {
+        // Error bars shorter than a pixel are left out: their stroke would be a point, which
+        // the rasterizer cannot draw, and the line itself already shows that little spread.
+        let visible = |p: &SeriesPoint, sd: f64| {
+            chart.backend_coord(&(p.t, p.value - sd)).1
+                != chart.backend_coord(&(p.t, p.value + sd)).1
+        };
+        let bars: Vec<_> = s
+            .points
+            .iter()
+            .filter_map(|p| {
                 let sd = p.sd?;
-                Some(ErrorBar::new_vertical(
+                visible(p, sd).then_some((p, sd))
+            })
+            .collect();
+        chart
+            .draw_series(bars.into_iter().map(|(p, sd)| {
+                ErrorBar::new_vertical(
                     p.t,
                     p.value - sd,
                     p.value,
                     p.value + sd,
                     colour.filled().stroke_width(2),
                     10,
-                ))
+                )
             }))
             .map_err(draw_err)?;
     }

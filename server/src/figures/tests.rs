@@ -186,6 +186,31 @@ mod stroke_series {
         );
     }
 
+    /// An s.d. far below a pixel draws no error bar (its stroke would collapse to a point,
+    /// which the rasterizer cannot draw), only the line.
+    #[test]
+    fn sub_pixel_spread_draws_no_error_bar() {
+        let mut tiny = series(true);
+        for s in tiny.chordwise.iter_mut().chain(tiny.spanwise.iter_mut()) {
+            for p in &mut s.points {
+                p.sd = Some(1e-7);
+            }
+        }
+        let plain_svg = fig8::svg(&series(false)).unwrap();
+        let plain = parse(&plain_svg);
+        let svg = fig8::svg(&tiny).unwrap();
+        let doc = parse(&svg);
+        assert_eq!(count(&doc, "line"), count(&plain, "line"));
+        assert_eq!(count(&doc, "circle"), count(&plain, "circle"));
+        for n in doc.descendants().filter(|n| n.has_tag_name("line")) {
+            let a = |k| n.attribute(k).unwrap_or("");
+            assert!(
+                (a("x1"), a("y1")) != (a("x2"), a("y2")),
+                "a point-length line"
+            );
+        }
+    }
+
     /// The PNG has the canvas size, an opaque page, and pixels of exactly the 10 % line's
     /// colour (the 3-px line's core is not anti-aliased).
     #[test]
