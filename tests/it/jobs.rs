@@ -490,6 +490,14 @@ async fn a_reconstruction_runs_with_progress_and_goes_stale() {
     let wings = rec["summary"]["wings"].as_array().unwrap();
     assert_eq!(wings.len(), 4, "{rec}");
     assert_eq!(rec["summary"]["frames"], 6);
+    // The fit's λ and Huber k follow the digitization's own marker noise (README, "How the
+    // fit sets λ and Huber's k").
+    let noise = rec["summary"]["marker_noise_mm"].as_f64().unwrap();
+    let lambda = (0.1 * (noise / (0.7 * 0.1778)).powi(2)).clamp(1e-3, 1.0);
+    let fit_lambda = rec["summary"]["fit_lambda"].as_f64().unwrap();
+    assert!((fit_lambda - lambda).abs() < 1e-12, "{rec}");
+    let k = rec["summary"]["fit_huber_k_mm"].as_f64().unwrap();
+    assert!((k - (2.795_483 * noise).max(0.25)).abs() < 1e-12, "{rec}");
     for w in wings {
         assert!(w["frames_fitted"].as_u64().unwrap() >= 1, "{w}");
     }
