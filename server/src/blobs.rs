@@ -88,6 +88,100 @@ impl Blobs {
     }
 }
 
+/// Files and bytes removed by a sweep.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Swept {
+    pub files: usize,
+    pub bytes: u64,
+}
+
+impl Swept {
+    fn add(&mut self, path: &Path, delete: bool) -> std::io::Result<()> {
+        let len = std::fs::metadata(path)?.len();
+        if delete {
+            std::fs::remove_file(path)?;
+        }
+        self.files += 1;
+        self.bytes += len;
+        Ok(())
+    }
+}
+
+impl Blobs {
+    /// Deletes every file under the blob directory whose name is not in `keep`: the files of
+    /// collected blob rows, blobs stored by writes that failed before their row was committed,
+    /// and temporary files of interrupted writes. Only safe while no other process writes
+    /// blobs ([`DataDirLock::exclusive`]). With `delete` false, only counts them.
+    pub fn sweep(
+        &self,
+        keep: &std::collections::HashSet<String>,
+        delete: bool,
+    ) -> std::io::Result<Swept> {
+        let mut out = Swept::default();
+        for dir in std::fs::read_dir(&self.root)? {
+            let dir = dir?.path();
+            if !dir.is_dir() {
+                continue;
+            }
+            for f in std::fs::read_dir(&dir)? {
+                let f = f?.path();
+                let name = f.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+                if f.is_file() && !keep.contains(name) {
+                    out.add(&f, delete)?;
+                }
+            }
+        }
+        let tmp = self
+            .root
+            .parent()
+            .map_or_else(|| self.root.join(".tmp"), |d| d.join("tmp"));
+        if let Ok(entries) = std::fs::read_dir(&tmp) {
+            for f in entries {
+                let f = f?.path();
+                if f.is_file() {
+                    out.add(&f, delete)?;
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// An advisory lock on a data directory's blob store (`<data dir>/blobs.lock`), released when
+/// dropped or when the process ends. Every process that writes blobs (`nodus serve`,
+/// `nodus import-bundle`) holds it shared; `nodus gc` needs it exclusively, so it never deletes
+/// a file that a running server has just stored but not yet recorded.
+#[derive(Debug)]
+pub struct DataDirLock(#[allow(dead_code)] std::fs::File);
+
+impl DataDirLock {
+    fn file(data_dir: &Path) -> std::io::Result<std::fs::File> {
+        std::fs::create_dir_all(data_dir)?;
+        std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(data_dir.join("blobs.lock"))
+    }
+
+    /// A shared lock, waiting while a collection holds it exclusively.
+    pub fn shared(data_dir: &Path) -> std::io::Result<Self> {
+        let f = Self::file(data_dir)?;
+        f.lock_shared()?;
+        Ok(Self(f))
+    }
+
+    /// The exclusive lock, or `None` at once if another process holds the lock.
+    pub fn exclusive(data_dir: &Path) -> std::io::Result<Option<Self>> {
+        let f = Self::file(data_dir)?;
+        match f.try_lock() {
+            Ok(()) => Ok(Some(Self(f))),
+            Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+            Err(std::fs::TryLockError::Error(e)) => Err(e),
+        }
+    }
+}
+
 /// Lower-case hex of a digest.
 pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()

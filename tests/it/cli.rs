@@ -12,7 +12,7 @@ fn help_lists_subcommands() {
     let out = Command::new(nodus_bin()).arg("--help").output().unwrap();
     assert!(out.status.success());
     let help = String::from_utf8(out.stdout).unwrap();
-    for sub in ["serve", "migrate", "user", "token", "openapi"] {
+    for sub in ["serve", "migrate", "user", "token", "openapi", "gc"] {
         assert!(help.contains(sub), "--help lacks {sub}:\n{help}");
     }
 }

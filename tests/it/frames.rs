@@ -458,3 +458,96 @@ async fn uploads_may_outlast_the_request_timeout() {
     assert_eq!(status, 408, "{text}");
     assert!(text.contains("application/problem+json"), "{text}");
 }
+
+/// `nodus gc` deletes the files of deleted frames and of the images cached from them, keeps
+/// every file still referred to (a frame's bytes shared with a deleted one included), and
+/// refuses to run beside a server on the same data directory. `--dry-run` deletes nothing.
+#[tokio::test]
+async fn gc_deletes_only_what_nothing_refers_to() {
+    let mut app = TestApp::spawn().await;
+    let (_, cam) = camera(&app, 8, 6).await;
+    let base = format!("/api/v1/cameras/{cam}/frames");
+    let a = png(8, 6, |x, y| (x * 20 + y) as u8);
+    let b = png(8, 6, |x, y| (x + y * 20) as u8);
+    for (i, bytes) in [(0, &a), (1, &b), (2, &a)] {
+        let res = put(&app, &format!("{base}/{i}"), "image/png", bytes.clone()).await;
+        assert_eq!(res.status(), 201);
+    }
+    // A cached derived image of frame 1.
+    let res = app
+        .admin(Method::GET, &format!("{base}/1?gamma=2"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    for i in [1, 2] {
+        let res = app
+            .admin(Method::DELETE, &format!("{base}/{i}"))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(res.status(), 204);
+    }
+    let data = app.dir.path().join("data");
+    let gc = |extra: &[&str]| {
+        std::process::Command::new(crate::support::nodus_bin())
+            .arg("gc")
+            .arg("--data-dir")
+            .arg(&data)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let before = stored_files(&app);
+    let out = gc(&[]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("another nodus process"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    app.kill();
+    // b and its gamma variant: 2 records, 1 cached derived image, 2 files.
+    let out = gc(&["--dry-run"]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.starts_with("would remove 2 blob records"), "{text}");
+    assert!(
+        text.contains("and 1 cached derived images; 2 files"),
+        "{text}"
+    );
+    assert_eq!(stored_files(&app), before, "a dry run deletes nothing");
+    let out = gc(&[]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.starts_with("removed 2 blob records"), "{text}");
+    assert_eq!(stored_files(&app), before - 2);
+    // Nothing left to collect.
+    let out = gc(&[]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(text.starts_with("removed 0 blob records"), "{text}");
+    assert!(text.contains("; 0 files"), "{text}");
+
+    app.restart(&[]).await;
+    let res = app
+        .admin(Method::GET, &format!("{base}/0"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    assert_eq!(res.bytes().await.unwrap().to_vec(), a);
+    let res = app
+        .admin(Method::GET, &format!("{base}/1"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 404);
+}

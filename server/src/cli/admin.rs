@@ -107,6 +107,8 @@ pub struct ImportBundle {
 
 /// `nodus import-bundle DIR`.
 pub fn import_bundle(args: ImportBundle) -> anyhow::Result<()> {
+    // It writes blobs: keep `nodus gc` out while it runs.
+    let _lock = crate::blobs::DataDirLock::shared(&args.data.data_dir)?;
     super::runtime()?.block_on(async {
         let db = args.data.open().await?;
         let user = store::users::by_username(db.read(), &args.username)
@@ -134,6 +136,66 @@ pub fn import_bundle(args: ImportBundle) -> anyhow::Result<()> {
             done.digitizations,
             done.frames,
             done.masks
+        );
+        db.close().await;
+        Ok(())
+    })
+}
+
+/// `nodus gc`.
+#[derive(Debug, clap::Args)]
+pub struct Gc {
+    #[command(flatten)]
+    pub data: DataDir,
+    /// Report what would be deleted, and delete nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+/// `nodus gc`: deletes the stored files that nothing in the database refers to any more
+/// (frames, masks, results and exports of deleted records, and cached images derived from
+/// them), with their `blob` rows. It needs the data directory to itself: it refuses while a
+/// server or an import holds the blob store's lock.
+pub fn gc(args: Gc) -> anyhow::Result<()> {
+    let dir = &args.data.data_dir;
+    let Some(_lock) = crate::blobs::DataDirLock::exclusive(dir)? else {
+        anyhow::bail!(
+            "another nodus process (a server or an import) is using {}; stop it and run \
+             `nodus gc` again",
+            dir.display()
+        );
+    };
+    super::runtime()?.block_on(async {
+        let db = args.data.open().await?;
+        let blobs = crate::blobs::Blobs::open(dir)?;
+        let mut tx = db.begin_write().await?;
+        let collected = store::blobs::collect(&mut tx).await?;
+        let keep: std::collections::HashSet<String> =
+            store::blobs::all(&mut tx).await?.into_iter().collect();
+        if args.dry_run {
+            tx.rollback().await?;
+        } else {
+            tx.commit().await?;
+        }
+        let swept = blobs.sweep(&keep, !args.dry_run)?;
+        let bytes: i64 = collected.blobs.iter().map(|b| b.size_bytes).sum();
+        println!(
+            "{}{} blob records that nothing refers to ({bytes} bytes) and {} cached derived \
+             images; {} files ({} bytes) {}",
+            if args.dry_run {
+                "would remove "
+            } else {
+                "removed "
+            },
+            collected.blobs.len(),
+            collected.derived,
+            swept.files,
+            swept.bytes,
+            if args.dry_run {
+                "would be deleted"
+            } else {
+                "deleted"
+            },
         );
         db.close().await;
         Ok(())

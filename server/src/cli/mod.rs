@@ -56,6 +56,8 @@ pub enum Command {
     Reconstruct(reconstruct::Args),
     /// Import a bundle written by `nodus synth` into the database (as POST /api/v1/bundles).
     ImportBundle(admin::ImportBundle),
+    /// Delete stored files that nothing refers to any more (run it with the server stopped).
+    Gc(admin::Gc),
 }
 
 /// Parses the arguments, runs the subcommand and turns its outcome into an exit code.
@@ -75,6 +77,7 @@ pub fn main() -> ExitCode {
         Command::Triangulate(args) => triangulate::run(args),
         Command::Reconstruct(args) => reconstruct::run(args),
         Command::ImportBundle(args) => admin::import_bundle(args),
+        Command::Gc(args) => admin::gc(args),
         Command::Openapi => {
             print!("{}", crate::http::openapi::spec_json());
             Ok(())

@@ -38,6 +38,17 @@ impl Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     init_logging();
     let config = args.config;
+    // Held while serving: `nodus gc` must not run beside a process that stores blobs. A file
+    // system without locks only loses that protection, so it is a warning, not a failure.
+    let _lock = crate::blobs::DataDirLock::shared(&config.data_dir)
+        .inspect_err(|e| {
+            tracing::warn!(
+                data_dir = %config.data_dir.display(),
+                error = %e,
+                "cannot lock the blob store; `nodus gc` will not see that this server runs"
+            );
+        })
+        .ok();
     super::runtime()?.block_on(async move {
         let db = open_data_dir(&config).await?;
         let blobs = crate::blobs::Blobs::open(&config.data_dir)?;

@@ -627,7 +627,8 @@ async fn frames_get(
     blob_response(&state, &dsha, "image/png", IMMUTABLE, &headers).await
 }
 
-/// Deletes a frame (admins). Its blob file stays (content-addressed, possibly shared).
+/// Deletes a frame (admins). Its blob file stays (content-addressed, possibly shared) until
+/// `nodus gc`, run with the server stopped, finds that nothing refers to it.
 #[utoipa::path(delete, path = "/cameras/{camera_id}/frames/{frame}", tag = "frames",
     params(("camera_id" = i64, Path, description = "The camera's id"),
            ("frame" = i64, Path, description = "0-based frame index")),

@@ -20,6 +20,7 @@
 //! every start (and by `nodus migrate`); `/readyz` reports whether the database is current.
 
 pub mod aggregates;
+pub mod blobs;
 pub mod calibrations;
 pub mod cameras;
 pub mod digitizations;
