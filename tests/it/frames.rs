@@ -498,41 +498,32 @@ async fn gc_deletes_only_what_nothing_refers_to() {
             .output()
             .unwrap()
     };
+    // A successful run's report.
+    let report = |extra: &[&str]| {
+        let out = gc(extra);
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "{err}");
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
     let before = stored_files(&app);
     let out = gc(&[]);
     assert!(!out.status.success());
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("another nodus process"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("another nodus process"), "{err}");
     app.kill();
     // b and its gamma variant: 2 records, 1 cached derived image, 2 files.
-    let out = gc(&["--dry-run"]);
-    let text = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = report(&["--dry-run"]);
     assert!(text.starts_with("would remove 2 blob records"), "{text}");
     assert!(
         text.contains("and 1 cached derived images; 2 files"),
         "{text}"
     );
     assert_eq!(stored_files(&app), before, "a dry run deletes nothing");
-    let out = gc(&[]);
-    let text = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = report(&[]);
     assert!(text.starts_with("removed 2 blob records"), "{text}");
     assert_eq!(stored_files(&app), before - 2);
     // Nothing left to collect.
-    let out = gc(&[]);
-    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    let text = report(&[]);
     assert!(text.starts_with("removed 0 blob records"), "{text}");
     assert!(text.contains("; 0 files"), "{text}");
 
