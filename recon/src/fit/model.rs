@@ -250,7 +250,6 @@ impl FitModel {
     }
 }
 
-/// `a_jᵀ P` from the sparse row `row` of A.
 /// The λ-dependent parts of a [`FitModel`].
 struct Factored {
     g: DMatrix<f64>,
@@ -275,6 +274,7 @@ fn factor(
     Ok(Factored { g, full_gain, hat })
 }
 
+/// `a_jᵀ P` from the sparse row `row` of A.
 pub(crate) fn limit_row(row: &[(usize, f64)], control: &[Vector3<f64>]) -> Vector3<f64> {
     row.iter()
         .fold(Vector3::zeros(), |s, &(k, w)| s + w * control[k])
