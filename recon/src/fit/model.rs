@@ -142,19 +142,19 @@ impl FitModel {
         })
     }
 
-    /// The same model with Huber threshold `k_mm` (nothing is re-factored: k only enters the
+    /// Sets the Huber threshold to `k_mm` (nothing is re-factored: k only enters the
     /// per-frame IRLS weights).
     ///
     /// # Errors
-    /// [`FitError::InvalidOption`] for k ≤ 0 or NaN.
-    pub fn with_huber_k(mut self, k_mm: f64) -> Result<FitModel, FitError> {
+    /// [`FitError::InvalidOption`] for k ≤ 0 or NaN; the model is then unchanged.
+    pub fn set_huber_k(&mut self, k_mm: f64) -> Result<(), FitError> {
         let options = FitOptions {
             huber_k_mm: k_mm,
             ..self.options
         };
         options.validate()?;
         self.options = options;
-        Ok(self)
+        Ok(())
     }
 
     /// The options the model was built with.

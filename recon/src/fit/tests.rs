@@ -285,7 +285,7 @@ mod model {
     }
 
     #[test]
-    fn invalid_lambda_is_refused() {
+    fn invalid_lambda_and_huber_k_are_refused() {
         let t = &trial().wings[0].template;
         let r = FitModel::new(
             t,
@@ -302,6 +302,21 @@ mod model {
             models()[0].with_lambda(-1.0),
             Err(FitError::InvalidOption { name: "lambda", .. })
         ));
+        let mut m = models()[0].clone();
+        assert!(matches!(
+            m.set_huber_k(0.0),
+            Err(FitError::InvalidOption {
+                name: "huber_k_mm",
+                ..
+            })
+        ));
+        assert_eq!(
+            m.options(),
+            models()[0].options(),
+            "unchanged after a refusal"
+        );
+        m.set_huber_k(0.4).unwrap();
+        assert_eq!(m.options().huber_k_mm, 0.4);
     }
 
     /// Re-factoring for another λ gives the model built for it from scratch.

@@ -108,25 +108,20 @@ impl Default for FitSettings {
 }
 
 impl FitSettings {
-    /// The λ the fit uses given the trial's noise estimate (`None`: no observed sample, so
-    /// the configured λ).
-    pub fn effective_lambda(&self, noise: Option<&NoiseEstimate>) -> f64 {
-        match (self.lambda_rule, noise) {
-            (NoiseRule::NoiseScaled, Some(n)) => {
-                crate::fit::noise::scaled_lambda(self.lambda, n.marker_mm)
+    /// The options every frame is fitted with, given the trial's noise estimate (`None`: no
+    /// observed sample, so the configured values): λ and Huber's k each by its rule
+    /// ([`crate::fit::noise::scaled_lambda`], [`crate::fit::noise::scaled_huber_k`]).
+    pub fn effective_options(&self, noise: Option<&NoiseEstimate>) -> FitOptions {
+        let mut o = self.to_fit_options();
+        if let Some(n) = noise {
+            if self.lambda_rule == NoiseRule::NoiseScaled {
+                o.lambda = crate::fit::noise::scaled_lambda(o.lambda, n.marker_mm);
             }
-            _ => self.lambda,
-        }
-    }
-
-    /// Huber's k the fit uses given the trial's noise estimate (`None`: the configured k).
-    pub fn effective_huber_k(&self, noise: Option<&NoiseEstimate>) -> f64 {
-        match (self.huber_rule, noise) {
-            (NoiseRule::NoiseScaled, Some(n)) => {
-                crate::fit::noise::scaled_huber_k(self.huber_k_mm, n.marker_mm)
+            if self.huber_rule == NoiseRule::NoiseScaled {
+                o.huber_k_mm = crate::fit::noise::scaled_huber_k(o.huber_k_mm, n.marker_mm);
             }
-            _ => self.huber_k_mm,
         }
+        o
     }
 
     /// The fit's own option type, with the configured λ and k.
@@ -356,10 +351,9 @@ pub fn reconstruct(
         progress.step(TRIANGULATION_SHARE * f, msg)
     })?;
     let noise = crate::fit::noise::estimate(&observations);
-    let lambda = input.options.fit.effective_lambda(noise.as_ref());
-    let huber_k_mm = input.options.fit.effective_huber_k(noise.as_ref());
+    let fit = input.options.fit.effective_options(noise.as_ref());
     for p in &mut prepared {
-        p.set_noise_settings(lambda, huber_k_mm)
+        p.set_noise_settings(&fit)
             .map_err(|source| PipelineError::Template {
                 wing: p.name().to_owned(),
                 source,
@@ -389,8 +383,8 @@ pub fn reconstruct(
         input.options.clone(),
         Fitted {
             noise,
-            lambda,
-            huber_k_mm,
+            lambda: fit.lambda,
+            huber_k_mm: fit.huber_k_mm,
         },
         frames,
         points,

@@ -92,11 +92,11 @@ pub struct Fitted {
     /// ([`crate::fit::noise::estimate`]); `None` without observed samples.
     pub noise: Option<NoiseEstimate>,
     /// The thin-plate λ every frame was fitted with
-    /// ([`super::FitSettings::effective_lambda`]); 0 in reconstructions stored before it was
+    /// ([`super::FitSettings::effective_options`]); 0 in reconstructions stored before it was
     /// recorded, which were fitted with `options.fit.lambda`.
     pub lambda: f64,
     /// Huber's k every frame was fitted with, mm
-    /// ([`super::FitSettings::effective_huber_k`]); 0 in reconstructions stored before it
+    /// ([`super::FitSettings::effective_options`]); 0 in reconstructions stored before it
     /// was recorded, which were fitted with `options.fit.huber_k_mm`.
     #[serde(default)]
     pub huber_k_mm: f64,

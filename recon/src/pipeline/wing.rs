@@ -256,25 +256,21 @@ impl<'a> Prepared<'a> {
         &self.input.name
     }
 
-    /// Sets the fit model's thin-plate weight `lambda` and Huber threshold `huber_k_mm` (the
+    /// Sets the fit model's thin-plate weight and Huber threshold to those of `fit` (the
     /// trial's effective values, known only after triangulation); re-factors only when λ
     /// changes.
     ///
     /// # Errors
-    /// [`crate::fit::FitError`] from [`FitModel::with_lambda`] or [`FitModel::with_huber_k`]
+    /// [`crate::fit::FitError`] from [`FitModel::with_lambda`] or [`FitModel::set_huber_k`]
     /// (an invalid value).
     pub(super) fn set_noise_settings(
         &mut self,
-        lambda: f64,
-        huber_k_mm: f64,
+        fit: &crate::fit::FitOptions,
     ) -> Result<(), crate::fit::FitError> {
-        if self.model.options().lambda != lambda {
-            self.model = self.model.with_lambda(lambda)?;
+        if self.model.options().lambda != fit.lambda {
+            self.model = self.model.with_lambda(fit.lambda)?;
         }
-        if self.model.options().huber_k_mm != huber_k_mm {
-            self.model = self.model.clone().with_huber_k(huber_k_mm)?;
-        }
-        Ok(())
+        self.model.set_huber_k(fit.huber_k_mm)
     }
 
     fn frame(
