@@ -46,12 +46,16 @@ impl Blobs {
     /// A new empty temporary file on the blobs' file system (`<data dir>/tmp/`), deleted when
     /// dropped: uploads stream into one, and [`Blobs::persist`] renames it into place.
     pub fn temp_file(&self) -> std::io::Result<tempfile::NamedTempFile> {
-        let dir = self
-            .root
-            .parent()
-            .map_or_else(|| self.root.join(".tmp"), |d| d.join("tmp"));
+        let dir = self.spool();
         std::fs::create_dir_all(&dir)?;
         tempfile::NamedTempFile::new_in(dir)
+    }
+
+    /// The upload spool, `<data dir>/tmp/`, where [`Blobs::temp_file`] makes its files.
+    fn spool(&self) -> PathBuf {
+        self.root
+            .parent()
+            .map_or_else(|| self.root.join(".tmp"), |d| d.join("tmp"))
     }
 
     /// Moves a finished temporary file whose bytes hash to `sha256` into place (flushed to
@@ -131,11 +135,7 @@ impl Blobs {
                 }
             }
         }
-        let tmp = self
-            .root
-            .parent()
-            .map_or_else(|| self.root.join(".tmp"), |d| d.join("tmp"));
-        if let Ok(entries) = std::fs::read_dir(&tmp) {
+        if let Ok(entries) = std::fs::read_dir(self.spool()) {
             for f in entries {
                 let f = f?.path();
                 if f.is_file() {

@@ -108,20 +108,15 @@ pub async fn collect(conn: &mut SqliteConnection) -> Result<Collection, sqlx::Er
     } else {
         unreferenced(&all, "b.sha256")
     };
+    // The foreign keys (ON DELETE RESTRICT) refuse the delete if a reference was missed.
     let rows = sqlx::query(sqlx::AssertSqlSafe(format!(
-        "SELECT b.sha256, b.size_bytes FROM blob b WHERE {condition} ORDER BY b.sha256"
+        "DELETE FROM blob AS b WHERE {condition} RETURNING sha256, size_bytes"
     )))
     .fetch_all(&mut *conn)
     .await?;
     for r in &rows {
-        let sha256: String = r.try_get("sha256")?;
-        // The foreign keys (ON DELETE RESTRICT) refuse the delete if a reference was missed.
-        sqlx::query("DELETE FROM blob WHERE sha256 = ?")
-            .bind(&sha256)
-            .execute(&mut *conn)
-            .await?;
         out.blobs.push(Collected {
-            sha256,
+            sha256: r.try_get("sha256")?,
             size_bytes: r.try_get("size_bytes")?,
         });
     }
