@@ -6,10 +6,11 @@
 //! in a fixed wing order, `forewing-left`, `forewing-right`, `hindwing-left`,
 //! `hindwing-right`, each wing's station by station from the root, leading edge first
 //! ([`super::PointHeader::marker_name`]):
-//! - `--point-header dltdv83` (default): `pt1`…`pt16` forewing-left, `pt17`…`pt32`
-//!   forewing-right, `pt33`…`pt48` hindwing-left, `pt49`…`pt64` hindwing-right; columns
+//! - `--point-header dltdv83` (default): on the default marker layout (18 markers per
+//!   forewing, 22 per hindwing) `pt1`…`pt18` forewing-left, `pt19`…`pt36` forewing-right,
+//!   `pt37`…`pt58` hindwing-left, `pt59`…`pt80` hindwing-right; columns
 //!   `pt1_cam1_X,pt1_cam1_Y,pt1_cam2_X,…`.
-//! - `--point-header dltdv84`: `FL01`…`FL16`, `FR01`…, `HL01`…, `HR01`…; columns
+//! - `--point-header dltdv84`: `FL01`…`FL18`, `FR01`…, `HL01`…, `HR01`…`HR22`; columns
 //!   `FL01_cam1_U,FL01_cam1_V,…`.
 //!
 //! Every marker file below has one column group per trial marker in that order, cameras
@@ -17,7 +18,8 @@
 //! `root_marker`, `tip_marker`), so a template picks its markers out of any point file.
 //!
 //! # Layout (paths relative to the bundle directory)
-//! - `manifest.json`: schema, options, conventions, cameras, `markers` (every trial marker
+//! - `manifest.json`: schema, options, `marker_layout` (the layout and its spacings, mm, as
+//!   used: the options' `null` spacings resolved), conventions, cameras, `markers` (every trial marker
 //!   as `{name, wing}`, in column order), wings with their markers and their true kinematic
 //!   and deformation parameters, `operators` (`{name, file}`), `truth` (the marker truth
 //!   files) and `files` (every other file as `{path, kind}`).
@@ -595,6 +597,7 @@ impl Trial {
             "schema": SCHEMA,
             "generator": format!("nodus-recon {}", env!("CARGO_PKG_VERSION")),
             "options": self.options,
+            "marker_layout": self.options.marker_spacing(),
             "frame_count": self.frames.len(),
             "frame_rate_hz": self.options.frame_rate_hz,
             "first_frame": 1,

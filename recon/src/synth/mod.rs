@@ -51,6 +51,7 @@ use crate::template::Template;
 use deformation::{DeformParams, DeformState, deformed_point_with_mean_chord};
 use kinematics::{BodyMotion, BodyPose, StrokeParams, WingAngles, wing_axes};
 use operators::{ClickModel, OperatorDigitization, WingTruth2d};
+pub use planform::{MarkerLayout, MarkerSpacing};
 use planform::{MarkerSpot, Planform};
 use rig::{CalibrationRig, Camera};
 use visibility::{Ellipsoid, is_edge_on, segment_hits_triangle};
@@ -77,8 +78,9 @@ impl PointHeader {
     ///
     /// A lab digitizes every marker of the four wings in one DLTdv project, so names are
     /// unique across the trial. DLTdv ≤ 8.3 can only number its points: `pt{first + k + 1}`
-    /// (`pt1`–`pt16` on the left forewing, `pt17`… on the right one). DLTdv ≥ 8.4 names
-    /// them: the wing's [`WingId::code`] and a two-digit 1-based index, `FL01`…`HR16` (no
+    /// (default layout: `pt1`–`pt18` on the left forewing, `pt19`… on the right one). DLTdv
+    /// ≥ 8.4 names them: the wing's [`WingId::code`] and a two-digit 1-based index,
+    /// `FL01`…`HR22` (no
     /// underscores, so that a column `<name>_cam1_U` splits at `_` unambiguously).
     pub fn marker_name(self, wing: WingId, first: usize, k: usize) -> String {
         match self {
@@ -108,6 +110,14 @@ pub struct SynthOptions {
     pub gross_error_rate: f64,
     pub camera_layout: CameraLayout,
     pub point_header: PointHeader,
+    /// Which markers the wings carry (module `planform`, "Markers").
+    pub marker_layout: MarkerLayout,
+    /// Span-wise marker station spacing, mm; `None`: the layout's
+    /// ([`MarkerLayout::default_span_spacing_mm`]: 5.9 mm, `sparse` 5.3 mm).
+    pub marker_span_spacing_mm: Option<f64>,
+    /// Largest chord-wise marker spacing (`sparse`: the row spacing; `dense` does not use
+    /// it), mm; `None`: the layout's ([`MarkerLayout::default_chord_spacing_mm`]: 3.6 mm).
+    pub marker_chord_spacing_mm: Option<f64>,
 }
 
 impl Default for SynthOptions {
@@ -130,6 +140,9 @@ impl Default for SynthOptions {
             gross_error_rate: 0.015,
             camera_layout: CameraLayout::Orthogonal,
             point_header: PointHeader::Dltdv83,
+            marker_layout: MarkerLayout::Default,
+            marker_span_spacing_mm: None,
+            marker_chord_spacing_mm: None,
         }
     }
 }
@@ -142,6 +155,20 @@ impl SynthOptions {
             seed: 2012,
             wing_beats: 1.0,
             ..Self::default()
+        }
+    }
+
+    /// The marker layout with its spacings resolved (the layout's defaults where unset).
+    pub fn marker_spacing(&self) -> MarkerSpacing {
+        let layout = self.marker_layout;
+        MarkerSpacing {
+            layout,
+            span_spacing_mm: self
+                .marker_span_spacing_mm
+                .unwrap_or_else(|| layout.default_span_spacing_mm()),
+            chord_spacing_mm: self
+                .marker_chord_spacing_mm
+                .unwrap_or_else(|| layout.default_chord_spacing_mm()),
         }
     }
 
@@ -191,6 +218,15 @@ impl SynthOptions {
         if !self.hind_phase_lead_deg.is_finite() {
             return bad("hind_phase_lead_deg", "must be finite");
         }
+        let spacing = self.marker_spacing();
+        // Below 2 mm a span-wise station would crowd its neighbours' dots and the template's
+        // outline columns (1.8 mm apart); above 15 mm a wing keeps at most 3 stations.
+        if !(2.0..=15.0).contains(&spacing.span_spacing_mm) {
+            return bad("marker_span_spacing_mm", "must be in [2, 15] mm");
+        }
+        if !(planform::MIN_MARKER_GAP_MM..=15.0).contains(&spacing.chord_spacing_mm) {
+            return bad("marker_chord_spacing_mm", "must be in [0.75, 15] mm");
+        }
         Ok(())
     }
 }
@@ -200,6 +236,13 @@ impl SynthOptions {
 pub enum SynthError {
     #[error("option {name}: {reason}")]
     InvalidOption { name: &'static str, reason: String },
+    /// The marker layout gives a wing no valid template (the built-in layouts at their
+    /// default spacings never do; tested for several spacings).
+    #[error("{wing}: no template on this marker layout: {source}")]
+    Template {
+        wing: &'static str,
+        source: crate::template::TemplateError,
+    },
 }
 
 /// The four wings, in bundle order.
@@ -348,7 +391,8 @@ fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
 /// Generates the trial of `opts`.
 ///
 /// # Errors
-/// [`SynthError::InvalidOption`] for out-of-range options.
+/// [`SynthError::InvalidOption`] for out-of-range options, [`SynthError::Template`] when the
+/// marker layout gives a wing no valid template.
 pub fn generate(opts: &SynthOptions) -> Result<Trial, SynthError> {
     opts.validate()?;
     let n_frames = opts.frame_count();
@@ -372,6 +416,7 @@ pub fn generate(opts: &SynthOptions) -> Result<Trial, SynthError> {
         ],
     };
     // Markers are numbered across the trial in wing order (PointHeader::marker_name).
+    let spacing = opts.marker_spacing();
     let mut first_marker = 0;
     let wings: Vec<WingModel> = WingId::ALL
         .iter()
@@ -400,15 +445,20 @@ pub fn generate(opts: &SynthOptions) -> Result<Trial, SynthError> {
             } else {
                 opts.hind_amplitude_deg
             };
-            let markers = planform.markers(|k| opts.point_header.marker_name(id, first_marker, k));
+            let markers = planform.markers_with(&spacing, |k| {
+                opts.point_header.marker_name(id, first_marker, k)
+            });
             first_marker += markers.len();
             let template = planform
                 .template(id.name(), &markers)
-                .expect("built-in planforms make valid templates")
+                .map_err(|source| SynthError::Template {
+                    wing: id.name(),
+                    source,
+                })?
                 // The right wings live in the left wing's template frame mirrored into the
                 // world (module `kinematics`), so their templates' +z is ventral.
                 .with_mirrored(id.side() < 0.0);
-            WingModel {
+            Ok(WingModel {
                 id,
                 planform,
                 stroke,
@@ -416,9 +466,9 @@ pub fn generate(opts: &SynthOptions) -> Result<Trial, SynthError> {
                 markers,
                 template,
                 hinge_body_mm: hinge,
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_, SynthError>>()?;
     let frames: Vec<FrameTruth> = (0..n_frames)
         .map(|n| frame_truth(&wings, &body_motion, n as f64 / opts.frame_rate_hz))
         .collect();

@@ -1,6 +1,7 @@
-//! Wing planforms from a beta chord distribution, the marker grid on them and their templates.
+//! Wing planforms from a beta chord distribution, the marker layouts on them and their
+//! templates.
 //!
-//! # Model (science.md §3.2, §4.3 item 5)
+//! # Model (science.md §3.2, §4.3 item 5 as revised by issue 18)
 //! With r̂ = ξ/R (ξ along the span from the hinge, mm), the chord is a beta density matched to
 //! the first two span-wise moments r̂₁, r̂₂ of the wing area (Ellington 1984):
 //!
@@ -16,17 +17,44 @@
 //! y_TE = y_LE + c. Template frame: x = ξ root → tip, y toward the trailing edge, z dorsal (mm).
 //! The beta tip (1 − r̂)^(q−1) with q − 1 ≈ 0.3 is already blunt, so no extra tip rounding.
 //!
-//! Markers sit on the paper's grid: stations ξ_i = ξ₀ + 5.3·i mm, rows η_j = η₀ + 3.6·j mm
-//! from the leading edge, kept while η_j ≤ c(ξ_i) − margin; optionally a few trailing-edge
-//! markers (η = c − 0.2 mm) at the stations with the widest gap behind the last row. The
-//! defaults give 16 markers per wing (paper: 15–16).
+//! # Markers
+//! The paper's wings carry 15 (fore) and 16 (hind) ink dots of ≈ 0.5 mm "in a grid pattern",
+//! 5.3 ± 0.6 mm apart span-wise and 3.6 ± 0.8 mm chord-wise, "on both the interior of the
+//! wing and the edges" (Koehler et al. 2012). Stations lie at ξ_i = ξ₀ + s·i (ξ₀ = 2 mm)
+//! while ξ_i ≤ R − 0.5 mm; [`MarkerLayout`] says what each station carries (η from the
+//! leading edge, mm; h the chord spacing, 3.6 mm by default):
+//! - `default`: a leading-edge marker at η₀ = 0.2 mm, a trailing-edge marker at
+//!   c(ξ) − 0.3 mm, and n − 1 interior markers evenly between them,
+//!   n = max(⌈(c − 0.5)/h⌉, 2 if c ≥ 4 mm else 1) gaps: every gap ≤ h, and every chord of
+//!   ≥ 4 mm carries ≥ 3 markers, so that a fit can see chord-wise camber.
+//! - `dense`: the same edges and 5 markers per chord, evenly spaced.
+//! - `sparse` (the recipe before issue 18): rows η₀ + h·j while η ≤ c − margin (0.2 mm fore,
+//!   0.8 mm hind), plus trailing-edge markers at c − 0.2 mm on the forewing's two stations
+//!   with the widest gap behind the last row; s = 5.3 mm. Most forewing chords carry 2
+//!   markers and no trailing-edge one, which leaves camber unidentifiable there.
 //!
+//! No two markers of a station are closer than [`MIN_MARKER_GAP_MM`]; a station whose
+//! chord cannot hold two is left out (never at the default spacings).
+//!
+//! Station spacing of `default` and `dense`: s = 5.9 mm, the widest the paper's 5.3 ± 0.6 mm
+//! allows, chosen because it gives the fewest markers. The paper's 15–16 cannot be reached
+//! with edge markers on every station: the forewing's stations from ξ₀ = 2 mm to R − 0.5 =
+//! 34.5 mm need ⌈32.5/5.9⌉ + 1 = 6 stations, each on a chord of 4.5–7.4 mm (≥ 4 mm, so ≥ 3
+//! markers), hence ≥ 18 markers (science.md §4.3 item 5, revised, estimated 14–17 for this
+//! rule; 14 is below that floor). Markers per wing (fore / hind) at the default spacings:
+//! `default` 18 / 22 (3 on every forewing chord; 4, 4, 4, 4, 3, 3 on the hindwing's),
+//! `sparse` 16 / 16, `dense` 30 / 30. At s = 5.3 mm `default` has 21 / 23.
+//!
+//! # Template
 //! The template ([`Planform::template`]) is a cage whose boundary is the outline itself
 //! (leading and trailing edge, hinge, a short tip edge), with outline columns between the
-//! marker stations; its flat limit surface covers the planform to 0.9 % (forewing) and
-//! 1.5 % (hindwing, at the anal lobe's root) of its area, where the marker-only cage
-//! left 6–7 % uncovered (a 0.2 mm strip along the whole leading edge, the trailing edge
-//! between stations, the root and the tip).
+//! marker stations and helper points that grade the chord-wise gaps next to the edge
+//! markers (ratio of neighbouring gaps ≤ [`GRADE_RATIO`]), so that markers 0.2–0.3 mm from an
+//! edge get their control vertices inside the wing and no face folds. Its flat limit surface
+//! covers the planform to 1.0 % (forewing) and 1.4 % (hindwing, at the anal lobe's root) of
+//! its area on every layout (the boundary is the outline's, whatever the markers), and puts
+//! ≤ 0.15 % of its area outside it; the marker-only cage left 6–7 % uncovered (a 0.2 mm strip
+//! along the whole leading edge, the trailing edge between stations, the root and the tip).
 //!
 //! # References
 //! - Koehler et al. (2012): R_fore 35.03 mm, R_hind 33.21 mm, mid-span chords 7.39 / 9.21 mm,
@@ -37,10 +65,31 @@
 
 use crate::template::{CageVertex, Template, TemplateError};
 
-/// Span-wise grid spacing of the ink markers, mm (Koehler et al. 2012).
+/// Span-wise grid spacing of the ink markers, mm (Koehler et al. 2012: 5.3 ± 0.6 mm); the
+/// [`MarkerLayout::Sparse`] default.
 pub const MARKER_SPAN_STEP_MM: f64 = 5.3;
-/// Chord-wise grid spacing of the ink markers, mm (Koehler et al. 2012).
+/// Chord-wise grid spacing of the ink markers, mm (Koehler et al. 2012: 3.6 ± 0.8 mm); the
+/// largest chord-wise gap of every layout by default.
 pub const MARKER_CHORD_STEP_MM: f64 = 3.6;
+/// Span-wise station spacing of the [`MarkerLayout::Default`] and [`MarkerLayout::Dense`]
+/// layouts, mm: the paper's 5.3 mm plus its 0.6 mm tolerance, the widest spacing it allows,
+/// which gives the fewest markers (18 fore, 22 hind; module docs, "Markers").
+pub const EDGE_LAYOUT_SPAN_STEP_MM: f64 = 5.9;
+/// The trailing-edge marker of the [`MarkerLayout::Default`] and [`MarkerLayout::Dense`]
+/// layouts sits this far inside the trailing edge, mm (science.md §4.3 item 5, revised).
+pub const TRAILING_EDGE_INSET_MM: f64 = 0.3;
+/// A chord at least this long carries at least one interior marker in the
+/// [`MarkerLayout::Default`] layout (so ≥ 3 markers), mm (science.md §4.3 item 5, revised).
+pub const INTERIOR_MARKER_MIN_CHORD_MM: f64 = 4.0;
+/// Markers per chord in the [`MarkerLayout::Dense`] layout.
+pub const DENSE_MARKERS_PER_CHORD: usize = 5;
+/// Two markers of one station are at least this far apart, mm: 1.5 marker diameters, so that
+/// the 0.5 mm dots stay half a diameter apart in the images. A station whose chord cannot
+/// hold two markers this far apart carries none (only with span spacings that put a station
+/// on the last millimetres of the tip; not at the default spacings).
+pub const MIN_MARKER_GAP_MM: f64 = 0.75;
+/// The last marker station lies at least this far inside the tip, mm.
+pub const TIP_MARGIN_MM: f64 = 0.5;
 /// Largest span-wise distance between two template columns, mm ([`Planform::template`]):
 /// two outline columns between marker stations 5.3 mm apart, so that the cage's cubic
 /// boundary curves follow the curved root, anal lobe and tip of the outline between them.
@@ -52,13 +101,88 @@ pub const TIP_INSET_MM: f64 = 0.5;
 /// A marker this close to the leading or trailing edge stands for it: no outline point is
 /// added beside it, mm ([`Planform::template`]).
 pub const EDGE_EPS_MM: f64 = 0.05;
-/// A marker nearer than this to an edge point gets a helper vertex on its other side, mm
-/// (`Planform::station_column`).
-pub const HELPER_TRIGGER_MM: f64 = 0.5;
-/// The largest distance from a marker to its helper vertex, mm (`Planform::station_column`).
-pub const HELPER_MAX_OFFSET_MM: f64 = 1.0;
+/// The largest ratio of two neighbouring chord-wise gaps in a template column, so that no
+/// control vertex near an edge is solved outside the wing (`Planform::station_column`).
+pub const GRADE_RATIO: f64 = 3.0;
 /// Ink marker diameter, mm (Dong, Tecplot article; science.md §1.1).
 pub const MARKER_DIAMETER_MM: f64 = 0.5;
+
+/// Which markers a synthetic wing carries (module docs, "Markers").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MarkerLayout {
+    /// At every station a leading-edge marker, a trailing-edge marker and interior markers
+    /// at most the chord spacing apart: ≥ 3 markers on every chord of ≥ 4 mm.
+    #[default]
+    Default,
+    /// The grid of the recipe before issue 18: rows from the leading edge, two markers on
+    /// most chords and a trailing-edge marker on only a few (camber mostly not identifiable).
+    Sparse,
+    /// [`DENSE_MARKERS_PER_CHORD`] markers on every chord, evenly spaced from the
+    /// leading-edge to the trailing-edge marker.
+    Dense,
+}
+
+impl MarkerLayout {
+    /// Every layout, in declaration order.
+    pub const ALL: [MarkerLayout; 3] = [
+        MarkerLayout::Default,
+        MarkerLayout::Sparse,
+        MarkerLayout::Dense,
+    ];
+
+    /// `default`, `sparse`, `dense` (the serde and CLI name).
+    pub fn name(self) -> &'static str {
+        match self {
+            MarkerLayout::Default => "default",
+            MarkerLayout::Sparse => "sparse",
+            MarkerLayout::Dense => "dense",
+        }
+    }
+
+    /// The layout's span-wise station spacing when none is given, mm.
+    pub fn default_span_spacing_mm(self) -> f64 {
+        match self {
+            MarkerLayout::Sparse => MARKER_SPAN_STEP_MM,
+            MarkerLayout::Default | MarkerLayout::Dense => EDGE_LAYOUT_SPAN_STEP_MM,
+        }
+    }
+
+    /// The layout's largest chord-wise marker spacing when none is given, mm (the dense
+    /// layout does not use it).
+    pub fn default_chord_spacing_mm(self) -> f64 {
+        MARKER_CHORD_STEP_MM
+    }
+}
+
+/// A marker layout with its spacings resolved (mm).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct MarkerSpacing {
+    pub layout: MarkerLayout,
+    /// Distance between span-wise stations, mm.
+    pub span_spacing_mm: f64,
+    /// [`MarkerLayout::Default`]: the largest chord-wise gap between markers;
+    /// [`MarkerLayout::Sparse`]: the row spacing; [`MarkerLayout::Dense`]: unused. mm.
+    pub chord_spacing_mm: f64,
+}
+
+impl MarkerSpacing {
+    /// `layout` at its default spacings.
+    pub fn new(layout: MarkerLayout) -> Self {
+        Self {
+            layout,
+            span_spacing_mm: layout.default_span_spacing_mm(),
+            chord_spacing_mm: layout.default_chord_spacing_mm(),
+        }
+    }
+}
+
+impl Default for MarkerSpacing {
+    /// [`MarkerLayout::Default`] at 5.9 × 3.6 mm.
+    fn default() -> Self {
+        Self::new(MarkerLayout::Default)
+    }
+}
 
 /// A wing outline and its marker layout.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -178,38 +302,23 @@ impl Planform {
         -0.03 * mean_chord_mm * (std::f64::consts::PI * xi_mm / self.span_mm).sin()
     }
 
-    /// The markers, station by station from the root, leading edge first; marker `k`
-    /// (0-based, in that order) is called `name(k)`.
+    /// The markers of the [`MarkerLayout::Default`] layout at its default spacings
+    /// ([`Planform::markers_with`] with [`MarkerSpacing::default`]).
     pub fn markers(&self, name: impl Fn(usize) -> String) -> Vec<MarkerSpot> {
-        let mut stations: Vec<Vec<f64>> = Vec::new();
-        let mut xis = Vec::new();
-        let mut xi = self.marker_xi0_mm;
-        while xi <= self.span_mm - 0.5 {
-            let c = self.chord(xi);
-            let mut rows = Vec::new();
-            let mut eta = self.marker_eta0_mm;
-            while eta <= c - self.marker_margin_mm {
-                rows.push(eta);
-                eta += MARKER_CHORD_STEP_MM;
-            }
-            if !rows.is_empty() {
-                stations.push(rows);
-                xis.push(xi);
-            }
-            xi += MARKER_SPAN_STEP_MM;
-        }
-        // Trailing-edge markers where the gap behind the last grid row is widest (ties: the
-        // station nearer the root).
-        let te = |i: usize| self.chord(xis[i]) - 0.2;
-        let mut gaps: Vec<(usize, f64)> = (0..stations.len())
-            .map(|i| (i, te(i) - stations[i].last().copied().unwrap_or(0.0)))
-            .collect();
-        gaps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-        for &(i, gap) in gaps.iter().take(self.trailing_markers) {
-            if gap > 0.5 * MARKER_CHORD_STEP_MM {
-                stations[i].push(te(i));
-            }
-        }
+        self.markers_with(&MarkerSpacing::default(), name)
+    }
+
+    /// The markers of `spacing`'s layout (module docs, "Markers"), station by station from
+    /// the root, leading edge first; marker `k` (0-based, in that order) is called `name(k)`.
+    pub fn markers_with(
+        &self,
+        spacing: &MarkerSpacing,
+        name: impl Fn(usize) -> String,
+    ) -> Vec<MarkerSpot> {
+        let (xis, stations) = match spacing.layout {
+            MarkerLayout::Sparse => self.sparse_stations(spacing),
+            MarkerLayout::Default | MarkerLayout::Dense => self.edge_to_edge_stations(spacing),
+        };
         let mut out = Vec::new();
         for (s, rows) in stations.iter().enumerate() {
             for &eta in rows {
@@ -222,6 +331,102 @@ impl Planform {
             }
         }
         out
+    }
+
+    /// The span-wise stations ξ₀ + i·s (mm) up to [`TIP_MARGIN_MM`] inside the tip.
+    fn station_xis(&self, span_spacing_mm: f64) -> Vec<f64> {
+        let mut xis = Vec::new();
+        let mut i = 0;
+        loop {
+            // ξ₀ + i·s rather than repeated addition, so that the stations do not drift.
+            let xi = self.marker_xi0_mm + span_spacing_mm * i as f64;
+            if xi > self.span_mm - TIP_MARGIN_MM {
+                return xis;
+            }
+            xis.push(xi);
+            i += 1;
+        }
+    }
+
+    /// The [`MarkerLayout::Sparse`] grid (the recipe before issue 18): rows η₀ + j·h from the
+    /// leading edge while η ≤ c − margin, plus [`Planform::trailing_markers`] markers at
+    /// η = c − 0.2 mm on the stations with the widest gap behind their last row.
+    fn sparse_stations(&self, spacing: &MarkerSpacing) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let mut stations: Vec<Vec<f64>> = Vec::new();
+        let mut xis = Vec::new();
+        // Repeated addition, exactly as the grid was laid out before (bit-identical positions).
+        let mut xi = self.marker_xi0_mm;
+        while xi <= self.span_mm - TIP_MARGIN_MM {
+            let c = self.chord(xi);
+            let mut rows = Vec::new();
+            let mut eta = self.marker_eta0_mm;
+            while eta <= c - self.marker_margin_mm {
+                rows.push(eta);
+                eta += spacing.chord_spacing_mm;
+            }
+            if !rows.is_empty() {
+                stations.push(rows);
+                xis.push(xi);
+            }
+            xi += spacing.span_spacing_mm;
+        }
+        // Trailing-edge markers where the gap behind the last grid row is widest (ties: the
+        // station nearer the root).
+        let te = |i: usize| self.chord(xis[i]) - 0.2;
+        let mut gaps: Vec<(usize, f64)> = (0..stations.len())
+            .map(|i| (i, te(i) - stations[i].last().copied().unwrap_or(0.0)))
+            .collect();
+        gaps.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        for &(i, gap) in gaps.iter().take(self.trailing_markers) {
+            if gap > 0.5 * spacing.chord_spacing_mm {
+                stations[i].push(te(i));
+            }
+        }
+        (xis, stations)
+    }
+
+    /// The [`MarkerLayout::Default`] and [`MarkerLayout::Dense`] stations: a leading-edge
+    /// marker at η₀, a trailing-edge marker at c − [`TRAILING_EDGE_INSET_MM`] and evenly
+    /// spaced markers between them (module docs, "Markers"). A station whose chord cannot
+    /// hold two markers [`MIN_MARKER_GAP_MM`] apart carries none.
+    fn edge_to_edge_stations(&self, spacing: &MarkerSpacing) -> (Vec<f64>, Vec<Vec<f64>>) {
+        let mut xis = Vec::new();
+        let mut stations = Vec::new();
+        for xi in self.station_xis(spacing.span_spacing_mm) {
+            let c = self.chord(xi);
+            let (le, te) = (self.marker_eta0_mm, c - TRAILING_EDGE_INSET_MM);
+            let length = te - le;
+            if length < MIN_MARKER_GAP_MM {
+                continue;
+            }
+            let wanted = match spacing.layout {
+                MarkerLayout::Dense => DENSE_MARKERS_PER_CHORD - 1,
+                _ => {
+                    // ⌈L/h⌉ gaps (the 1e-9 keeps an exact multiple from gaining one), and at
+                    // least two (one interior marker) on a chord of ≥ 4 mm.
+                    let gaps = (length / spacing.chord_spacing_mm - 1e-9).ceil().max(1.0) as usize;
+                    if c >= INTERIOR_MARKER_MIN_CHORD_MM {
+                        gaps.max(2)
+                    } else {
+                        gaps
+                    }
+                }
+            };
+            let most = (length / MIN_MARKER_GAP_MM).floor() as usize;
+            let gaps = wanted.min(most).max(1);
+            let rows = (0..=gaps)
+                .map(|k| {
+                    if k == gaps {
+                        te
+                    } else {
+                        le + length * k as f64 / gaps as f64
+                    }
+                })
+                .collect();
+            xis.push(xi);
+            stations.push(rows);
+        }
+        (xis, stations)
     }
 
     /// The root marker (leading-edge marker of the first station) and the tip marker
@@ -244,8 +449,10 @@ impl Planform {
     /// vertex's limit point is its given point. The cage's boundary is the wing's outline
     /// (geometry.md §2.3: "extra control vertices only where the outline needs them"):
     /// - one column per marker station ([`Planform::station_column`]): its markers between
-    ///   the leading-edge point (η = 0) and the trailing-edge point (η = c), with a helper
-    ///   vertex beside a marker that sits close to an edge;
+    ///   the leading-edge point (η = 0) and the trailing-edge point (η = c), with helper
+    ///   points that grade the gaps beside a marker close to an edge; every station column
+    ///   padded to as many points as the longest (its largest gap halved), so that the
+    ///   columns zip into quads only;
     /// - the hinge column (ξ = 0) at the first station's chord fractions;
     /// - outline columns wherever two columns would be more than [`OUTLINE_STEP_MM`] apart,
     ///   evenly spaced, at the neighbours' chord fractions (blended where both have as many
@@ -260,6 +467,12 @@ impl Planform {
     /// solve folds a face ([`Template::into_interpolating`]); the built-in planforms do neither.
     pub fn template(&self, name: &str, markers: &[MarkerSpot]) -> Result<Template, TemplateError> {
         let (root, tip) = Self::root_and_tip(markers);
+        let columns = self.cage_columns(markers);
+        Template::from_columns(name, &columns, &root, &tip)?.into_interpolating()
+    }
+
+    /// The cage columns of [`Planform::template`], root to tip, before the solve.
+    fn cage_columns(&self, markers: &[MarkerSpot]) -> Vec<Vec<CageVertex>> {
         let c_bar = self.mean_chord_mm();
         let point = |xi: f64, eta: f64, marker: Option<String>| CageVertex {
             xy: [xi, self.leading_edge_y_with_mean_chord(xi, c_bar) + eta],
@@ -287,9 +500,31 @@ impl Planform {
             columns.push(next);
         };
         let n_stations = markers.last().map_or(0, |m| m.station + 1);
-        for s in 0..n_stations {
-            let at: Vec<&MarkerSpot> = markers.iter().filter(|m| m.station == s).collect();
-            let (xi, etas) = self.station_column(&at);
+        let mut stations: Vec<(f64, Vec<(f64, Option<String>)>)> = (0..n_stations)
+            .map(|s| {
+                let at: Vec<&MarkerSpot> = markers.iter().filter(|m| m.station == s).collect();
+                self.station_column(&at)
+            })
+            .collect();
+        // Every station column gets as many points as the longest, so that consecutive
+        // columns zip into quads only: its largest gap is halved until they match. (The
+        // neighbours of the largest gap G are ≥ G/GRADE_RATIO, so the halves keep every
+        // ratio of neighbouring gaps ≤ GRADE_RATIO.)
+        let most = stations.iter().map(|s| s.1.len()).max().unwrap_or(0);
+        for (_, etas) in &mut stations {
+            while etas.len() < most {
+                let k = (0..etas.len() - 1)
+                    .max_by(|&a, &b| {
+                        (etas[a + 1].0 - etas[a].0)
+                            .total_cmp(&(etas[b + 1].0 - etas[b].0))
+                            .then(b.cmp(&a))
+                    })
+                    .unwrap_or(0);
+                let mid = 0.5 * (etas[k].0 + etas[k + 1].0);
+                etas.insert(k + 1, (mid, None));
+            }
+        }
+        for (xi, etas) in stations {
             let c = self.chord(xi);
             let next = Column {
                 xi,
@@ -307,57 +542,60 @@ impl Planform {
                 outline(self.span_mm - TIP_INSET_MM, &last.fractions),
             );
         }
-        let columns: Vec<Vec<CageVertex>> = columns.into_iter().map(|c| c.vertices).collect();
-        Template::from_columns(name, &columns, &root, &tip)?.into_interpolating()
+        columns.into_iter().map(|c| c.vertices).collect()
     }
 
     /// The chord-wise points (η mm, marker name) of one station's column, leading edge
     /// first: the leading-edge point (η = 0) and trailing-edge point (η = c) unless a marker
-    /// lies within [`EDGE_EPS_MM`] of them, the station's markers, and a helper vertex next
-    /// to each marker that sits a distance d < [`HELPER_TRIGGER_MM`] from an edge point,
-    /// h = min(5d, [`HELPER_MAX_OFFSET_MM`]) from it on its other side (when the neighbour
-    /// there is farther than 6d).
+    /// lies within [`EDGE_EPS_MM`] of them, the station's markers, and helper points so that
+    /// no gap is more than [`GRADE_RATIO`] times a neighbouring one.
     ///
-    /// Why the helper: a regular interior vertex's limit point is
-    /// (16v + 4Σ edge neighbours + Σ face neighbours)/36 (geometry.md §1.5). For a marker at
-    /// distance d from the edge whose other chord-wise neighbour is h away, making its limit
-    /// point the marker puts its control vertex at (36d − 6h)/24 from the edge: outside the
-    /// wing, and the cage folded, once h > 6d (1.2 mm for the 0.2 mm leading-edge row, where
-    /// the next marker row is 3.6 mm away). At h = 5d the control vertex sits d/4 inside; the
-    /// cap keeps a helper beside a marker that is farther from its edge (the forewing's last
-    /// station: d = 0.46 mm, where h = 2.3 mm folds the irregular tip faces and 1 mm does
-    /// not).
+    /// Why the helpers: along a column the limit stencil is the cubic B-spline's
+    /// (P_{k−1} + 4P_k + P_{k+1})/6 (geometry.md §1.5, the chord-wise factor of a regular
+    /// vertex's (16v + 4Σ edge neighbours + Σ face neighbours)/36; the same along a boundary
+    /// column). For a point at distance d from an edge whose next gap is r·d, making its limit
+    /// point the point puts its control vertex d(5 − r)/4 inside the edge (the neighbours'
+    /// control vertices near their points): on the edge at r = 5, outside it, and a face
+    /// folded, beyond. The 0.2 mm leading-edge and 0.3 mm trailing-edge markers have gaps of
+    /// 1–5 mm beside them, so the gaps are graded: helper points make every ratio of
+    /// neighbouring gaps ≤ 3, leaving each such control vertex ≥ d/2 inside. (Measured: a
+    /// ratio of 4 still folds the sparse forewing at some spacings, where the compressed hinge
+    /// and tip columns add their own pull; 3 folds none of the layouts and spacings tested.)
     fn station_column(&self, at: &[&MarkerSpot]) -> (f64, Vec<(f64, Option<String>)>) {
+        let ratio = GRADE_RATIO;
         let xi = at[0].xi_mm;
         let c = self.chord(xi);
-        let helper = |d: f64| (5.0 * d).min(HELPER_MAX_OFFSET_MM);
         let mut etas: Vec<(f64, Option<String>)> = Vec::new();
-        let first = at[0].eta_mm;
-        let last = at[at.len() - 1].eta_mm;
-        if first > EDGE_EPS_MM {
+        if at[0].eta_mm > EDGE_EPS_MM {
             etas.push((0.0, None));
         }
-        for (k, m) in at.iter().enumerate() {
-            let prev = if k == 0 { 0.0 } else { at[k - 1].eta_mm };
-            let next = at.get(k + 1).map_or(c, |n| n.eta_mm);
-            // Close to the trailing edge: a helper before the marker.
-            let d = c - m.eta_mm;
-            if k + 1 == at.len()
-                && d > EDGE_EPS_MM
-                && d < HELPER_TRIGGER_MM
-                && m.eta_mm - prev > 6.0 * d
-            {
-                etas.push((m.eta_mm - helper(d), None));
-            }
-            etas.push((m.eta_mm, Some(m.name.clone())));
-            // Close to the leading edge: a helper after the marker.
-            let d = m.eta_mm;
-            if k == 0 && d > EDGE_EPS_MM && d < HELPER_TRIGGER_MM && next - m.eta_mm > 6.0 * d {
-                etas.push((m.eta_mm + helper(d), None));
-            }
-        }
-        if c - last > EDGE_EPS_MM {
+        etas.extend(at.iter().map(|m| (m.eta_mm, Some(m.name.clone()))));
+        if c - at[at.len() - 1].eta_mm > EDGE_EPS_MM {
             etas.push((c, None));
+        }
+        // Each pass splits one gap next to a gap more than `ratio` times smaller: `ratio`
+        // times the small one from their shared point, or in half if that leaves less. The
+        // gaps beside a small one grow geometrically, so the passes end (the cap is a guard).
+        for _ in 0..256 {
+            let gap = |k: usize, e: &[(f64, Option<String>)]| e[k + 1].0 - e[k].0;
+            let split = (0..etas.len().saturating_sub(2)).find_map(|k| {
+                let (a, b) = (gap(k, &etas), gap(k + 1, &etas));
+                if b > ratio * a {
+                    // Split gap k + 1 from its start.
+                    let cut = (ratio * a).min(0.5 * b);
+                    Some((k + 2, etas[k + 1].0 + cut))
+                } else if a > ratio * b {
+                    // Split gap k from its end.
+                    let cut = (ratio * b).min(0.5 * a);
+                    Some((k + 1, etas[k + 1].0 - cut))
+                } else {
+                    None
+                }
+            });
+            match split {
+                Some((at, eta)) => etas.insert(at, (eta, None)),
+                None => break,
+            }
         }
         (xi, etas)
     }

@@ -37,19 +37,193 @@ fn long_trial() -> &'static Trial {
 }
 
 mod planform {
-    use super::super::planform::Planform;
+    use super::super::planform::{
+        INTERIOR_MARKER_MIN_CHORD_MM, MarkerLayout, MarkerSpacing, MarkerSpot, Planform,
+        TRAILING_EDGE_INSET_MM,
+    };
     use super::*;
+    use crate::raster::{rasterize_polygon, rasterize_triangles};
+    use crate::subdiv::{Refiner, tessellate};
 
     /// Names for a planform on its own.
     fn local_name(k: usize) -> String {
         format!("pt{}", k + 1)
     }
 
-    /// The paper's 15–16 markers per wing (Koehler et al. 2012).
+    /// Both planforms with their names.
+    fn planforms() -> [(&'static str, Planform); 2] {
+        [
+            ("forewing", Planform::forewing()),
+            ("hindwing", Planform::hindwing()),
+        ]
+    }
+
+    /// Every layout at its default spacings and at other spacings inside the paper's
+    /// tolerances (span 5.3 ± 0.6 mm, chord 3.6 ± 0.8 mm), plus a finer chord spacing.
+    fn spacings() -> Vec<MarkerSpacing> {
+        let mut out = Vec::new();
+        for layout in MarkerLayout::ALL {
+            out.push(MarkerSpacing::new(layout));
+            for (span, chord) in [(4.7, 3.6), (5.3, 3.6), (5.9, 2.8), (5.3, 4.4), (5.0, 2.0)] {
+                out.push(MarkerSpacing {
+                    layout,
+                    span_spacing_mm: span,
+                    chord_spacing_mm: chord,
+                });
+            }
+        }
+        out
+    }
+
+    /// The markers of each station, in order.
+    fn by_station(markers: &[MarkerSpot]) -> Vec<Vec<&MarkerSpot>> {
+        let n = markers.last().map_or(0, |m| m.station + 1);
+        (0..n)
+            .map(|s| markers.iter().filter(|m| m.station == s).collect())
+            .collect()
+    }
+
+    /// Markers per wing for each layout at its default spacings. The paper has 15 (fore) and
+    /// 16 (hind); with a leading- and a trailing-edge marker on every station and ≥ 3 markers
+    /// on every chord of ≥ 4 mm, the default layout cannot go below 6 stations × 3 on the
+    /// forewing (module docs, "Markers"), so it has 18 and 22 at the widest spacing the paper
+    /// allows (5.9 mm); `sparse` keeps the old grid's 16 and 16.
     #[test]
-    fn marker_counts_match_the_paper() {
-        assert_eq!(Planform::forewing().markers(local_name).len(), 16);
-        assert_eq!(Planform::hindwing().markers(local_name).len(), 16);
+    fn marker_counts_per_layout() {
+        let count = |pf: &Planform, layout| {
+            pf.markers_with(&MarkerSpacing::new(layout), local_name)
+                .len()
+        };
+        let (fore, hind) = (Planform::forewing(), Planform::hindwing());
+        assert_eq!(count(&fore, MarkerLayout::Default), 18);
+        assert_eq!(count(&hind, MarkerLayout::Default), 22);
+        assert_eq!(count(&fore, MarkerLayout::Sparse), 16);
+        assert_eq!(count(&hind, MarkerLayout::Sparse), 16);
+        assert_eq!(count(&fore, MarkerLayout::Dense), 30);
+        assert_eq!(count(&hind, MarkerLayout::Dense), 30);
+        // `markers` is the default layout.
+        assert_eq!(
+            fore.markers(local_name),
+            fore.markers_with(&MarkerSpacing::default(), local_name)
+        );
+    }
+
+    /// The default and dense layouts at every spacing: stations ξ₀ + i·s up to 0.5 mm inside
+    /// the tip, a leading-edge marker at η = 0.2 mm and a trailing-edge marker at
+    /// c − 0.3 mm on each, evenly spaced markers between them, at most the chord spacing
+    /// apart and ≥ 3 on every chord of ≥ 4 mm (default), exactly 5 (dense).
+    #[test]
+    fn edge_to_edge_layouts_span_every_chord() {
+        for sp in spacings()
+            .into_iter()
+            .filter(|s| s.layout != MarkerLayout::Sparse)
+        {
+            for (wing, pf) in planforms() {
+                let markers = pf.markers_with(&sp, local_name);
+                let stations = by_station(&markers);
+                let expected_stations = ((pf.span_mm - 0.5 - pf.marker_xi0_mm) / sp.span_spacing_mm)
+                    .floor() as usize
+                    + 1;
+                assert_eq!(stations.len(), expected_stations, "{wing} {sp:?}");
+                for (s, at) in stations.iter().enumerate() {
+                    let what = format!("{wing} {sp:?} station {s}");
+                    let xi = at[0].xi_mm;
+                    assert_relative_eq!(
+                        xi,
+                        pf.marker_xi0_mm + sp.span_spacing_mm * s as f64,
+                        epsilon = 1e-12
+                    );
+                    assert!(at.iter().all(|m| m.xi_mm == xi), "{what}");
+                    let c = pf.chord(xi);
+                    assert_eq!(at[0].eta_mm, 0.2, "{what}");
+                    assert_relative_eq!(
+                        at[at.len() - 1].eta_mm,
+                        c - TRAILING_EDGE_INSET_MM,
+                        epsilon = 1e-12
+                    );
+                    let gaps: Vec<f64> = at.windows(2).map(|w| w[1].eta_mm - w[0].eta_mm).collect();
+                    for g in &gaps {
+                        assert_relative_eq!(*g, gaps[0], epsilon = 1e-9);
+                    }
+                    match sp.layout {
+                        MarkerLayout::Dense => assert_eq!(at.len(), 5, "{what}"),
+                        _ => {
+                            assert!(gaps[0] <= sp.chord_spacing_mm + 1e-9, "{what}: {gaps:?}");
+                            if c >= INTERIOR_MARKER_MIN_CHORD_MM {
+                                assert!(at.len() >= 3, "{what}: chord {c} mm, {}", at.len());
+                            }
+                            // No more markers than the spacing needs.
+                            let needed = ((c - 0.5) / sp.chord_spacing_mm - 1e-9).ceil() as usize;
+                            let most = if c >= INTERIOR_MARKER_MIN_CHORD_MM {
+                                needed.max(2) + 1
+                            } else {
+                                needed + 1
+                            };
+                            assert_eq!(at.len(), most, "{what}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `sparse` is the grid of the recipe before issue 18, marker for marker: forewing rows
+    /// η = 0.2 and 3.8 mm plus trailing-edge markers (c − 0.2 mm) on its two stations with
+    /// the widest gap; hindwing rows 0.2, 3.8, 7.4 mm while η ≤ c − 0.8 mm.
+    #[test]
+    fn sparse_layout_is_the_old_grid() {
+        let fore: [(f64, f64); 16] = [
+            (2.0, 0.2),
+            (2.0, 3.8),
+            (7.3, 0.2),
+            (7.3, 3.8),
+            (12.6, 0.2),
+            (12.6, 3.8),
+            (17.9, 0.2),
+            (17.9, 3.8),
+            (17.9, 7.1957023706),
+            (23.2, 0.2),
+            (23.2, 3.8),
+            (23.2, 7.0422832467),
+            (28.5, 0.2),
+            (28.5, 3.8),
+            (33.8, 0.2),
+            (33.8, 3.8),
+        ];
+        let hind: [(f64, f64); 16] = [
+            (2.0, 0.2),
+            (2.0, 3.8),
+            (2.0, 7.4),
+            (7.3, 0.2),
+            (7.3, 3.8),
+            (7.3, 7.4),
+            (12.6, 0.2),
+            (12.6, 3.8),
+            (12.6, 7.4),
+            (17.9, 0.2),
+            (17.9, 3.8),
+            (17.9, 7.4),
+            (23.2, 0.2),
+            (23.2, 3.8),
+            (28.5, 0.2),
+            (28.5, 3.8),
+        ];
+        for (pf, want) in [(Planform::forewing(), fore), (Planform::hindwing(), hind)] {
+            let got = pf.markers_with(&MarkerSpacing::new(MarkerLayout::Sparse), local_name);
+            assert_eq!(got.len(), want.len());
+            for (k, (m, w)) in got.iter().zip(&want).enumerate() {
+                assert_eq!(m.name, format!("pt{}", k + 1));
+                // 1e-9: the figures above are rounded to 1e-10 mm (the grid rows are exact
+                // sums of 0.2 and 3.6, the trailing-edge ones c − 0.2).
+                assert_relative_eq!(m.xi_mm, w.0, epsilon = 1e-9);
+                assert_relative_eq!(m.eta_mm, w.1, epsilon = 1e-9);
+            }
+            // Stations are numbered from 0 without gaps.
+            assert_eq!(
+                by_station(&got).iter().map(Vec::len).sum::<usize>(),
+                got.len()
+            );
+        }
     }
 
     /// Beta exponents of science.md §3.2 (fore p = 1.337, q = 1.294 there, with rounded
@@ -71,38 +245,182 @@ mod planform {
         assert!((265.0..300.0).contains(&ha), "hindwing area {ha}");
     }
 
-    /// Markers lie inside the wing, on the 5.3 × 3.6 mm grid (or on the trailing row).
+    /// Markers lie inside the wing on their stations ξ₀ + i·s, on every layout and spacing.
     #[test]
-    fn markers_lie_on_the_grid_inside_the_wing() {
-        for pf in [Planform::forewing(), Planform::hindwing()] {
-            for m in pf.markers(local_name) {
-                let c = pf.chord(m.xi_mm);
-                assert!(m.eta_mm > 0.0 && m.eta_mm < c, "{m:?} outside chord {c}");
-                let k = (m.xi_mm - pf.marker_xi0_mm) / 5.3;
-                assert_relative_eq!(k, k.round(), epsilon = 1e-9);
+    fn markers_lie_on_their_stations_inside_the_wing() {
+        for sp in spacings() {
+            for (_, pf) in planforms() {
+                for m in pf.markers_with(&sp, local_name) {
+                    let c = pf.chord(m.xi_mm);
+                    assert!(m.eta_mm > 0.0 && m.eta_mm < c, "{m:?} outside chord {c}");
+                    let k = (m.xi_mm - pf.marker_xi0_mm) / sp.span_spacing_mm;
+                    assert_relative_eq!(k, k.round(), epsilon = 1e-9);
+                }
             }
         }
     }
 
     /// Each template marker is the limit point of its control vertex on the flat wing
     /// (1e-9 mm: the solve's rounding is ≈ 1e-13 mm, see `template` module docs).
+    fn assert_limit_points_are_the_markers(pf: &Planform, markers: &[MarkerSpot], t: &Template) {
+        assert_eq!(t.markers.len(), markers.len());
+        let limits = t.limit_marker_positions().unwrap();
+        for (k, (m, l)) in markers.iter().zip(&limits).enumerate() {
+            // `limits` follows the template's marker order, which is the planform's.
+            assert_eq!(t.markers[k].name, m.name);
+            assert_relative_eq!(l[0], m.xi_mm, epsilon = 1e-9);
+            assert_relative_eq!(l[1], pf.leading_edge_y(m.xi_mm) + m.eta_mm, epsilon = 1e-9);
+            assert_eq!(l[2], 0.0);
+        }
+    }
+
     #[test]
     fn template_limit_points_are_the_markers() {
         for w in &trial().wings {
             w.template.validate().unwrap();
-            assert_eq!(w.template.markers.len(), w.markers.len());
-            let limits = w.template.limit_marker_positions().unwrap();
-            for (k, (m, l)) in w.markers.iter().zip(&limits).enumerate() {
-                // `limits` follows the template's marker order, which is the planform's.
-                assert_eq!(w.template.markers[k].name, m.name);
-                assert_relative_eq!(l[0], m.xi_mm, epsilon = 1e-9);
-                assert_relative_eq!(
-                    l[1],
-                    w.planform.leading_edge_y(m.xi_mm) + m.eta_mm,
-                    epsilon = 1e-9
-                );
-                assert_eq!(l[2], 0.0);
+            assert_limit_points_are_the_markers(&w.planform, &w.markers, &w.template);
+        }
+    }
+
+    /// Pixels per mm of the coverage rasters (0.05 mm pixels: the thinnest strip that matters,
+    /// the 0.2–0.3 mm between an edge marker and its edge, is 4–6 pixels wide).
+    const COVERAGE_PX_PER_MM: f64 = 20.0;
+
+    /// The fraction of the planform's area that the template's flat limit surface (level-3
+    /// tessellation) leaves uncovered, and the fraction of the limit surface's area outside
+    /// the planform; panics if a limit triangle is wound clockwise (the surface folds).
+    fn coverage(pf: &Planform, t: &Template) -> (f64, f64) {
+        let refiner = Refiner::new(t.level().unwrap(), 3);
+        let tess = tessellate(&refiner, &t.vertices, 3).unwrap();
+        let y0 = (0..=200)
+            .map(|k| pf.leading_edge_y(pf.span_mm * k as f64 / 200.0))
+            .fold(f64::INFINITY, f64::min)
+            - 1.0;
+        let px = |p: [f64; 3]| {
+            Vector2::new(
+                (p[0] + 1.0) * COVERAGE_PX_PER_MM,
+                (p[1] - y0) * COVERAGE_PX_PER_MM,
+            )
+        };
+        let tris: Vec<[Vector2<f64>; 3]> = tess
+            .triangles()
+            .iter()
+            .map(|tr| tr.map(|i| px(tess.positions[i])))
+            .collect();
+        for (k, tr) in tris.iter().enumerate() {
+            let (a, b) = (tr[1] - tr[0], tr[2] - tr[0]);
+            assert!(
+                a.x * b.y - a.y * b.x > 0.0,
+                "{}: limit triangle {k} folds",
+                t.name
+            );
+        }
+        let n = 2000;
+        let xi = |k: usize| pf.span_mm * k as f64 / n as f64;
+        let mut outline: Vec<Vector2<f64>> = (0..=n)
+            .map(|k| px([xi(k), pf.leading_edge_y(xi(k)), 0.0]))
+            .collect();
+        outline.extend(
+            (0..=n)
+                .rev()
+                .map(|k| px([xi(k), pf.leading_edge_y(xi(k)) + pf.chord(xi(k)), 0.0])),
+        );
+        let (w, h) = (
+            ((pf.span_mm + 2.0) * COVERAGE_PX_PER_MM) as usize,
+            (16.0 * COVERAGE_PX_PER_MM) as usize,
+        );
+        let wing = rasterize_polygon(w, h, &outline);
+        let surface = rasterize_triangles(w, h, &tris);
+        let both = wing.intersection_count(&surface) as f64;
+        (
+            1.0 - both / wing.count() as f64,
+            1.0 - both / surface.count() as f64,
+        )
+    }
+
+    /// On every layout and spacing, for both planforms, in trials of several seeds: the
+    /// template validates (every face dorsal, no fold), its marker limit points are the
+    /// markers, its flat limit surface does not fold and covers the planform. Coverage bounds:
+    /// the outline cage of the sparse layout leaves 0.9 % (forewing) and 1.5 % (hindwing,
+    /// at the anal lobe's root) uncovered (module docs); no layout may leave more than 1.6 %,
+    /// nor put more than 0.5 % of its surface outside the planform.
+    #[test]
+    fn templates_interpolate_and_cover_on_every_layout() {
+        for sp in spacings() {
+            for (wing, pf) in planforms() {
+                let markers = pf.markers_with(&sp, local_name);
+                let t = pf
+                    .template(wing, &markers)
+                    .unwrap_or_else(|e| panic!("{wing} {sp:?}: {e}"));
+                t.validate().unwrap();
+                assert_limit_points_are_the_markers(&pf, &markers, &t);
+                // The coverage raster is the slow part: the layouts' own spacings and one
+                // other (the boundary, and so the coverage, hardly depends on the markers).
+                let default = sp == MarkerSpacing::new(sp.layout);
+                if default || (sp.span_spacing_mm == 5.0 && sp.chord_spacing_mm == 2.0) {
+                    let (uncovered, outside) = coverage(&pf, &t);
+                    assert!(uncovered < 0.016, "{wing} {sp:?}: {uncovered} uncovered");
+                    assert!(outside < 0.005, "{wing} {sp:?}: {outside} outside");
+                }
             }
+        }
+        // The templates a trial carries, several seeds and every layout (the layout does not
+        // depend on the seed; the trial's templates must be the planform's, mirrored on the
+        // right).
+        for layout in MarkerLayout::ALL {
+            for seed in [0, 7, 2012] {
+                let tr = generate(&SynthOptions {
+                    seed,
+                    frames: Some(1),
+                    operators: 1,
+                    marker_layout: layout,
+                    ..SynthOptions::default()
+                })
+                .unwrap();
+                for w in &tr.wings {
+                    w.template.validate().unwrap();
+                    assert_eq!(w.template.mirrored, w.id.side() < 0.0);
+                    assert_limit_points_are_the_markers(&w.planform, &w.markers, &w.template);
+                    assert_eq!(
+                        w.markers.len(),
+                        w.planform
+                            .markers_with(&MarkerSpacing::new(layout), local_name)
+                            .len()
+                    );
+                }
+            }
+        }
+    }
+
+    /// The sparse layout's coverage, as the module docs state it (0.9 % and 1.5 %).
+    #[test]
+    fn sparse_template_coverage_is_as_documented() {
+        let sp = MarkerSpacing::new(MarkerLayout::Sparse);
+        for (wing, pf, want) in [
+            ("forewing", Planform::forewing(), 0.009),
+            ("hindwing", Planform::hindwing(), 0.015),
+        ] {
+            let t = pf
+                .template(wing, &pf.markers_with(&sp, local_name))
+                .unwrap();
+            let (uncovered, _) = coverage(&pf, &t);
+            assert_relative_eq!(uncovered, want, epsilon = 0.002);
+        }
+    }
+
+    /// Spacings outside the accepted ranges are refused, not turned into odd trials.
+    #[test]
+    fn refuses_bad_spacings() {
+        for (span, chord) in [(Some(1.0), None), (None, Some(0.5)), (Some(f64::NAN), None)] {
+            let err = generate(&SynthOptions {
+                frames: Some(1),
+                operators: 1,
+                marker_span_spacing_mm: span,
+                marker_chord_spacing_mm: chord,
+                ..SynthOptions::default()
+            })
+            .unwrap_err();
+            assert!(matches!(err, SynthError::InvalidOption { .. }), "{err}");
         }
     }
 }
@@ -653,7 +971,8 @@ mod bundle {
         assert_eq!(n_templates, 4);
     }
 
-    /// DLTdv 8.3 names: `pt1…pt64` numbered across the trial in wing order.
+    /// DLTdv 8.3 names: `pt1…pt80` numbered across the trial in wing order (default layout:
+    /// 18 markers per forewing, 22 per hindwing).
     #[test]
     fn dltdv83_names_are_numbered_across_the_trial() {
         let b = trial().clone().bundle();
@@ -670,8 +989,8 @@ mod bundle {
                 names
             })
             .collect();
-        assert_eq!(want[1][0], "pt17");
-        assert_eq!(want[3][15], "pt64");
+        assert_eq!(want[1][0], "pt19");
+        assert_eq!(want[3][21], "pt80");
         check_marker_names(&b, &want, PointHeader::Dltdv83);
         // The truth file's first column is the trial's first marker in camera 1.
         let tr = &b.trial;
@@ -685,13 +1004,13 @@ mod bundle {
             .map(|c| c.parse().unwrap())
             .collect();
         let n_cams = tr.cameras.len();
-        // pt17 is the right forewing's first marker: column group 16.
+        // pt19 is the right forewing's first marker: column group 18.
         let p = tr.projections[1][0].unwrap();
-        assert_relative_eq!(row[2 * 16 * n_cams], p.x, epsilon = 1e-6);
-        assert_relative_eq!(row[2 * 16 * n_cams + 1], p.y, epsilon = 1e-6);
+        assert_relative_eq!(row[2 * 18 * n_cams], p.x, epsilon = 1e-6);
+        assert_relative_eq!(row[2 * 18 * n_cams + 1], p.y, epsilon = 1e-6);
     }
 
-    /// DLTdv 8.4 names: `FL01…FL16`, `FR01…`, `HL01…`, `HR01…`, without underscores.
+    /// DLTdv 8.4 names: `FL01…FL18`, `FR01…`, `HL01…`, `HR01…HR22`, without underscores.
     #[test]
     fn dltdv84_names_are_per_wing_codes() {
         let b = generate_bundle(&SynthOptions {
@@ -713,7 +1032,7 @@ mod bundle {
             })
             .collect();
         assert_eq!(want[0][0], "FL01");
-        assert_eq!(want[3][15], "HR16");
+        assert_eq!(want[3][21], "HR22");
         assert!(want.concat().iter().all(|n| !n.contains('_')));
         check_marker_names(&b, &want, PointHeader::Dltdv84);
     }
