@@ -557,13 +557,16 @@ mod synthetic {
 
     /// From noise-free markers: mean a_t ≥ 0.97 over views with projected area ≥ 30 % of
     /// face-on, both rigid baselines clearly lower. Measured (seed 11, 24 frames, 4 wings ×
-    /// 3 cameras, noise-scaled λ = 1e-3): deformable 0.9780 over 200 views (88 edge-on);
-    /// rigid-paper 0.9358, 0.043 ± 0.002 below on 195 shared views, worse in 193;
-    /// rigid-best-fit 0.9410, 0.037 ± 0.002 below on 198, worse in 197.
+    /// 3 cameras, noise-scaled λ = 1e-3, default marker layout): deformable 0.9819 over 197
+    /// views (91 edge-on); rigid-paper 0.9378, 0.043 ± 0.002 below on 195 shared views, worse
+    /// in 193; rigid-best-fit 0.9434, 0.039 ± 0.002 below on 197, worse in 197. (On the
+    /// layout before issue 18, now `sparse`: deformable 0.9780 over 200 views, 88 edge-on;
+    /// rigid-paper 0.9358, rigid-best-fit 0.9410. The edge-on test reads the reconstructed
+    /// surface, so 3 views near the 30 % threshold changed side with the new template.)
     #[test]
     fn noise_free_markers() {
         let (means, paired) = evaluate(&trial(), None);
-        check_deformable(&means, 0.97, 200);
+        check_deformable(&means, 0.97, 197);
         paired.iter().for_each(check_clearly_lower);
     }
 
