@@ -1,5 +1,5 @@
-//! The per-frame fit (issue 5, item 9): one wing-frame (16 markers, the synthetic hindwing
-//! template), the limit tessellation at levels 2/3/4, and a whole 4-wing × 1000-frame trial
+//! The per-frame fit (issue 5, item 9): one wing-frame (all markers of the synthetic
+//! hindwing on the default layout, 22; 16 on `sparse`), the limit tessellation at levels 2/3/4, and a whole 4-wing × 1000-frame trial
 //! (true synthetic markers, all visible; frames whose misfit exceeds the Huber threshold take
 //! more than the 2 iterations of a clean frame).
 //!
@@ -57,10 +57,10 @@ fn bench(c: &mut Criterion) {
             )
         })
     });
-    g.bench_function("frame: deformable fit, 16 markers", |b| {
+    g.bench_function("frame: deformable fit, all markers", |b| {
         b.iter(|| models[hind].fit(black_box(one)).expect("fits"))
     });
-    g.bench_function("frame: deformable fit, 14 of 16 markers", |b| {
+    g.bench_function("frame: deformable fit, all but 2 markers", |b| {
         b.iter(|| models[hind].fit(black_box(&missing)).expect("fits"))
     });
     g.bench_function("frame: best-fit baseline", |b| {

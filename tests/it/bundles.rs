@@ -52,8 +52,9 @@ pub(crate) fn zip_dir(dir: &Path) -> Vec<u8> {
 }
 
 /// A zipped bundle imports as a trial with 3 cameras, a rig calibration within 0.1 mm, 4
-/// templates, 64 markers' clicks for each of 2 operators, 9 frames and 36 masks; importing
-/// the same trial name again is a conflict, and a non-zip body is refused.
+/// templates, 80 markers' clicks (default layout: 18 per forewing, 22 per hindwing) for each
+/// of 2 operators, 9 frames and 36 masks; importing the same trial name again is a conflict,
+/// and a non-zip body is refused.
 #[tokio::test]
 async fn bundles_import_over_the_api() {
     let work = tempfile::tempdir().unwrap();

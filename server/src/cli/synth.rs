@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use nodus_recon::synth::{self, BundleFile, CameraLayout, GrayImage, PointHeader, SynthOptions};
+use nodus_recon::synth::{
+    self, BundleFile, CameraLayout, GrayImage, MarkerLayout, PointHeader, SynthOptions,
+};
 
 /// Options of `nodus synth`; defaults are those of `SynthOptions::default()`.
 #[derive(Debug, clap::Args)]
@@ -66,6 +68,26 @@ pub struct Args {
     /// trial, in the wing order forewing-left, forewing-right, hindwing-left, hindwing-right).
     #[arg(long, value_enum, default_value_t = Header::Dltdv83)]
     pub point_header: Header,
+    /// Marker layout on each wing: `default` (a leading-edge, a trailing-edge and interior
+    /// markers on every chord, ≥ 3 on chords of ≥ 4 mm), `sparse` (the grid before issue 18:
+    /// 2 markers on most chords) or `dense` (5 per chord).
+    #[arg(long, value_enum, default_value_t = Markers::Default)]
+    pub layout: Markers,
+    /// Span-wise distance between marker stations, mm [default: 5.9; sparse: 5.3].
+    #[arg(long)]
+    pub span_spacing_mm: Option<f64>,
+    /// Largest chord-wise distance between markers (sparse: the row spacing; dense: unused),
+    /// mm [default: 3.6].
+    #[arg(long)]
+    pub chord_spacing_mm: Option<f64>,
+}
+
+/// `--layout` values (`nodus_recon::synth::MarkerLayout`).
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum Markers {
+    Default,
+    Sparse,
+    Dense,
 }
 
 /// `--cameras` values.
@@ -78,10 +100,11 @@ pub enum Layout {
 /// `--point-header` values.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum Header {
-    /// Numbered points `pt1…pt64`, `pt1_cam1_X,pt1_cam1_Y,…` (DLTdv 8 ≤ 8.3).
+    /// Numbered points `pt1…pt80` (default layout), `pt1_cam1_X,pt1_cam1_Y,…` (DLTdv 8 ≤
+    /// 8.3).
     Dltdv83,
-    /// Named points `FL01…FL16, FR01…, HL01…, HR01…`, `FL01_cam1_U,FL01_cam1_V,…` (DLTdv 8 ≥
-    /// 8.4).
+    /// Named points `FL01…FL18, FR01…, HL01…, HR01…HR22` (default layout),
+    /// `FL01_cam1_U,FL01_cam1_V,…` (DLTdv 8 ≥ 8.4).
     Dltdv84,
 }
 
@@ -109,6 +132,13 @@ impl Args {
                 Header::Dltdv83 => PointHeader::Dltdv83,
                 Header::Dltdv84 => PointHeader::Dltdv84,
             },
+            marker_layout: match self.layout {
+                Markers::Default => MarkerLayout::Default,
+                Markers::Sparse => MarkerLayout::Sparse,
+                Markers::Dense => MarkerLayout::Dense,
+            },
+            marker_span_spacing_mm: self.span_spacing_mm,
+            marker_chord_spacing_mm: self.chord_spacing_mm,
         }
     }
 }
@@ -172,4 +202,47 @@ pub fn encode_png(img: &GrayImage) -> anyhow::Result<Vec<u8>> {
         w.finish()?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+    use nodus_recon::synth::{MarkerLayout, MarkerSpacing};
+
+    use crate::cli::{Cli, Command};
+
+    fn options(args: &[&str]) -> nodus_recon::synth::SynthOptions {
+        let cli = Cli::try_parse_from(["nodus", "synth", "--out", "x"].iter().chain(args)).unwrap();
+        match cli.command {
+            Some(Command::Synth(a)) => a.options(),
+            other => panic!("parsed as {other:?}"),
+        }
+    }
+
+    /// Without the marker options the trial has the library's default layout and spacings;
+    /// `--layout`, `--span-spacing-mm` and `--chord-spacing-mm` reach `SynthOptions`.
+    #[test]
+    fn marker_layout_options() {
+        let d = options(&[]);
+        assert_eq!(d, nodus_recon::synth::SynthOptions::default());
+        assert_eq!(
+            d.marker_spacing(),
+            MarkerSpacing::new(MarkerLayout::Default)
+        );
+        let s = options(&["--layout", "sparse"]);
+        assert_eq!(s.marker_layout, MarkerLayout::Sparse);
+        assert_eq!(s.marker_spacing().span_spacing_mm, 5.3);
+        let t = options(&[
+            "--layout",
+            "dense",
+            "--span-spacing-mm",
+            "5.3",
+            "--chord-spacing-mm",
+            "3",
+        ]);
+        assert_eq!(t.marker_layout, MarkerLayout::Dense);
+        assert_eq!(t.marker_span_spacing_mm, Some(5.3));
+        assert_eq!(t.marker_chord_spacing_mm, Some(3.0));
+        assert!(Cli::try_parse_from(["nodus", "synth", "--out", "x", "--layout", "grid"]).is_err());
+    }
 }
