@@ -39,6 +39,7 @@
 pub mod markers;
 pub mod meshes;
 pub mod output;
+pub mod sufficiency;
 pub mod wing;
 mod wingfill;
 
