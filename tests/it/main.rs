@@ -9,6 +9,7 @@ mod cli;
 mod crud;
 mod digitizing;
 mod exports;
+mod fitting;
 mod frames;
 mod health;
 mod jobs;

@@ -258,6 +258,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "fit: thin-plate λ = {:.4}, Huber k = {:.3} mm",
         fit.lambda, fit.huber_k_mm
     );
+    // The server's verdict with its default criteria (the server flags or fails the job).
+    let verdict = pipeline::sufficiency::assess(&rec, &pipeline::sufficiency::Criteria::default());
+    if verdict.verdict != pipeline::sufficiency::Verdict::Sufficient {
+        eprintln!("INSUFFICIENT: {}", verdict.explain());
+    }
+    for w in &verdict.warnings {
+        eprintln!("warning: {w}");
+    }
     eprintln!(
         "interpolated fraction {:.4}; wrote {} files to {}",
         rec.interpolated_fraction,

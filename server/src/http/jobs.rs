@@ -17,11 +17,14 @@ use utoipa_axum::routes;
 
 use super::AppState;
 use super::dto::{PageQuery, Paginated, timestamp};
+use super::error::FieldError;
 use super::error::{ApiError, ApiResult};
 use super::extract::{AppJson, AppPath, AppQuery, Auth, CurrentUser, OperatorRole};
 use crate::auth::Role;
-use crate::jobs::reconstruct::Inputs;
+use crate::jobs::reconstruct::{Inputs, Judged, Settings};
 use crate::store;
+use nodus_recon::pipeline::FitSettings;
+use nodus_recon::pipeline::sufficiency::Criteria;
 
 /// The routes of this module.
 pub fn router() -> OpenApiRouter<AppState> {
@@ -90,8 +93,9 @@ pub struct JobDto {
     /// What the job was given.
     #[schema(value_type = Object)]
     pub payload: serde_json::Value,
-    /// What it made, once succeeded (`reconstruct`: `reconstruction_id`; `aggregate`:
-    /// `aggregate_id`; `export`: `export_id` and the archive's `size_bytes`).
+    /// What it made, once succeeded (`reconstruct`: `reconstruction_id`, `insufficient`,
+    /// `insufficient_reasons` and `warnings`; `aggregate`: `aggregate_id`; `export`:
+    /// `export_id` and the archive's `size_bytes`).
     #[schema(value_type = Option<Object>)]
     pub result: Option<serde_json::Value>,
     /// Why it failed (or why the last attempt failed, if it is being retried).
@@ -155,12 +159,159 @@ pub struct JobEvent {
     pub data: String,
 }
 
-/// What to reconstruct a digitization with.
+/// What to reconstruct a digitization with. Every field is optional; `{}` reconstructs with
+/// the trial's newest calibration and the defaults.
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ReconstructRequest {
     /// The calibration; by default the trial's newest.
     pub calibration_id: Option<i64>,
+    /// The deformable fit's settings (`nodus reconstruct --lambda --lambda-rule --huber-k
+    /// --huber-rule`); fields left out keep their defaults.
+    #[schema(value_type = Option<FitSettingsDto>)]
+    pub fit: Option<serde_json::Value>,
+    /// When the result counts as sufficient; fields left out keep their defaults.
+    #[schema(value_type = Option<SufficiencyDto>)]
+    pub sufficiency: Option<Criteria>,
+}
+
+/// The deformable fit's settings (`nodus_recon::pipeline::FitSettings`, README "How the fit
+/// sets λ and Huber's k"), stored in the reconstruction's `inputs.options.fit`. They are
+/// passed to the pipeline as they are: a field or rule value the pipeline does not know is a
+/// 422 naming it (and listing what it knows).
+#[derive(ToSchema)]
+#[allow(dead_code)] // The wire description only: requests are parsed into `FitSettings`.
+pub struct FitSettingsDto {
+    /// Thin-plate weight λ (> 0, dimensionless; default 0.1); with the `noise-scaled` rule,
+    /// its value at the reference marker noise.
+    pub lambda: Option<f64>,
+    /// How λ is set: `noise-scaled` (default: λ·(σ̂/σ_ref)², clamped) or `fixed`; any other
+    /// rule the pipeline offers, by its name.
+    #[schema(value_type = Option<String>, example = "fixed")]
+    pub lambda_rule: Option<String>,
+    /// Huber threshold k, mm (> 0; default 0.25); with the `noise-scaled` rule, the smallest
+    /// k (raised to 2.795 σ̂). Use a large number to disable Huber.
+    pub huber_k_mm: Option<f64>,
+    /// How k is set: `noise-scaled` (default: max(k, 2.795 σ̂)) or `fixed`; any other rule
+    /// the pipeline offers, by its name.
+    #[schema(value_type = Option<String>, example = "noise-scaled")]
+    pub huber_rule: Option<String>,
+    /// Frames with fewer visible markers are not fitted (≥ 3; default 4).
+    pub min_markers: Option<u32>,
+    /// Convergence: largest control-vertex move, mm (> 0; default 1e-6).
+    pub tolerance_mm: Option<f64>,
+    /// Iteration cap (≥ 1; default 100).
+    pub max_iterations: Option<u32>,
+}
+
+/// When a reconstruction counts as sufficient
+/// (`nodus_recon::pipeline::sufficiency::Criteria`): each wing must have fitted at least
+/// `min_fitted_fraction` of its frames with ≥ `min_markers` markers, and at least one. A
+/// reconstruction that fails this succeeds flagged `insufficient` and is never pooled; one
+/// with no fitted wing-frame at all fails. Click noise above `max_click_noise_px` is a
+/// warning.
+#[derive(ToSchema)]
+#[allow(dead_code)] // The wire description only: requests are parsed into `Criteria`.
+pub struct SufficiencyDto {
+    /// In [0, 1]; default 0.5.
+    pub min_fitted_fraction: Option<f64>,
+    /// A frame counts when the wing has at least this many markers with a position (≥ 1;
+    /// default 4).
+    pub min_markers: Option<u32>,
+    /// Click noise σ̂ above this is a warning, px (> 0; default 3).
+    pub max_click_noise_px: Option<f64>,
+}
+
+/// The fit settings of a request: the defaults with the given fields replaced, parsed by the
+/// pipeline's own type (so its rules and fields are the ones accepted), then range-checked.
+///
+/// # Errors
+/// 422 naming `fit.<field>`: an unknown field, a wrong type or unknown rule, or a value out
+/// of range (λ, k, tolerance ≤ 0 or not finite; fewer than 3 markers; no iteration).
+fn fit_settings(fit: Option<&serde_json::Value>) -> ApiResult<FitSettings> {
+    let Some(fit) = fit.filter(|v| !v.is_null()) else {
+        return Ok(FitSettings::default());
+    };
+    let Some(given) = fit.as_object() else {
+        return Err(ApiError::invalid("fit", "must be an object"));
+    };
+    let defaults = serde_json::to_value(FitSettings::default()).map_err(anyhow::Error::from)?;
+    let known: Vec<&String> = defaults
+        .as_object()
+        .map(|m| m.keys().collect())
+        .unwrap_or_default();
+    let unknown: Vec<FieldError> = given
+        .keys()
+        .filter(|k| !known.contains(k))
+        .map(|k| FieldError {
+            field: format!("fit.{k}"),
+            reason: format!(
+                "unknown field; the fit settings are {}",
+                known
+                    .iter()
+                    .map(|k| format!("`{k}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        })
+        .collect();
+    if !unknown.is_empty() {
+        return Err(ApiError::Validation(unknown));
+    }
+    let parsed: FitSettings = serde_path_to_error::deserialize(fit).map_err(|e| {
+        let field = format!("fit.{}", e.path());
+        ApiError::invalid(field, e.into_inner().to_string())
+    })?;
+    let mut bad = Vec::new();
+    let mut check = |ok: bool, field: &str, reason: &str| {
+        if !ok {
+            bad.push(FieldError {
+                field: format!("fit.{field}"),
+                reason: reason.to_owned(),
+            });
+        }
+    };
+    let positive = |x: f64| x > 0.0 && x.is_finite();
+    check(
+        positive(parsed.lambda),
+        "lambda",
+        "must be a finite number > 0",
+    );
+    check(
+        positive(parsed.huber_k_mm),
+        "huber_k_mm",
+        "must be a finite number > 0",
+    );
+    check(
+        parsed.min_markers >= 3,
+        "min_markers",
+        "must be at least 3 (rigid alignment)",
+    );
+    check(
+        positive(parsed.tolerance_mm),
+        "tolerance_mm",
+        "must be a finite number > 0",
+    );
+    check(
+        parsed.max_iterations >= 1,
+        "max_iterations",
+        "must be at least 1",
+    );
+    if bad.is_empty() {
+        Ok(parsed)
+    } else {
+        Err(ApiError::Validation(bad))
+    }
+}
+
+/// The request's settings, validated (422 naming the field).
+fn request_settings(req: &ReconstructRequest) -> ApiResult<Settings> {
+    let fit = fit_settings(req.fit.as_ref())?;
+    let sufficiency = req.sufficiency.unwrap_or_default();
+    sufficiency
+        .validate()
+        .map_err(|e| ApiError::invalid(format!("sufficiency.{}", e.field), e.reason))?;
+    Ok(Settings::new(&fit, sufficiency))
 }
 
 /// Filters of the job list.
@@ -189,9 +340,13 @@ pub struct ReconstructionInputs {
     pub calibration_id: i64,
     pub calibration_version: i64,
     pub templates: Vec<TemplateVersionDto>,
-    /// The pipeline options.
+    /// The pipeline options, with the fit settings in `fit`.
     #[schema(value_type = Object)]
     pub options: serde_json::Value,
+    /// The sufficiency criteria it was judged by; `null` for reconstructions made before
+    /// they existed (never judged, and stale).
+    #[schema(value_type = Option<SufficiencyDto>)]
+    pub sufficiency: Option<Criteria>,
 }
 
 /// One operator's digitization, reconstructed.
@@ -209,7 +364,16 @@ pub struct ReconstructionDto {
     pub stale: bool,
     /// What changed, when stale.
     pub stale_reasons: Vec<String>,
-    /// Counts from the result (wings, frames, fitted frames, …).
+    /// Whether a wing fitted too few of its frames (`inputs.sufficiency`): the result is
+    /// kept for inspection but never pooled into an aggregate.
+    pub insufficient: bool,
+    /// Why, when insufficient (per wing: frames fitted of those with enough markers).
+    pub insufficient_reasons: Vec<String>,
+    /// What a reader should know that does not make it insufficient (click noise σ̂ above
+    /// `inputs.sufficiency.max_click_noise_px`, or no noise estimate).
+    pub warnings: Vec<String>,
+    /// Counts from the result (wings, frames, fitted and eligible frames, click noise, the
+    /// verdict, …).
     #[schema(value_type = Object)]
     pub summary: serde_json::Value,
     /// The SHA-256 of the stored result JSON.
@@ -223,8 +387,11 @@ pub struct ReconstructionDto {
 /// Reconstructs one operator's digitization in the background: triangulation, gap filling,
 /// surface fits of every wing and frame, rigid baselines and metrics. Answers 202 with the
 /// job; follow it at `Location` (or its `/events` stream). Submitting again while the inputs
-/// (digitization, calibration and template versions) are unchanged returns the earlier job
-/// instead of starting another. Operators reconstruct their own digitizations, admins any.
+/// (digitization, calibration and template versions, fit settings and sufficiency criteria)
+/// are unchanged returns the earlier job instead of starting another; other fit settings make
+/// another reconstruction. A result that fits too few wing-frames succeeds flagged
+/// `insufficient`; one that fits none fails, saying why. Operators reconstruct their own
+/// digitizations, admins any.
 #[utoipa::path(post, path = "/digitizations/{digitization_id}/reconstructions", tag = "jobs",
     params(("digitization_id" = i64, Path, description = "The digitization's id")),
     request_body = ReconstructRequest,
@@ -233,6 +400,8 @@ pub struct ReconstructionDto {
          body = JobDto,
          headers(("Location" = String, description = "The job's URL"))),
         (status = 404, description = "No such digitization", body = super::error::Problem),
+        (status = 422, description = "A setting is unknown or out of range, or the \
+          calibration cannot be used (the problem names the field)", body = super::error::Problem),
     ))]
 async fn reconstructions_create(
     State(state): State<AppState>,
@@ -250,8 +419,9 @@ async fn reconstructions_create(
             d.operator_id
         )));
     }
+    let settings = request_settings(&req)?;
     let mut tx = state.db.begin_write().await?;
-    let inputs = Inputs::current(&mut tx, digitization_id, req.calibration_id)
+    let inputs = Inputs::current(&mut tx, digitization_id, req.calibration_id, &settings)
         .await?
         .map_err(|e| {
             if e.missing_digitization {
@@ -474,8 +644,8 @@ async fn to_dto(
 ) -> ApiResult<ReconstructionDto> {
     let made = Inputs::of_row(&r).map_err(anyhow::Error::from)?;
     let mut rx = state.db.read().acquire().await?;
-    let now = Inputs::current(&mut rx, r.digitization_id, Some(r.calibration_id)).await?;
-    let stale_reasons = made.changes(&now);
+    let stale_reasons = made.stale_reasons(&mut rx).await?;
+    let judged = Judged::of_row(&r);
     Ok(ReconstructionDto {
         id: r.reconstruction_id,
         trial_id: r.trial_id,
@@ -497,9 +667,13 @@ async fn to_dto(
                 })
                 .collect(),
             options: made.options,
+            sufficiency: made.sufficiency,
         },
         stale: !stale_reasons.is_empty(),
         stale_reasons,
+        insufficient: judged.insufficient,
+        insufficient_reasons: judged.reasons,
+        warnings: judged.warnings,
         summary: serde_json::from_str(&r.summary_json).map_err(anyhow::Error::from)?,
         result_sha256: r.result_sha256,
         created_at: timestamp(r.created_at),

@@ -14,7 +14,7 @@ use nodus_recon as recon;
 use serde::{Deserialize, Serialize};
 use sqlx::SqliteConnection;
 
-use super::reconstruct::{self, Inputs};
+use super::reconstruct::{self, Inputs, Judged};
 use super::{Context, Control, JobError};
 use crate::store;
 
@@ -38,7 +38,8 @@ impl Payload {
 pub const MIN_MEMBERS: usize = 2;
 
 /// The payload for pooling `ids` of trial `trial_id`, or by default each digitization's
-/// newest current (not stale) reconstruction. `Err` names what is wrong with `ids`.
+/// newest current (not stale) reconstruction that is not flagged insufficient. `Err` names
+/// what is wrong with `ids` (an insufficient reconstruction is never pooled).
 pub async fn plan(
     conn: &mut SqliteConnection,
     trial_id: i64,
@@ -49,6 +50,11 @@ pub async fn plan(
             let mut digs = Vec::new();
             for id in &ids {
                 match store::reconstructions::get(&mut *conn, *id).await? {
+                    Some(r) if Judged::of_row(&r).insufficient => {
+                        return Ok(Err(format!(
+                            "reconstruction {id} is flagged insufficient and is never pooled"
+                        )));
+                    }
                     Some(r) if r.trial_id == trial_id => {
                         if digs.contains(&r.digitization_id) {
                             return Ok(Err(format!(
@@ -77,9 +83,9 @@ pub async fn plan(
                 let Ok(made) = Inputs::of_row(&r) else {
                     continue;
                 };
-                let now =
-                    Inputs::current(&mut *conn, r.digitization_id, Some(r.calibration_id)).await?;
-                if !made.changes(&now).is_empty() {
+                if !made.stale_reasons(&mut *conn).await?.is_empty()
+                    || Judged::of_row(&r).insufficient
+                {
                     continue;
                 }
                 newest.retain(|n| n.digitization_id != r.digitization_id);
@@ -226,8 +232,7 @@ pub async fn stale_reasons(
             out.push(format!("reconstruction {id}'s inputs cannot be read"));
             continue;
         };
-        let now = Inputs::current(&mut *conn, r.digitization_id, Some(r.calibration_id)).await?;
-        let changes = made.changes(&now);
+        let changes = made.stale_reasons(&mut *conn).await?;
         if !changes.is_empty() {
             out.push(format!(
                 "reconstruction {id} is stale: {}",

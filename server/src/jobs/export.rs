@@ -45,8 +45,7 @@ pub async fn plan(
     let made = Inputs::of_row(r)
         .map_err(|e| JobError::Invalid(format!("reconstruction {}: {e}", r.reconstruction_id)))?;
     let mut conn = db.read().acquire().await?;
-    let now = Inputs::current(&mut conn, r.digitization_id, Some(r.calibration_id)).await?;
-    let stale_reasons = made.changes(&now);
+    let stale_reasons = made.stale_reasons(&mut conn).await?;
     let (masks, _) = store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?;
     let mut h = Sha256::new();
     for m in &masks {
@@ -484,6 +483,24 @@ async fn provenance(
         ));
     }
     out.push(("pipeline options".to_owned(), made.options.to_string()));
+    if let Some(c) = &made.sufficiency {
+        let judged = super::reconstruct::Judged::of_row(r);
+        out.push((
+            "sufficiency criteria".to_owned(),
+            serde_json::to_string(c).unwrap_or_default(),
+        ));
+        out.push((
+            "verdict".to_owned(),
+            if judged.insufficient {
+                format!("INSUFFICIENT (never pooled): {}", judged.reasons.join("; "))
+            } else {
+                "sufficient".to_owned()
+            },
+        ));
+        for w in &judged.warnings {
+            out.push(("warning".to_owned(), w.clone()));
+        }
+    }
     out.push(("result SHA-256".to_owned(), r.result_sha256.clone()));
     Ok(out)
 }

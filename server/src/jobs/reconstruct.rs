@@ -1,18 +1,33 @@
 //! The `reconstruct` job: one operator's digitization through `nodus_recon::pipeline`.
 //!
 //! A reconstruction is named by its inputs ([`Inputs`]): the digitization, calibration and
-//! wing templates with their versions, and the pipeline options. [`Inputs::current`] reads
-//! them as they are now (at submission); the job re-reads them and refuses to run if any
-//! changed in between, so the stored versions always describe what was computed. The same
-//! inputs give the same [`Inputs::key`], which is both the job's idempotency key and the
-//! reconstruction's identity: submitting unchanged inputs again returns the earlier job.
+//! wing templates with their versions, the pipeline options (with the fit settings the request
+//! chose) and the sufficiency criteria. [`Inputs::current`] reads them as they are now (at
+//! submission); the job re-reads them and refuses to run if any changed in between, so the
+//! stored versions always describe what was computed. The same inputs give the same
+//! [`Inputs::key`], which is both the job's idempotency key and the reconstruction's identity:
+//! submitting unchanged inputs again returns the earlier job, and the same digitization with
+//! other fit settings or criteria is another reconstruction.
+//!
+//! Staleness compares like with like ([`Inputs::stale_reasons`]): the current inputs are read
+//! with the reconstruction's own [`Settings`], so a reconstruction made with λ fixed at 0.001
+//! is not stale because the defaults say otherwise; only a changed digitization, calibration,
+//! template, frame offset or pipeline default (other than the fit settings) makes it stale.
+//!
+//! After the pipeline, the result is judged ([`nodus_recon::pipeline::sufficiency`]): with no
+//! fitted wing-frame at all the job fails, saying why (frames fitted per wing, click noise);
+//! with too few it succeeds flagged `insufficient`, with the reasons and warnings in the
+//! summary, and is never pooled into an aggregate.
 
 use std::sync::Arc;
 
 use nalgebra::Vector2;
 use nodus_recon as recon;
 use recon::formats::points::XyPoints;
-use recon::pipeline::{self, PipelineError, PipelineInput, PipelineOptions, WingInput};
+use recon::pipeline::sufficiency::{self, Criteria, Verdict};
+use recon::pipeline::{
+    self, FitSettings, PipelineError, PipelineInput, PipelineOptions, WingInput,
+};
 use serde::{Deserialize, Serialize};
 use sqlx::SqliteConnection;
 
@@ -38,8 +53,50 @@ pub struct Inputs {
     pub calibration_version: i64,
     /// Ordered by name.
     pub templates: Vec<TemplateRef>,
-    /// The pipeline options (`nodus_recon::pipeline::PipelineOptions` as JSON).
+    /// The pipeline options (`nodus_recon::pipeline::PipelineOptions` as JSON), with the
+    /// request's fit settings in `fit`.
     pub options: serde_json::Value,
+    /// What makes the result sufficient; `None` for reconstructions made before the criteria
+    /// existed (never assessed).
+    #[serde(default)]
+    pub sufficiency: Option<Criteria>,
+}
+
+/// What a request chooses beyond the input versions: the fit settings and the sufficiency
+/// criteria.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// `nodus_recon::pipeline::FitSettings` as JSON: kept as the request resolved it, so that
+    /// a stored reconstruction's settings compare with themselves.
+    pub fit: serde_json::Value,
+    pub sufficiency: Option<Criteria>,
+}
+
+impl Settings {
+    /// The settings of a request.
+    pub fn new(fit: &FitSettings, sufficiency: Criteria) -> Self {
+        Settings {
+            fit: serde_json::to_value(fit).unwrap_or_default(),
+            sufficiency: Some(sufficiency),
+        }
+    }
+
+    /// The defaults: an empty request.
+    pub fn defaults() -> Self {
+        Settings::new(&FitSettings::default(), Criteria::default())
+    }
+
+    /// The settings `inputs` were made with.
+    pub fn of(inputs: &Inputs) -> Self {
+        Settings {
+            fit: inputs
+                .options
+                .get("fit")
+                .cloned()
+                .unwrap_or_else(|| Settings::defaults().fit),
+            sufficiency: inputs.sufficiency,
+        }
+    }
 }
 
 /// Why inputs cannot be read: the field of the request to blame, and the reason.
@@ -63,11 +120,12 @@ impl InputError {
 
 impl Inputs {
     /// The inputs of reconstructing `digitization_id` now, with `calibration_id` or else the
-    /// trial's newest calibration.
+    /// trial's newest calibration, and `settings`.
     pub async fn current(
         conn: &mut SqliteConnection,
         digitization_id: i64,
         calibration_id: Option<i64>,
+        settings: &Settings,
     ) -> Result<Result<Inputs, InputError>, sqlx::Error> {
         let Some(d) = store::digitizations::get(&mut *conn, digitization_id).await? else {
             return Ok(Err(InputError {
@@ -137,8 +195,30 @@ impl Inputs {
             calibration_id: calibration.calibration_id,
             calibration_version: calibration.version,
             templates,
-            options: default_options(&trial, offsets),
+            options: default_options(&trial, offsets, &settings.fit),
+            sufficiency: settings.sufficiency,
         }))
+    }
+
+    /// What changed since these inputs were read (empty: they are current), comparing like
+    /// with like: the current inputs are read with this calibration and these [`Settings`].
+    pub async fn stale_reasons(
+        &self,
+        conn: &mut SqliteConnection,
+    ) -> Result<Vec<String>, sqlx::Error> {
+        let settings = Settings {
+            // Made before the criteria existed: compare with today's, so that it is stale.
+            sufficiency: self.sufficiency.or(Some(Criteria::default())),
+            ..Settings::of(self)
+        };
+        let now = Inputs::current(
+            conn,
+            self.digitization_id,
+            Some(self.calibration_id),
+            &settings,
+        )
+        .await?;
+        Ok(self.changes(&now))
     }
 
     /// The inputs a stored reconstruction was made from.
@@ -152,6 +232,10 @@ impl Inputs {
             calibration_version: r.calibration_version,
             templates: serde_json::from_str(&r.templates_json)?,
             options: serde_json::from_str(&r.options_json)?,
+            sufficiency: match &r.sufficiency_json {
+                Some(j) => Some(serde_json::from_str(j)?),
+                None => None,
+            },
         })
     }
 
@@ -163,6 +247,7 @@ impl Inputs {
             "calibration": [self.calibration_id, self.calibration_version],
             "templates": t,
             "options": self.options,
+            "sufficiency": self.sufficiency,
         })
         .to_string()
     }
@@ -225,13 +310,31 @@ impl Inputs {
         if without(&now.options) != without(&self.options) {
             out.push("the pipeline options changed".into());
         }
+        if now.sufficiency != self.sufficiency {
+            let show = |c: Option<Criteria>| {
+                c.map_or(
+                    "none (made before reconstructions were assessed)".to_owned(),
+                    |c| serde_json::to_string(&c).unwrap_or_default(),
+                )
+            };
+            out.push(format!(
+                "the sufficiency criteria are {}, were {}",
+                show(now.sufficiency),
+                show(self.sufficiency)
+            ));
+        }
         out
     }
 }
 
-/// The pipeline's default options for a trial: its frame rate, up axis and image convention,
-/// and the cameras' frame offsets (empty when all are 0).
-fn default_options(trial: &store::trials::Trial, frame_offsets: Vec<f64>) -> serde_json::Value {
+/// The pipeline's options for a trial: its frame rate, up axis and image convention, the
+/// cameras' frame offsets (empty when all are 0) and the fit settings `fit`; defaults
+/// otherwise.
+fn default_options(
+    trial: &store::trials::Trial,
+    frame_offsets: Vec<f64>,
+    fit: &serde_json::Value,
+) -> serde_json::Value {
     let mut o = PipelineOptions {
         frame_rate_hz: Some(trial.frame_rate_hz),
         frame_offsets,
@@ -255,7 +358,11 @@ fn default_options(trial: &store::trials::Trial, frame_offsets: Vec<f64>) -> ser
         o.up = [0.0; 3];
         o.up[k] = sign;
     }
-    serde_json::to_value(&o).unwrap_or_default()
+    let mut v = serde_json::to_value(&o).unwrap_or_default();
+    if let Some(m) = v.as_object_mut() {
+        m.insert("fit".to_owned(), fit.clone());
+    }
+    v
 }
 
 /// Everything the pipeline needs, read from the database.
@@ -269,8 +376,7 @@ struct Loaded {
 async fn load(ctx: &Context, want: &Inputs) -> Result<Loaded, JobError> {
     // One read transaction: the versions and the clicks come from the same snapshot.
     let mut rx = ctx.db.read().begin().await?;
-    let now = Inputs::current(&mut rx, want.digitization_id, Some(want.calibration_id)).await?;
-    let changes = want.changes(&now);
+    let changes = want.stale_reasons(&mut rx).await?;
     if !changes.is_empty() {
         return Err(JobError::Invalid(format!(
             "the inputs changed after the job was submitted ({}); submit it again",
@@ -337,16 +443,23 @@ pub async fn clicks(ctx: &Context, inputs: &Inputs) -> Result<XyPoints, JobError
     Ok(load(ctx, inputs).await?.points)
 }
 
-/// The stored result: the reconstruction's JSON and a small summary of it.
+/// The stored result: the reconstruction's JSON, a small summary of it, and the verdict.
 struct Computed {
     json: Vec<u8>,
     summary: serde_json::Value,
+    assessment: sufficiency::Assessment,
 }
 
-/// Runs the pipeline (blocking; call on a blocking thread).
+/// Runs the pipeline (blocking; call on a blocking thread) and judges its result by
+/// `criteria`.
+///
+/// # Errors
+/// [`JobError::Invalid`] for bad options or inputs, and when no wing-frame was fitted at all
+/// (with the per-wing counts and the click noise).
 fn compute(
     loaded: &Loaded,
     options: &serde_json::Value,
+    criteria: &Criteria,
     c: &Control,
 ) -> Result<Computed, JobError> {
     let options: PipelineOptions = serde_json::from_value(options.clone())
@@ -375,9 +488,17 @@ fn compute(
         }
         Err(e) => return Err(JobError::Invalid(format!("reconstruction: {e}"))),
     };
+    let assessment = sufficiency::assess(&rec, criteria);
+    if assessment.verdict == Verdict::NothingFitted {
+        return Err(JobError::Invalid(format!(
+            "no wing-frame could be fitted, so there is nothing to report: {}",
+            assessment.explain()
+        )));
+    }
     let _ = c.step(0.96, "storing the result");
     let json = serde_json::to_vec(&rec)
         .map_err(|e| JobError::Invalid(format!("the result does not serialize: {e}")))?;
+    let insufficient = assessment.verdict != Verdict::Sufficient;
     let summary = serde_json::json!({
         "schema": rec.schema,
         "frames": rec.frames,
@@ -387,14 +508,48 @@ fn compute(
         "marker_noise_mm": rec.fitted.noise.map(|n| n.marker_mm),
         "fit_lambda": rec.fit_options().lambda,
         "fit_huber_k_mm": rec.fit_options().huber_k_mm,
-        "wings": rec.wings.iter().map(|w| serde_json::json!({
+        "insufficient": insufficient,
+        "insufficient_reasons": assessment.reasons,
+        "warnings": assessment.warnings,
+        "wings": rec.wings.iter().zip(&assessment.wings).map(|(w, a)| serde_json::json!({
             "name": w.name,
             "frames_fitted": w.fitted_count(),
             "frames_measured": w.frames.iter().filter(|f| f.metrics.is_some()).count(),
+            "frames_eligible": a.eligible_frames,
+            "fitted_fraction": a.fitted_fraction,
+            "sufficient": a.sufficient,
         })).collect::<Vec<_>>(),
         "result_bytes": json.len(),
     });
-    Ok(Computed { json, summary })
+    Ok(Computed {
+        json,
+        summary,
+        assessment,
+    })
+}
+
+/// A stored reconstruction's verdict, read from its summary (reconstructions made before
+/// they were assessed read as sufficient, without reasons or warnings; their
+/// `sufficiency_json` is NULL, which makes them stale).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Judged {
+    pub insufficient: bool,
+    pub reasons: Vec<String>,
+    pub warnings: Vec<String>,
+}
+
+impl Judged {
+    /// The verdict in a reconstruction's `summary_json`.
+    pub fn of_row(r: &store::reconstructions::Reconstruction) -> Judged {
+        let s: serde_json::Value = serde_json::from_str(&r.summary_json).unwrap_or_default();
+        let strings =
+            |k: &str| -> Vec<String> { serde_json::from_value(s[k].clone()).unwrap_or_default() };
+        Judged {
+            insufficient: s["insufficient"].as_bool().unwrap_or(false),
+            reasons: strings("insufficient_reasons"),
+            warnings: strings("warnings"),
+        }
+    }
 }
 
 /// Runs a `reconstruct` job to its end: load, compute, store (one transaction with the job's
@@ -405,15 +560,17 @@ pub async fn run(
     owner: &str,
     control: Arc<Control>,
 ) -> Result<(), JobError> {
-    let inputs: Inputs = serde_json::from_str(&job.payload_json)
+    let mut inputs: Inputs = serde_json::from_str(&job.payload_json)
         .map_err(|e| JobError::Invalid(format!("the job's payload is not valid: {e}")))?;
+    // Queued before the criteria existed: judge by the defaults.
+    let criteria = *inputs.sufficiency.get_or_insert_with(Criteria::default);
     let _ = control.step(0.0, "loading inputs");
     control.check()?;
     let key = inputs.key();
     let loaded = load(ctx, &inputs).await?;
     let c = control.clone();
     let options = inputs.options.clone();
-    let computed = tokio::task::spawn_blocking(move || compute(&loaded, &options, &c))
+    let computed = tokio::task::spawn_blocking(move || compute(&loaded, &options, &criteria, &c))
         .await
         .map_err(|e| JobError::Transient(format!("the computation panicked: {e}")))??;
     control.check()?;
@@ -426,6 +583,8 @@ pub async fn run(
     let templates_json =
         serde_json::to_string(&inputs.templates).map_err(|e| JobError::Transient(e.to_string()))?;
     let options_json = inputs.options.to_string();
+    let sufficiency_json =
+        serde_json::to_string(&criteria).map_err(|e| JobError::Transient(e.to_string()))?;
     let summary_json = computed.summary.to_string();
     let mut tx = ctx.db.begin_write().await?;
     store::images::insert_blob(&mut tx, &sha, size, "application/json").await?;
@@ -440,6 +599,7 @@ pub async fn run(
             calibration_version: inputs.calibration_version,
             templates_json: &templates_json,
             options_json: &options_json,
+            sufficiency_json: &sufficiency_json,
             inputs_key: &key,
             job_id: job.job_id,
             result_sha256: &sha,
@@ -447,7 +607,14 @@ pub async fn run(
         },
     )
     .await?;
-    let result = serde_json::json!({ "reconstruction_id": id }).to_string();
+    let a = &computed.assessment;
+    let result = serde_json::json!({
+        "reconstruction_id": id,
+        "insufficient": a.verdict != Verdict::Sufficient,
+        "insufficient_reasons": a.reasons,
+        "warnings": a.warnings,
+    })
+    .to_string();
     if !store::jobs::succeed(&mut tx, job.job_id, owner, &result).await? {
         // Dropping `tx` rolls the reconstruction back: the job belongs to someone else now.
         return Err(JobError::LeaseLost);

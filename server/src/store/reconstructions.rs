@@ -16,6 +16,9 @@ pub struct Reconstruction {
     pub calibration_version: i64,
     pub templates_json: String,
     pub options_json: String,
+    /// The sufficiency criteria (JSON); `None` for reconstructions made before they existed
+    /// (`migrations/0010_reconstruction_sufficiency.sql`).
+    pub sufficiency_json: Option<String>,
     pub inputs_key: String,
     pub job_id: i64,
     pub result_sha256: String,
@@ -34,6 +37,7 @@ pub struct NewReconstruction<'a> {
     pub calibration_version: i64,
     pub templates_json: &'a str,
     pub options_json: &'a str,
+    pub sufficiency_json: &'a str,
     pub inputs_key: &'a str,
     pub job_id: i64,
     pub result_sha256: &'a str,
@@ -49,8 +53,9 @@ pub async fn insert(
     sqlx::query_scalar!(
         r#"INSERT INTO reconstruction (trial_id, digitization_id, operator_id,
                    digitization_version, calibration_id, calibration_version, templates_json,
-                   options_json, inputs_key, job_id, result_sha256, summary_json, created_at)
-           VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)
+                   options_json, sufficiency_json, inputs_key, job_id, result_sha256,
+                   summary_json, created_at)
+           VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)
            RETURNING reconstruction_id AS "id!: i64""#,
         r.trial_id,
         r.digitization_id,
@@ -60,6 +65,7 @@ pub async fn insert(
         r.calibration_version,
         r.templates_json,
         r.options_json,
+        r.sufficiency_json,
         r.inputs_key,
         r.job_id,
         r.result_sha256,
@@ -79,7 +85,8 @@ pub async fn get(
         Reconstruction,
         r#"SELECT reconstruction_id AS "reconstruction_id!: i64", trial_id, digitization_id,
                   operator_id, digitization_version, calibration_id, calibration_version,
-                  templates_json, options_json, inputs_key, job_id, result_sha256,
+                  templates_json, options_json, sufficiency_json, inputs_key, job_id,
+                  result_sha256,
                   summary_json, created_at
            FROM reconstruction WHERE reconstruction_id = $1"#,
         reconstruction_id
@@ -97,7 +104,8 @@ pub async fn of_job(
         Reconstruction,
         r#"SELECT reconstruction_id AS "reconstruction_id!: i64", trial_id, digitization_id,
                   operator_id, digitization_version, calibration_id, calibration_version,
-                  templates_json, options_json, inputs_key, job_id, result_sha256,
+                  templates_json, options_json, sufficiency_json, inputs_key, job_id,
+                  result_sha256,
                   summary_json, created_at
            FROM reconstruction WHERE job_id = $1"#,
         job_id
@@ -116,7 +124,8 @@ pub async fn by_inputs(
         Reconstruction,
         r#"SELECT reconstruction_id AS "reconstruction_id!: i64", trial_id, digitization_id,
                   operator_id, digitization_version, calibration_id, calibration_version,
-                  templates_json, options_json, inputs_key, job_id, result_sha256,
+                  templates_json, options_json, sufficiency_json, inputs_key, job_id,
+                  result_sha256,
                   summary_json, created_at
            FROM reconstruction WHERE digitization_id = $1 AND inputs_key = $2"#,
         digitization_id,
@@ -136,7 +145,8 @@ pub async fn list_in(
         Reconstruction,
         r#"SELECT reconstruction_id AS "reconstruction_id!: i64", trial_id, digitization_id,
                   operator_id, digitization_version, calibration_id, calibration_version,
-                  templates_json, options_json, inputs_key, job_id, result_sha256,
+                  templates_json, options_json, sufficiency_json, inputs_key, job_id,
+                  result_sha256,
                   summary_json, created_at
            FROM reconstruction WHERE trial_id = $1
            ORDER BY reconstruction_id LIMIT $2 OFFSET $3"#,

@@ -1,0 +1,11 @@
+-- What a reconstruction is judged by (issue 18, item 5): the criteria that decide whether it
+-- fitted enough of its wing-frames (`nodus_recon::pipeline::sufficiency::Criteria` as JSON).
+--
+-- The criteria are an input like the pipeline options: they are part of `inputs_key`, so the
+-- same digitization judged by other criteria is another reconstruction, and changing them
+-- makes a reconstruction stale. The verdict itself (sufficient, insufficient, with the reasons
+-- and warnings) is part of the result and lives in `summary_json`, written once with the row.
+--
+-- NULL for reconstructions made before this migration: they were never assessed, so they
+-- compare as stale against any current criteria and are never pooled by default.
+ALTER TABLE reconstruction ADD COLUMN sufficiency_json TEXT;
