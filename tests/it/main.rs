@@ -14,6 +14,7 @@ mod frames;
 mod health;
 mod jobs;
 mod meso;
+mod pooling;
 mod problems;
 mod results;
 mod support;

@@ -21,6 +21,7 @@ use super::error::FieldError;
 use super::error::{ApiError, ApiResult};
 use super::extract::{AppJson, AppPath, AppQuery, Auth, CurrentUser, OperatorRole};
 use crate::auth::Role;
+use crate::jobs::aggregate::{LeftOut, Member};
 use crate::jobs::reconstruct::{Inputs, Judged, Settings};
 use crate::store;
 use nodus_recon::pipeline::FitSettings;
@@ -797,9 +798,63 @@ async fn reconstructions_json(
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct AggregateRequest {
-    /// Reconstructions of the trial, one per operator; by default each digitization's newest
-    /// reconstruction that is not stale.
+    /// The members: reconstructions of the trial, one per operator, each current (not
+    /// stale), sufficient and of a completed digitization. By default each operator's newest
+    /// such reconstruction.
     pub reconstruction_ids: Option<Vec<i64>>,
+}
+
+/// A pooled reconstruction.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct AggregateMemberDto {
+    pub reconstruction_id: i64,
+    pub digitization_id: i64,
+    pub operator_id: i64,
+    pub operator: String,
+}
+
+impl From<Member> for AggregateMemberDto {
+    fn from(m: Member) -> Self {
+        AggregateMemberDto {
+            reconstruction_id: m.reconstruction_id,
+            digitization_id: m.digitization_id,
+            operator_id: m.operator_id,
+            operator: m.operator,
+        }
+    }
+}
+
+/// A reconstruction of the trial that an aggregate does not pool, or a digitization without
+/// a reconstruction, and why (as it was when the aggregate was planned).
+#[derive(Debug, Serialize, ToSchema)]
+pub struct AggregateLeftOutDto {
+    /// `null` for a digitization without a reconstruction.
+    pub reconstruction_id: Option<i64>,
+    pub digitization_id: i64,
+    pub operator_id: i64,
+    pub operator: String,
+    /// `not-listed` (the request named other members), `digitization-not-completed`,
+    /// `stale`, `insufficient`, `superseded` (the operator has a newer poolable
+    /// reconstruction) or `not-reconstructed`.
+    pub reason: String,
+    /// The reason in a sentence.
+    pub detail: String,
+}
+
+impl From<LeftOut> for AggregateLeftOutDto {
+    fn from(l: LeftOut) -> Self {
+        AggregateLeftOutDto {
+            reconstruction_id: l.reconstruction_id,
+            digitization_id: l.digitization_id,
+            operator_id: l.operator_id,
+            operator: l.operator,
+            reason: serde_json::to_value(l.reason)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default(),
+            detail: l.detail,
+        }
+    }
 }
 
 /// Several operators' reconstructions of a trial, pooled into error bars.
@@ -813,6 +868,11 @@ pub struct AggregateDto {
     pub reconstruction_ids: Vec<i64>,
     /// The operators (usernames), in the order of `reconstruction_ids`.
     pub operators: Vec<String>,
+    /// Who is in: one per reconstruction id, in the same order (empty for aggregates made
+    /// before members were recorded).
+    pub members: Vec<AggregateMemberDto>,
+    /// Who was left out and why, when it was planned.
+    pub left_out: Vec<AggregateLeftOutDto>,
     /// Per operator: the median |modified z-score| of its metric values and whether it is
     /// flagged as far from the others.
     #[schema(value_type = Vec<Object>)]
@@ -833,7 +893,10 @@ pub struct AggregateDto {
 }
 
 /// Pools several operators' reconstructions of a trial into error bars (METHOD.md,
-/// "Operators and error bars"), in the background: answers 202 with the job. The same set of
+/// "Operators and error bars"), in the background: answers 202 with the job. Pools one
+/// reconstruction per operator: by default each operator's newest that is current, sufficient
+/// and of a completed digitization, or the members the request lists (which must all be
+/// such). The aggregate reports who is in and who was left out and why. The same set of
 /// reconstructions submitted again returns the earlier job.
 #[utoipa::path(post, path = "/trials/{trial_id}/aggregates", tag = "jobs",
     params(("trial_id" = i64, Path, description = "The trial's id")),
@@ -843,6 +906,10 @@ pub struct AggregateDto {
          body = JobDto,
          headers(("Location" = String, description = "The job's URL"))),
         (status = 404, description = "No such trial", body = super::error::Problem),
+        (status = 422, description = "A listed reconstruction does not exist, is of another \
+          trial, cannot be pooled or shares its operator with another; or fewer than two can \
+          be pooled (the problem names `reconstruction_ids` and who was left out)",
+         body = super::error::Problem),
     ))]
 async fn aggregates_create(
     State(state): State<AppState>,
@@ -935,12 +1002,21 @@ async fn aggregate_dto(
         crate::jobs::aggregate::stale_reasons(&mut conn, &row).await?
     };
     let agg = aggregate_result(state, &row).await?;
+    // Who is in and who was left out travel in the job's payload (jobs::aggregate).
+    let plan = store::jobs::get(state.db.read(), row.job_id)
+        .await?
+        .and_then(|j| {
+            serde_json::from_str::<crate::jobs::aggregate::Payload>(&j.payload_json).ok()
+        });
+    let (in_, out) = plan.map_or((Vec::new(), Vec::new()), |p| (p.members, p.left_out));
     Ok(AggregateDto {
         id: row.aggregate_id,
         trial_id: row.trial_id,
         job_id: row.job_id,
         reconstruction_ids: members,
         operators: agg.operators.clone(),
+        members: in_.into_iter().map(Into::into).collect(),
+        left_out: out.into_iter().map(Into::into).collect(),
         operator_scores: serde_json::to_value(&agg.operator_scores).map_err(anyhow::Error::from)?,
         click_spread: !agg.clicks.is_empty(),
         metric_rows: agg.metrics.len(),

@@ -7,6 +7,21 @@
 //! key. The 2D click spread needs the clicks each reconstruction was made from; when a
 //! digitization has changed since its reconstruction, those clicks are gone, and the
 //! aggregate is made without click spread (its summary says so).
+//!
+//! # Who is pooled
+//! METHOD.md, "Operators and error bars": one reconstruction per operator, and only what
+//! should be pooled ([`plan`]). A reconstruction is **poolable** when its digitization is
+//! `completed`, it is current (not stale, [`Inputs::stale_reasons`]) and it is not flagged
+//! insufficient ([`super::reconstruct::Judged`]). By default the aggregate pools each
+//! operator's newest poolable reconstruction; a request may instead list the members, which
+//! must all be poolable, of the trial, and one per operator. Every other reconstruction of
+//! the trial, and every digitization without one, is reported as left out with a
+//! [`LeftOutReason`] and a sentence; members and left-out travel in the job's payload, so the
+//! aggregate reports them as they were when it was planned.
+//!
+//! Not done here yet (METHOD.md asks for it): refitting every member with one trial-wide
+//! noise estimate, so that λ and Huber's k are the same for all operators. Members are pooled
+//! as each was fitted.
 
 use std::sync::Arc;
 
@@ -18,12 +33,60 @@ use super::reconstruct::{self, Inputs, Judged};
 use super::{Context, Control, JobError};
 use crate::store;
 
+/// A pooled reconstruction and whose it is.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Member {
+    pub reconstruction_id: i64,
+    pub digitization_id: i64,
+    pub operator_id: i64,
+    /// The operator's username.
+    pub operator: String,
+}
+
+/// Why a reconstruction (or a digitization) is not in an aggregate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LeftOutReason {
+    /// The request listed its members, and not this one.
+    NotListed,
+    /// Its digitization is not `completed`.
+    DigitizationNotCompleted,
+    /// An input changed since it was made.
+    Stale,
+    /// It fitted too few wing-frames.
+    Insufficient,
+    /// The same operator has a newer poolable reconstruction.
+    Superseded,
+    /// The digitization has no reconstruction.
+    NotReconstructed,
+}
+
+/// A reconstruction of the trial that is not pooled, or a digitization with none.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LeftOut {
+    /// `None` for a digitization without a reconstruction.
+    pub reconstruction_id: Option<i64>,
+    pub digitization_id: i64,
+    pub operator_id: i64,
+    pub operator: String,
+    pub reason: LeftOutReason,
+    /// The reason in a sentence (what is stale, why insufficient, which is newer, …).
+    pub detail: String,
+}
+
 /// The job's payload.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Payload {
     pub trial_id: i64,
     /// Ascending, distinct.
     pub reconstruction_ids: Vec<i64>,
+    /// One per reconstruction id, in the same order (empty in jobs planned before members
+    /// were recorded).
+    #[serde(default)]
+    pub members: Vec<Member>,
+    /// Everything of the trial not pooled, and why.
+    #[serde(default)]
+    pub left_out: Vec<LeftOut>,
 }
 
 impl Payload {
@@ -37,75 +100,216 @@ impl Payload {
 /// The fewest reconstructions an aggregate pools: a spread needs two.
 pub const MIN_MEMBERS: usize = 2;
 
-/// The payload for pooling `ids` of trial `trial_id`, or by default each digitization's
-/// newest current (not stale) reconstruction that is not flagged insufficient. `Err` names
-/// what is wrong with `ids` (an insufficient reconstruction is never pooled).
+/// One reconstruction of the trial and what decides whether it may be pooled.
+struct Candidate {
+    row: store::reconstructions::Reconstruction,
+    operator: String,
+    /// Why it may not be pooled at all (empty: poolable), in the order of [`LeftOutReason`].
+    problems: Vec<(LeftOutReason, String)>,
+}
+
+impl Candidate {
+    /// The first reason it may not be pooled, with every reason in a sentence.
+    fn unpoolable(&self) -> Option<(LeftOutReason, String)> {
+        let (first, _) = self.problems.first()?;
+        let all: Vec<&str> = self.problems.iter().map(|(_, d)| d.as_str()).collect();
+        Some((*first, all.join("; ")))
+    }
+
+    fn left_out(&self, reason: LeftOutReason, detail: String) -> LeftOut {
+        LeftOut {
+            reconstruction_id: Some(self.row.reconstruction_id),
+            digitization_id: self.row.digitization_id,
+            operator_id: self.row.operator_id,
+            operator: self.operator.clone(),
+            reason,
+            detail,
+        }
+    }
+
+    fn member(&self) -> Member {
+        Member {
+            reconstruction_id: self.row.reconstruction_id,
+            digitization_id: self.row.digitization_id,
+            operator_id: self.row.operator_id,
+            operator: self.operator.clone(),
+        }
+    }
+}
+
+async fn username(conn: &mut SqliteConnection, user_id: i64) -> Result<String, sqlx::Error> {
+    Ok(match store::users::get(&mut *conn, user_id).await? {
+        Some(u) => u.username,
+        None => format!("user {user_id}"),
+    })
+}
+
+/// Every reconstruction of the trial, oldest first, judged (module docs, "Who is pooled").
+async fn candidates(
+    conn: &mut SqliteConnection,
+    trial_id: i64,
+    states: &[(i64, i64, String)],
+) -> Result<Vec<Candidate>, sqlx::Error> {
+    let (rows, _) =
+        store::reconstructions::list_in(&mut *conn, trial_id, store::Window::all()).await?;
+    let mut out = Vec::with_capacity(rows.len());
+    for row in rows {
+        let operator = username(conn, row.operator_id).await?;
+        let state = states
+            .iter()
+            .find(|d| d.0 == row.digitization_id)
+            .map_or("deleted", |d| d.2.as_str());
+        let mut problems = Vec::new();
+        if state != "completed" {
+            problems.push((
+                LeftOutReason::DigitizationNotCompleted,
+                format!("digitization {} is {state}", row.digitization_id),
+            ));
+        }
+        let stale = match Inputs::of_row(&row) {
+            Ok(made) => made.stale_reasons(&mut *conn).await?,
+            Err(e) => vec![format!("its inputs cannot be read: {e}")],
+        };
+        if !stale.is_empty() {
+            problems.push((LeftOutReason::Stale, format!("stale: {}", stale.join("; "))));
+        }
+        let judged = Judged::of_row(&row);
+        if judged.insufficient {
+            problems.push((
+                LeftOutReason::Insufficient,
+                format!("insufficient: {}", judged.reasons.join("; ")),
+            ));
+        }
+        out.push(Candidate {
+            row,
+            operator,
+            problems,
+        });
+    }
+    Ok(out)
+}
+
+/// The payload for pooling `ids` of trial `trial_id`, or by default each operator's newest
+/// poolable reconstruction (module docs). `Err` says what is wrong with `ids`, or that too
+/// few reconstructions can be pooled (with who was left out and why).
 pub async fn plan(
     conn: &mut SqliteConnection,
     trial_id: i64,
     ids: Option<Vec<i64>>,
 ) -> Result<Result<Payload, String>, sqlx::Error> {
-    let mut chosen: Vec<i64> = match ids {
-        Some(ids) => {
-            let mut digs = Vec::new();
+    let states = store::digitizations::states(&mut *conn, trial_id).await?;
+    let all = candidates(&mut *conn, trial_id, &states).await?;
+    let mut members: Vec<&Candidate> = Vec::new();
+    let mut left_out = Vec::new();
+    match ids {
+        Some(mut ids) => {
+            ids.sort_unstable();
+            ids.dedup();
             for id in &ids {
-                match store::reconstructions::get(&mut *conn, *id).await? {
-                    Some(r) if Judged::of_row(&r).insufficient => {
-                        return Ok(Err(format!(
-                            "reconstruction {id} is flagged insufficient and is never pooled"
-                        )));
-                    }
-                    Some(r) if r.trial_id == trial_id => {
-                        if digs.contains(&r.digitization_id) {
-                            return Ok(Err(format!(
-                                "two reconstructions of digitization {}: pool one per operator",
-                                r.digitization_id
-                            )));
-                        }
-                        digs.push(r.digitization_id);
-                    }
-                    Some(_) => {
-                        return Ok(Err(format!(
-                            "reconstruction {id} is not of trial {trial_id}"
-                        )));
-                    }
-                    None => return Ok(Err(format!("reconstruction {id} does not exist"))),
+                let Some(c) = all.iter().find(|c| c.row.reconstruction_id == *id) else {
+                    return Ok(Err(
+                        match store::reconstructions::get(&mut *conn, *id).await? {
+                            Some(_) => format!("reconstruction {id} is not of trial {trial_id}"),
+                            None => format!("reconstruction {id} does not exist"),
+                        },
+                    ));
+                };
+                if let Some((_, why)) = c.unpoolable() {
+                    return Ok(Err(format!("reconstruction {id} cannot be pooled: {why}")));
+                }
+                if let Some(m) = members
+                    .iter()
+                    .find(|m| m.row.operator_id == c.row.operator_id)
+                {
+                    return Ok(Err(format!(
+                        "reconstructions {} and {id} are both {}'s: pool one per operator",
+                        m.row.reconstruction_id, c.operator
+                    )));
+                }
+                members.push(c);
+            }
+            for c in &all {
+                if !ids.contains(&c.row.reconstruction_id) {
+                    let detail = match c.unpoolable() {
+                        Some((_, why)) => format!("not listed (and {why})"),
+                        None => "not listed".to_owned(),
+                    };
+                    left_out.push(c.left_out(LeftOutReason::NotListed, detail));
                 }
             }
-            ids
         }
         None => {
-            let (rows, _) =
-                store::reconstructions::list_in(&mut *conn, trial_id, store::Window::all()).await?;
-            let mut newest: Vec<store::reconstructions::Reconstruction> = Vec::new();
-            // Rows ascend by id, so a later row of a digitization is newer.
-            for r in rows {
-                let Ok(made) = Inputs::of_row(&r) else {
-                    continue;
-                };
-                if !made.stale_reasons(&mut *conn).await?.is_empty()
-                    || Judged::of_row(&r).insufficient
-                {
-                    continue;
+            for c in &all {
+                match c.unpoolable() {
+                    Some((reason, why)) => left_out.push(c.left_out(reason, why)),
+                    // Rows ascend by id: a later poolable one of the operator is newer.
+                    None => {
+                        if let Some(i) = members
+                            .iter()
+                            .position(|m| m.row.operator_id == c.row.operator_id)
+                        {
+                            let older = members.remove(i);
+                            left_out.push(older.left_out(
+                                LeftOutReason::Superseded,
+                                format!(
+                                    "superseded by {}'s newer reconstruction {}",
+                                    c.operator, c.row.reconstruction_id
+                                ),
+                            ));
+                        }
+                        members.push(c);
+                    }
                 }
-                newest.retain(|n| n.digitization_id != r.digitization_id);
-                newest.push(r);
             }
-            newest.iter().map(|r| r.reconstruction_id).collect()
         }
-    };
-    chosen.sort_unstable();
-    chosen.dedup();
-    if chosen.len() < MIN_MEMBERS {
+    }
+    for (digitization_id, operator_id, state) in &states {
+        if !all
+            .iter()
+            .any(|c| c.row.digitization_id == *digitization_id)
+        {
+            left_out.push(LeftOut {
+                reconstruction_id: None,
+                digitization_id: *digitization_id,
+                operator_id: *operator_id,
+                operator: username(conn, *operator_id).await?,
+                reason: LeftOutReason::NotReconstructed,
+                detail: format!("digitization {digitization_id} ({state}) has no reconstruction"),
+            });
+        }
+    }
+    members.sort_unstable_by_key(|m| m.row.reconstruction_id);
+    left_out.sort_by_key(|l| {
+        (
+            l.reconstruction_id.is_none(),
+            l.reconstruction_id,
+            l.digitization_id,
+        )
+    });
+    if members.len() < MIN_MEMBERS {
+        let why: Vec<String> = left_out
+            .iter()
+            .map(|l| match l.reconstruction_id {
+                Some(id) => format!("reconstruction {id} ({}): {}", l.operator, l.detail),
+                None => format!("{}: {}", l.operator, l.detail),
+            })
+            .collect();
         return Ok(Err(format!(
-            "an aggregate pools at least {MIN_MEMBERS} operators' current reconstructions; \
-             {} found",
-            chosen.len()
+            "an aggregate pools at least {MIN_MEMBERS} operators' current, sufficient \
+             reconstructions of completed digitizations; {} found{}",
+            members.len(),
+            if why.is_empty() {
+                String::new()
+            } else {
+                format!(" (left out: {})", why.join("; "))
+            }
         )));
     }
     Ok(Ok(Payload {
         trial_id,
-        reconstruction_ids: chosen,
+        reconstruction_ids: members.iter().map(|m| m.row.reconstruction_id).collect(),
+        members: members.iter().map(|m| m.member()).collect(),
+        left_out,
     }))
 }
 
@@ -127,6 +331,13 @@ pub async fn run(
         let row = store::reconstructions::get(ctx.db.read(), *id)
             .await?
             .ok_or_else(|| JobError::Invalid(format!("reconstruction {id} is gone")))?;
+        let judged = Judged::of_row(&row);
+        if judged.insufficient {
+            return Err(JobError::Invalid(format!(
+                "reconstruction {id} is flagged insufficient and is never pooled: {}",
+                judged.reasons.join("; ")
+            )));
+        }
         let operator = match store::users::get(ctx.db.read(), row.operator_id).await? {
             Some(u) => u.username,
             None => format!("user {}", row.operator_id),
@@ -206,8 +417,8 @@ pub async fn run(
 
 /// Why an aggregate no longer pools its trial's current reconstructions (empty: it does),
 /// computed on read like a reconstruction's staleness: a member reconstruction was deleted,
-/// is stale itself (an input changed since it was made), or was superseded by a newer
-/// reconstruction of the same digitization.
+/// is stale itself (an input changed since it was made), its digitization was reopened, or
+/// its operator has a newer poolable reconstruction (module docs, "Who is pooled").
 pub async fn stale_reasons(
     conn: &mut SqliteConnection,
     a: &store::aggregates::Aggregate,
@@ -217,37 +428,31 @@ pub async fn stale_reasons(
         .and_then(|k| serde_json::from_value(k["reconstructions"].clone()).ok())
         .unwrap_or_default();
     let members = store::aggregates::members(&mut *conn, a.aggregate_id).await?;
-    let (all, _) =
-        store::reconstructions::list_in(&mut *conn, a.trial_id, store::Window::all()).await?;
+    let states = store::digitizations::states(&mut *conn, a.trial_id).await?;
+    let all = candidates(&mut *conn, a.trial_id, &states).await?;
     let mut out = Vec::new();
     for id in named.iter().filter(|id| !members.contains(id)) {
         out.push(format!("reconstruction {id} was deleted"));
     }
     for id in &members {
-        let Some(r) = all.iter().find(|r| r.reconstruction_id == *id) else {
+        let Some(c) = all.iter().find(|c| c.row.reconstruction_id == *id) else {
             out.push(format!("reconstruction {id} was deleted"));
             continue;
         };
-        let Ok(made) = Inputs::of_row(r) else {
-            out.push(format!("reconstruction {id}'s inputs cannot be read"));
-            continue;
-        };
-        let changes = made.stale_reasons(&mut *conn).await?;
-        if !changes.is_empty() {
-            out.push(format!(
-                "reconstruction {id} is stale: {}",
-                changes.join("; ")
-            ));
+        for (reason, why) in &c.problems {
+            out.push(match reason {
+                LeftOutReason::Stale => format!("reconstruction {id} is {why}"),
+                _ => format!("reconstruction {id}: {why}"),
+            });
         }
-        if let Some(newer) = all
-            .iter()
-            .rev()
-            .find(|n| n.digitization_id == r.digitization_id && n.reconstruction_id > *id)
-        {
+        if let Some(newer) = all.iter().rev().find(|n| {
+            n.row.operator_id == c.row.operator_id
+                && n.row.reconstruction_id > *id
+                && n.problems.is_empty()
+        }) {
             out.push(format!(
-                "reconstruction {id} was superseded by reconstruction {} of the same \
-                 digitization",
-                newer.reconstruction_id
+                "reconstruction {id} was superseded by {}'s newer reconstruction {}",
+                c.operator, newer.row.reconstruction_id
             ));
         }
     }

@@ -178,6 +178,24 @@ pub async fn list(
     Ok((rows, count))
 }
 
+/// A trial's digitizations as `(digitization_id, operator_id, state)`, by id.
+pub async fn states(
+    conn: &mut SqliteConnection,
+    trial_id: i64,
+) -> Result<Vec<(i64, i64, String)>, sqlx::Error> {
+    let rows = sqlx::query!(
+        r#"SELECT digitization_id AS "digitization_id!: i64", operator_id, state
+           FROM digitization WHERE trial_id = $1 ORDER BY digitization_id"#,
+        trial_id
+    )
+    .fetch_all(&mut *conn)
+    .await?;
+    Ok(rows
+        .into_iter()
+        .map(|r| (r.digitization_id, r.operator_id, r.state))
+        .collect())
+}
+
 /// Every click of a digitization, ordered by frame, marker and camera.
 pub async fn points(
     conn: impl sqlx::SqliteExecutor<'_>,
