@@ -37,6 +37,15 @@ export function jobProgress(job, onDone) {
   return box;
 }
 
+/** A reconstruction's fit verdict: sufficient or insufficient (why), and its warnings. */
+function verdict(r) {
+  const out = [r.insufficient
+    ? el('span', { class: 'pill failed insufficient', title: r.insufficient_reasons.join('; ') }, 'insufficient')
+    : el('span', { class: 'pill succeeded' }, 'sufficient')];
+  if (r.warnings?.length) out.push(' ', el('span', { class: 'pill in_progress warning', title: r.warnings.join('; ') }, `⚠ ${r.warnings.length}`));
+  return el('span', {}, ...out);
+}
+
 /** Starts (or finds, with unchanged inputs) the reconstruction of a digitization. */
 export async function reconstruct(digitizationId) {
   return api('POST', `/digitizations/${digitizationId}/reconstructions`, { body: {} });
@@ -70,14 +79,28 @@ export async function reconstructionsSection(trialId, me, digs) {
       el('td', {}, d.operator_id === me.id ? 'you' : `operator #${d.operator_id}`),
       el('td', {}, r ? el('a', { href: `#/reconstructions/${r.id}`, class: 'reconstruction-link' }, `#${r.id}`) : '—'),
       el('td', {}, r ? (r.stale ? el('span', { class: 'pill failed', title: r.stale_reasons.join('; ') }, 'stale') : el('span', { class: 'pill succeeded' }, 'current')) : ''),
+      el('td', {}, r ? verdict(r) : ''),
       el('td', {}, r ? r.created_at : ''),
       el('td', {}, start, ' ', cell));
   });
   section.append(el('table', { class: 'list' },
-    el('thead', {}, el('tr', {}, ...['Operator', 'Reconstruction', 'Inputs', 'Made', ''].map((h) => el('th', {}, h)))),
+    el('thead', {}, el('tr', {}, ...['Operator', 'Reconstruction', 'Inputs', 'Fit', 'Made', ''].map((h) => el('th', {}, h)))),
     el('tbody', {}, ...rows)));
-  // Error bars across operators: pool every digitization's newest current reconstruction.
+  // Error bars across operators: one reconstruction per operator, each current, sufficient
+  // and of a completed digitization. The checkboxes start at what the server pools by default
+  // (each operator's newest such one); the others say why they cannot be pooled.
   const aggBox = el('div', { id: 'aggregate' });
+  const digState = new Map(digs.map((d) => [d.id, d.state]));
+  const whyNot = (r) => {
+    const why = [];
+    if (digState.get(r.digitization_id) !== 'completed') why.push(`digitization ${digState.get(r.digitization_id) || 'deleted'}`);
+    if (r.stale) why.push(`stale: ${r.stale_reasons.join('; ')}`);
+    if (r.insufficient) why.push(`insufficient: ${r.insufficient_reasons.join('; ')}`);
+    return why;
+  };
+  const poolable = recs.filter((r) => whyNot(r).length === 0);
+  const newestOf = new Map();
+  for (const r of poolable) if (!newestOf.has(r.operator_id) || newestOf.get(r.operator_id).id < r.id) newestOf.set(r.operator_id, r);
   const current = recs.filter((r) => !r.stale);
   const wings = [...new Set(recs.flatMap((r) => (r.inputs.templates || []).map((t) => t.name)))];
   const showAggregate = (aggregateId, agg) => {
@@ -91,21 +114,39 @@ export async function reconstructionsSection(trialId, me, digs) {
     const pill = agg?.stale
       ? el('span', { class: 'pill failed', title: agg.stale_reasons.join('; ') }, 'stale')
       : el('span', { class: 'pill succeeded' }, 'current');
+    const who = agg && agg.members?.length ? [el('p', { class: 'muted', id: 'aggregate-members' },
+      'Pooled: ', agg.members.map((m) => `${m.operator} (#${m.reconstruction_id})`).join(', '),
+      ...(agg.left_out.length ? ['. Left out: ', agg.left_out.map((l) => `${l.operator}${l.reconstruction_id ? ` (#${l.reconstruction_id})` : ''}: ${l.reason} — ${l.detail}`).join('; ')] : []))] : [];
     aggBox.replaceChildren(el('p', {}, `Aggregate ${aggregateId} `, ...(agg ? [pill] : []), ': ', el('a', { href: `/api/v1/aggregates/${aggregateId}/metrics.csv` }, 'metrics.csv'), ' · ',
-      el('a', { href: `/api/v1/aggregates/${aggregateId}/markers.csv` }, 'markers.csv'), ' · wing ', wingSel), figs);
+      el('a', { href: `/api/v1/aggregates/${aggregateId}/markers.csv` }, 'markers.csv'), ' · wing ', wingSel), ...who, figs);
     draw();
   };
-  section.append(el('h2', {}, 'Across operators'), el('p', {},
-    el('button', {
-      id: 'aggregate-start', disabled: current.length < 2 || me.role === 'viewer',
-      title: current.length < 2 ? 'needs at least two current reconstructions' : 'mean ± s.d. per wing, metric, cut and frame',
-      onclick: async () => {
-        try {
-          const j = await api('POST', `/trials/${trialId}/aggregates`, { body: {} });
-          aggBox.replaceChildren(jobProgress(j, (done) => { if (done.state === 'succeeded') showAggregate(done.result.aggregate_id); }));
-        } catch (e) { toast(describe(e), true); }
-      },
-    }, `Aggregate ${current.length} current reconstruction${current.length === 1 ? '' : 's'}`)), aggBox);
+  const boxes = recs.map((r) => {
+    const why = whyNot(r);
+    const box = el('input', { type: 'checkbox', class: 'aggregate-member', 'data-reconstruction': r.id, disabled: why.length > 0 || me.role === 'viewer' });
+    box.checked = newestOf.get(r.operator_id) === r;
+    return el('label', { class: 'member', title: why.join('; ') || 'can be pooled' }, box,
+      ` #${r.id} operator #${r.operator_id}`, why.length ? el('span', { class: 'muted' }, ` (${why.join('; ')})`) : '');
+  });
+  const chosen = () => boxes.map((b) => b.querySelector('input')).filter((b) => b.checked).map((b) => Number(b.dataset.reconstruction));
+  const startBtn = el('button', {
+    id: 'aggregate-start', disabled: poolable.length < 2 || me.role === 'viewer',
+    title: poolable.length < 2 ? 'needs at least two current, sufficient reconstructions of completed digitizations' : 'mean ± s.d. per wing, metric, cut and frame',
+    onclick: async () => {
+      try {
+        const j = await api('POST', `/trials/${trialId}/aggregates`, { body: { reconstruction_ids: chosen() } });
+        aggBox.replaceChildren(jobProgress(j, async (done) => {
+          if (done.state !== 'succeeded') return;
+          const agg = await api('GET', `/aggregates/${done.result.aggregate_id}`).catch(() => null);
+          showAggregate(done.result.aggregate_id, agg);
+        }));
+      } catch (e) { toast(describe(e), true); }
+    },
+  }, 'Aggregate the chosen reconstructions');
+  section.append(el('h2', {}, 'Across operators'),
+    el('p', { class: 'muted' }, `${current.length} current reconstruction${current.length === 1 ? '' : 's'}, ${poolable.length} poolable; one per operator.`),
+    el('div', { id: 'aggregate-members-choice' }, ...boxes.map((b) => el('div', {}, b))),
+    el('p', {}, startBtn), aggBox);
   // The newest aggregate made before, and whether its members are still current.
   const aggs = await all(`/trials/${trialId}/aggregates`).catch(() => []);
   if (aggs.length) showAggregate(aggs[aggs.length - 1].id, aggs[aggs.length - 1]);
@@ -127,8 +168,10 @@ export async function reconstructionPage(main, me, id) {
   const base = `/api/v1/reconstructions/${id}`;
   main.append(el('h1', {}, `Reconstruction ${id}`),
     el('p', { class: 'muted' }, `operator #${r.operator_id} · digitization ${r.inputs.digitization_id} v${r.inputs.digitization_version} · calibration ${r.inputs.calibration_id} v${r.inputs.calibration_version} · made ${r.created_at}`),
-    ...(r.stale ? [el('p', { class: 'error' }, `Stale: ${r.stale_reasons.join('; ')}. Reconstruct again for current results.`)] : []));
-  const summary = r.summary || {};
+    ...(r.stale ? [el('p', { class: 'error' }, `Stale: ${r.stale_reasons.join('; ')}. Reconstruct again for current results.`)] : []),
+    ...(r.insufficient ? [el('p', { class: 'error', id: 'insufficient' }, `Insufficient: ${r.insufficient_reasons.join('; ')}. These results are shown for inspection and are never pooled into an aggregate.`)] : []),
+    ...(r.warnings || []).map((w) => el('p', { class: 'warning', id: 'warning' }, `Warning: ${w}`)));
+  const summary = Object.fromEntries(Object.entries(r.summary || {}).filter(([k]) => !['insufficient', 'insufficient_reasons', 'warnings'].includes(k)));
   const wingRows = Array.isArray(summary.wings) ? summary.wings : [];
   main.append(el('div', { class: 'card summary' },
     ...Object.entries(summary).filter(([k]) => k !== 'wings').map(([k, v]) => el('div', {}, el('span', { class: 'muted' }, `${k.replaceAll('_', ' ')}: `),
