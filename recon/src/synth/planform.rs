@@ -500,7 +500,7 @@ impl Planform {
             columns.push(next);
         };
         let n_stations = markers.last().map_or(0, |m| m.station + 1);
-        let mut stations: Vec<(f64, Vec<(f64, Option<String>)>)> = (0..n_stations)
+        let mut stations: Vec<(f64, Vec<ColumnPoint>)> = (0..n_stations)
             .map(|s| {
                 let at: Vec<&MarkerSpot> = markers.iter().filter(|m| m.station == s).collect();
                 self.station_column(&at)
@@ -561,11 +561,11 @@ impl Planform {
     /// neighbouring gaps ≤ 3, leaving each such control vertex ≥ d/2 inside. (Measured: a
     /// ratio of 4 still folds the sparse forewing at some spacings, where the compressed hinge
     /// and tip columns add their own pull; 3 folds none of the layouts and spacings tested.)
-    fn station_column(&self, at: &[&MarkerSpot]) -> (f64, Vec<(f64, Option<String>)>) {
+    fn station_column(&self, at: &[&MarkerSpot]) -> (f64, Vec<ColumnPoint>) {
         let ratio = GRADE_RATIO;
         let xi = at[0].xi_mm;
         let c = self.chord(xi);
-        let mut etas: Vec<(f64, Option<String>)> = Vec::new();
+        let mut etas: Vec<ColumnPoint> = Vec::new();
         if at[0].eta_mm > EDGE_EPS_MM {
             etas.push((0.0, None));
         }
@@ -577,7 +577,7 @@ impl Planform {
         // times the small one from their shared point, or in half if that leaves less. The
         // gaps beside a small one grow geometrically, so the passes end (the cap is a guard).
         for _ in 0..256 {
-            let gap = |k: usize, e: &[(f64, Option<String>)]| e[k + 1].0 - e[k].0;
+            let gap = |k: usize, e: &[ColumnPoint]| e[k + 1].0 - e[k].0;
             let split = (0..etas.len().saturating_sub(2)).find_map(|k| {
                 let (a, b) = (gap(k, &etas), gap(k + 1, &etas));
                 if b > ratio * a {
@@ -600,6 +600,9 @@ impl Planform {
         (xi, etas)
     }
 }
+
+/// A point of a station column: η from the leading edge (mm) and its marker's name, if any.
+type ColumnPoint = (f64, Option<String>);
 
 /// One template column under construction: its span station ξ (mm), the chord fractions
 /// η/c of its points and the points themselves.

@@ -831,6 +831,25 @@ mod bundle {
             a.text("digitizations/op1_xypts.csv"),
             c.text("digitizations/op1_xypts.csv")
         );
+        // Every marker layout: same seed and options, same bytes; the manifest records the
+        // layout and its resolved spacings.
+        for layout in super::super::planform::MarkerLayout::ALL {
+            let opts = SynthOptions {
+                frames: Some(1),
+                marker_layout: layout,
+                ..opts.clone()
+            };
+            let a = generate_bundle(&opts).unwrap();
+            assert_eq!(a.files, generate_bundle(&opts).unwrap().files, "{layout:?}");
+            let m: serde_json::Value =
+                serde_json::from_str(a.text("manifest.json").unwrap()).unwrap();
+            assert_eq!(m["marker_layout"]["layout"], layout.name());
+            assert_eq!(m["options"]["marker_layout"], layout.name());
+            assert_eq!(
+                m["marker_layout"]["span_spacing_mm"],
+                layout.default_span_spacing_mm()
+            );
+        }
     }
 
     /// The manifest has the schema and lists every other file; the DLT file's coefficients
