@@ -13,7 +13,7 @@
 //!
 //! with P̄ the template's cage (its marker limit points `A P̄` are the template's markers), the thin-plate energy
 //! of the displacement measured on the flat limit surface (module `prior`), S the wing's flat
-//! area (mm², making λ dimensionless), ε a 1e-6 relative ridge, and w_j Huber IRLS weights;
+//! area (mm², making λ dimensionless), ε a ridge of 1e-6 of the data term, and w_j Huber IRLS weights;
 //! alignment, solve and re-weighting repeat until no control vertex moves by ≥ 1e-6 mm.
 //!
 //! # Layout
@@ -24,14 +24,16 @@
 //! - `baseline`: the rigid `paper` and `best-fit` baselines ([`FitModel::rigid`]).
 //! - `cv`: leave-one-marker-out prediction and the choice of λ.
 //! - `noise`: the trial's marker noise from its residuals, and λ scaled to it.
+//! - `smoothing`: λ per wing from the trial's own evidence (REML or GCV over its frames).
 //!
 //! # The default λ
-//! [`DEFAULT_LAMBDA`] was chosen by leave-one-marker-out cross-validation on synthetic trials
-//! with 0.7 px clicks (`cv::cross_validate_lambda`; numbers in that module's docs). The
-//! pipeline scales it to each trial's own marker noise, estimated from the triangulation
-//! residuals: λ = 0.1·(σ̂/σ_ref)², clamped to [1e-3, 1] (`noise`; the rule `fixed` keeps λ as
-//! configured). Huber's k follows the noise too: k = max(0.25 mm, 2.795 σ̂), the 95 % point
-//! of a clean marker's 3D error norm. [`FitModel`] itself takes λ and k as given.
+//! [`FitModel`] takes λ and k as given. The pipeline chooses λ per wing from the wing's own
+//! frames (`smoothing`: Mallows' C_p with the trial's marker noise σ̂ from the triangulation
+//! residuals by default; REML and GCV as options), starting from the noise-scaled value
+//! λ = 0.1·(σ̂/σ_ref)², clamped to [1e-3, 1] (`noise`, the rule before; [`DEFAULT_LAMBDA`] was
+//! chosen by leave-one-marker-out cross-validation on one synthetic recipe, `cv`). Huber's k
+//! follows the noise: k = max(0.25 mm, 2.795 σ̂), the 95 % point of a clean marker's 3D error
+//! norm.
 //!
 //! # Minimum marker count
 //! [`DEFAULT_MIN_MARKERS`] = 4. Three non-collinear markers fix the rigid alignment but leave
@@ -67,6 +69,7 @@ pub mod model;
 pub mod noise;
 pub mod prior;
 pub mod rigid;
+pub mod smoothing;
 pub mod solve;
 
 use nalgebra::Vector3;
@@ -75,6 +78,7 @@ pub use baseline::PaperMarkers;
 pub use cv::{LambdaScore, LooReport, cross_validate_lambda, leave_one_out};
 pub use model::FitModel;
 pub use rigid::{RigidError, RigidTransform, kabsch};
+pub use smoothing::{Criterion, LambdaRule, SmoothingChoice};
 
 use crate::subdiv::TopologyError;
 use crate::template::TemplateError;

@@ -6,9 +6,14 @@
 //!   (`Refiner::control_limit_stencils`, refined deep enough for exact limits: one level on a
 //!   cage with triangles), so marker j's limit point is `a_jᵀ P`.
 //! - `Q` (N × N): the thin-plate matrix of `prior`, scaled to `G = λ S Q + ε I` with S the flat
-//!   limit-surface area (mm², so λ is dimensionless) and the ridge `ε = RIDGE · λ S · mean diag Q`
-//!   (geometry.md §2.3: ε ≈ 1e-6 α removes the affine null space of Q when < 3 independent
-//!   markers constrain it; it biases the fit by ~1e-6 relative).
+//!   limit-surface area (mm², so λ is dimensionless) and the ridge `ε = RIDGE · mean diag AᵀA`
+//!   (geometry.md §2.3: a ridge of ~1e-6 of the data term keeps the system positive definite
+//!   in directions neither the markers nor Q constrain, and biases the fit by ~1e-6 relative).
+//!   ε is tied to the data term, not to λ: a ridge that grew with λ would shrink Q's affine null
+//!   space (uniform stretch, shear, tilt: everything the markers fix without bending) as λ grows,
+//!   so the fit would tend to the rigid template instead of the affine one and stop being a
+//!   linear smoother of the markers (module `smoothing`); at λ = 0.1 the old `1e-6·λ S mean diag
+//!   Q` was ~1 % of the data term.
 //! - The **rest cage** P̄ is the template's cage as given, and the Kabsch source is the
 //!   template's marker limit points `A P̄`. Templates made by `Template::into_interpolating`
 //!   (marker clicks, the synthetic planforms) already have `A P̄` = the clicked markers
@@ -30,7 +35,7 @@ use super::prior::{PRIOR_LEVEL, thin_plate};
 use crate::subdiv::{self, Level, Refiner, Tags, Tessellator};
 use crate::template::{self, Template};
 
-/// Relative ridge ε / (λ S mean diag Q) (geometry.md §2.3).
+/// Relative ridge ε / mean diag AᵀA (module docs; geometry.md §2.3).
 pub const RIDGE: f64 = 1e-6;
 
 /// Everything about a template that does not change between frames.
@@ -267,11 +272,16 @@ fn factor(
 ) -> Result<Factored, FitError> {
     let n = q.nrows();
     let scale = lambda * area_mm2;
-    let g = q * scale + DMatrix::identity(n, n) * (RIDGE * scale * q.diagonal().mean());
+    let g = q * scale + DMatrix::identity(n, n) * ridge(a);
     let full = Cholesky::new(a.transpose() * a + &g).ok_or(FitError::Singular)?;
     let full_gain = full.solve(&a.transpose());
     let hat = a * &full_gain;
     Ok(Factored { g, full_gain, hat })
+}
+
+/// The ridge ε = [`RIDGE`] · mean diag AᵀA (module docs), from the marker stencils `a`.
+pub(crate) fn ridge(a: &DMatrix<f64>) -> f64 {
+    RIDGE * a.norm_squared() / a.ncols() as f64
 }
 
 /// `a_jᵀ P` from the sparse row `row` of A.
