@@ -626,12 +626,19 @@ fn readme(
     let fit = rec.fit_options();
     let _ = writeln!(
         o,
-        "  fit: thin-plate λ = {:.4} ({}), Huber k = {:.3} mm ({}); marker noise {noise}",
-        fit.lambda,
-        rule(rec.options.fit.lambda_rule),
+        "  fit: Huber k = {:.3} mm ({}); marker noise {noise}",
         fit.huber_k_mm,
         rule(rec.options.fit.huber_rule),
     );
+    for w in &rec.wings {
+        let _ = writeln!(o, "    {}", rec.lambda_line(w));
+    }
+    if rec.wings.iter().any(|w| w.smoothing.is_some()) {
+        let _ = writeln!(
+            o,
+            "    (the criterion's curve over λ, with the leave-one-marker-out RMS at every λ, is in\n     reconstruction.json, wings[].smoothing.curve)"
+        );
+    }
     let kinds: Vec<&str> = options.surfaces.iter().map(|s| s.as_str()).collect();
     let formats: Vec<&str> = options.formats.iter().map(|f| f.ext()).collect();
     let _ = writeln!(

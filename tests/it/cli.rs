@@ -200,7 +200,13 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     );
     let readme = entry("README.txt");
     assert!(readme.contains("clicks (xypts): "));
-    assert!(readme.contains("fit: thin-plate λ = "));
+    assert!(readme.contains("fit: Huber k = "));
+    for w in wings {
+        assert!(
+            readme.contains(&format!("{w}: thin-plate λ = ")) && readme.contains(" by C_p over "),
+            "{readme}"
+        );
+    }
     assert!(entry("markers.csv").starts_with("point,frame,x_mm"));
     let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
     for w in wings {
@@ -216,8 +222,9 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     }
     assert!(names.contains(&"wings-deformable.glb".to_string()));
 
-    // The fit's λ follows op1's own marker noise (0.7 px clicks, 0.3 px bias, gross errors):
-    // σ̂ near 0.7 px, λ = 0.1·(σ̂/σ_ref)² with σ_ref = 0.7 px · 0.1778 mm/px.
+    // The fit's starting λ follows op1's own marker noise (0.7 px clicks, 0.3 px bias, gross
+    // errors): σ̂ near 0.7 px, λ = 0.1·(σ̂/σ_ref)² with σ_ref = 0.7 px · 0.1778 mm/px; each wing's
+    // own λ is then chosen by REML from its frames, and recorded with its curve.
     let fitted = &rec["fitted"];
     let click = fitted["noise"]["click_px"].as_f64().unwrap();
     let marker = fitted["noise"]["marker_mm"].as_f64().unwrap();
@@ -233,6 +240,29 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     let expected_k = (2.795_483 * marker).max(0.25);
     assert!((k - expected_k).abs() < 1e-12, "k {k} vs {expected_k}");
     assert!(readme.contains(&format!("Huber k = {k:.3} mm (noise-scaled)")));
+    for w in rec["wings"].as_array().unwrap() {
+        let s = &w["smoothing"];
+        assert_eq!(s["criterion"], "cp", "{}", w["name"]);
+        let chosen = s["lambda"].as_f64().unwrap();
+        assert_eq!(w["lambda"].as_f64().unwrap(), chosen);
+        // The chosen λ minimizes the recorded C_p curve (to the grid's resolution).
+        let curve = s["curve"].as_array().unwrap();
+        let best = curve
+            .iter()
+            .min_by(|a, b| {
+                a["cp"]
+                    .as_f64()
+                    .unwrap()
+                    .total_cmp(&b["cp"].as_f64().unwrap())
+            })
+            .unwrap();
+        let ratio = chosen / best["lambda"].as_f64().unwrap();
+        assert!(
+            (0.5..2.0).contains(&ratio),
+            "λ {chosen} vs grid best {best}"
+        );
+        assert!(s["loo_rms_mm"].as_f64().unwrap() > 0.0);
+    }
     // The truth's exact projections: no noise, λ at its floor 1e-3 and k at the configured
     // 0.25 mm; the `fixed` rules keep the configured values whatever the noise.
     let truth = bundle.join("truth/markers/xypts.csv");
@@ -279,13 +309,13 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
             want_k,
             "{extra:?}"
         );
-        let rule = if extra.is_empty() {
-            "noise-scaled"
+        let (rule, huber_rule) = if extra.is_empty() {
+            ("cp", "noise-scaled")
         } else {
-            "fixed"
+            ("fixed", "fixed")
         };
         assert_eq!(rec["options"]["fit"]["lambda_rule"], rule);
-        assert_eq!(rec["options"]["fit"]["huber_rule"], rule);
+        assert_eq!(rec["options"]["fit"]["huber_rule"], huber_rule);
     }
 
     // A template whose marker is not in the point file: a clear error, no output.

@@ -100,12 +100,12 @@ async fn settings_are_validated_and_part_of_the_key() {
     );
 
     let plain = submit_with(&app, did, json!({})).await;
-    let defaults = json!({"fit": {"lambda": 0.1, "lambda_rule": "noise-scaled",
+    let defaults = json!({"fit": {"lambda": 0.1, "lambda_rule": "cp",
         "huber_k_mm": 0.25, "huber_rule": "noise-scaled"},
         "sufficiency": {"min_fitted_fraction": 0.5, "min_markers": 4, "max_click_noise_px": 3.0}});
     assert_eq!(submit_with(&app, did, defaults).await["id"], plain["id"]);
     assert_eq!(
-        plain["payload"]["options"]["fit"]["lambda_rule"], "noise-scaled",
+        plain["payload"]["options"]["fit"]["lambda_rule"], "cp",
         "{plain}"
     );
     assert_eq!(plain["payload"]["sufficiency"]["min_fitted_fraction"], 0.5);

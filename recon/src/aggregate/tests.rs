@@ -60,8 +60,15 @@ struct Study {
     recs: Vec<(String, Reconstruction)>,
 }
 
+/// One operator's reconstruction as the aggregates pool it today. The operators' λ follows the
+/// noise-scaled rule, which depends on each operator's click noise alone: the default rule
+/// chooses λ from each operator's own frames, so λ would differ between operators by more
+/// than their noise and the spread would measure smoothing too, until an aggregate fits every
+/// member with one trial-wide λ (issue 18 item 6, not done yet).
 fn run(bundle: &Bundle, xy: &XyPoints, wings: &[WingInput]) -> Reconstruction {
-    run_with(bundle, xy, wings, &PipelineOptions::default())
+    let mut options = PipelineOptions::default();
+    options.fit.lambda_rule = crate::fit::LambdaRule::NoiseScaled;
+    run_with(bundle, xy, wings, &options)
 }
 
 fn run_with(
@@ -282,7 +289,7 @@ fn the_mean_over_operators_is_closer_to_truth_than_a_single_operator() {
     let mut lambdas: Vec<f64> = s.recs.iter().map(|(_, r)| r.fitted.lambda).collect();
     let mut options = PipelineOptions::default();
     options.fit.lambda = median(&mut lambdas);
-    options.fit.lambda_rule = crate::fit::noise::NoiseRule::Fixed;
+    options.fit.lambda_rule = crate::fit::LambdaRule::Fixed;
     let exact = run_with(&s.bundle, &exact_xy, &wings(&s.bundle), &options);
     let cut_of = |rec: &Reconstruction, w: &str, f: usize, ki: usize| -> Option<(f64, f64)> {
         let c = rec.wing(w)?.frames[f].metrics.as_ref()?.chordwise[ki]

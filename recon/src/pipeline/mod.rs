@@ -48,6 +48,7 @@ use std::ops::ControlFlow;
 use crate::camera::{Dlt, ImageConvention};
 use crate::distortion::CameraProfile;
 use crate::fit::noise::{NoiseEstimate, NoiseRule};
+use crate::fit::smoothing::LambdaRule;
 use crate::fit::{FitError, FitOptions};
 use crate::formats::points::XyPoints;
 use crate::measure::{BoundaryError, Stations};
@@ -76,11 +77,13 @@ pub struct WingInput {
 #[serde(default)]
 pub struct FitSettings {
     /// Thin-plate weight λ (dimensionless); with the `noise-scaled` rule, its value at the
-    /// reference marker noise ([`crate::fit::noise`]).
+    /// reference marker noise ([`crate::fit::noise`]); with `reml` and `gcv`, the noise-scaled
+    /// value is where the choice starts (its Huber weights).
     pub lambda: f64,
-    /// How λ is set: `noise-scaled` (default: λ·(σ̂/σ_ref)² from the trial's own residuals,
-    /// clamped) or `fixed`.
-    pub lambda_rule: NoiseRule,
+    /// How λ is set: `cp` (default), `reml` or `gcv`, chosen per wing from its own frames
+    /// ([`crate::fit::smoothing`]); `noise-scaled` (λ·(σ̂/σ_ref)² from the trial's own
+    /// residuals, clamped) or `fixed`.
+    pub lambda_rule: LambdaRule,
     /// Huber threshold k, mm; with the `noise-scaled` rule, the smallest k (raised to
     /// 2.795 σ̂, [`crate::fit::noise`]). JSON cannot hold ∞: use a large number to disable Huber.
     pub huber_k_mm: f64,
@@ -98,7 +101,7 @@ impl Default for FitSettings {
         let o = FitOptions::default();
         Self {
             lambda: o.lambda,
-            lambda_rule: NoiseRule::default(),
+            lambda_rule: LambdaRule::default(),
             huber_k_mm: o.huber_k_mm,
             huber_rule: NoiseRule::default(),
             min_markers: o.min_markers,
@@ -115,7 +118,7 @@ impl FitSettings {
     pub fn effective_options(&self, noise: Option<&NoiseEstimate>) -> FitOptions {
         let mut o = self.to_fit_options();
         if let Some(n) = noise {
-            if self.lambda_rule == NoiseRule::NoiseScaled {
+            if self.lambda_rule != LambdaRule::Fixed {
                 o.lambda = crate::fit::noise::scaled_lambda(o.lambda, n.marker_mm);
             }
             if self.huber_rule == NoiseRule::NoiseScaled {
@@ -363,6 +366,26 @@ pub fn reconstruct(
     let mut claimed = vec![false; points.len()];
     for p in &prepared {
         p.refill_gaps(&mut points, &mut claimed, input.options.max_gap);
+    }
+    for p in &mut prepared {
+        if progress
+            .step(
+                TRIANGULATION_SHARE,
+                &format!("wing {}: choosing λ", p.name()),
+            )
+            .is_break()
+        {
+            return Err(PipelineError::Cancelled);
+        }
+        p.choose_smoothing(
+            &points,
+            input.options.fit.lambda_rule,
+            noise.map(|n| n.marker_mm),
+        )
+        .map_err(|source| PipelineError::Template {
+            wing: p.name().to_owned(),
+            source,
+        })?;
     }
     let total = (prepared.len() * frames).max(1) as f64;
     let mut wings = Vec::with_capacity(prepared.len());

@@ -91,9 +91,11 @@ pub struct Fitted {
     /// The marker noise estimated from the triangulation residuals
     /// ([`crate::fit::noise::estimate`]); `None` without observed samples.
     pub noise: Option<NoiseEstimate>,
-    /// The thin-plate λ every frame was fitted with
-    /// ([`super::FitSettings::effective_options`]); 0 in reconstructions stored before it was
-    /// recorded, which were fitted with `options.fit.lambda`.
+    /// The thin-plate λ of the trial's λ rule ([`super::FitSettings::effective_options`]):
+    /// every frame's λ under the rules `noise-scaled` and `fixed`; under `reml` and `gcv` the
+    /// starting point of each wing's choice, whose result is [`WingReconstruction::lambda`]
+    /// ([`Reconstruction::wing_lambda`]). 0 in reconstructions stored before it was recorded,
+    /// which were fitted with `options.fit.lambda`.
     pub lambda: f64,
     /// Huber's k every frame was fitted with, mm
     /// ([`super::FitSettings::effective_options`]); 0 in reconstructions stored before it
@@ -134,6 +136,48 @@ impl Reconstruction {
             lambda: or(self.fitted.lambda, configured.lambda),
             huber_k_mm: or(self.fitted.huber_k_mm, configured.huber_k_mm),
             ..configured
+        }
+    }
+
+    /// The λ wing `w` was fitted with ([`WingReconstruction::lambda`], or the trial-wide
+    /// [`Fitted::lambda`] for reconstructions stored before λ was chosen per wing).
+    pub fn wing_lambda(&self, w: &WingReconstruction) -> f64 {
+        if w.lambda > 0.0 {
+            w.lambda
+        } else {
+            self.fit_options().lambda
+        }
+    }
+
+    /// One line saying how wing `w`'s λ was set, for reports: the value and rule, and for a
+    /// criterion the frames pooled, the effective parameters, the residual noise and the
+    /// leave-one-marker-out RMS.
+    pub fn lambda_line(&self, w: &WingReconstruction) -> String {
+        let lambda = self.wing_lambda(w);
+        match &w.smoothing {
+            Some(s) => format!(
+                "{}: thin-plate λ = {lambda:.3e} by {} over {} frames ({} observations; {:.1} effective parameters per frame and coordinate; residual σ̂ {:.4} mm; leave-one-marker-out RMS {:.4} mm)",
+                w.name,
+                match s.criterion {
+                    crate::fit::Criterion::Reml => "REML",
+                    crate::fit::Criterion::Gcv => "GCV",
+                    crate::fit::Criterion::Cp => "C_p",
+                },
+                s.frames,
+                s.observations,
+                s.edf,
+                s.residual_sigma_mm,
+                s.loo_rms_mm
+            ),
+            None => format!(
+                "{}: thin-plate λ = {lambda:.3e} (rule {})",
+                w.name,
+                match self.options.fit.lambda_rule {
+                    crate::fit::LambdaRule::Fixed => "fixed",
+                    crate::fit::LambdaRule::NoiseScaled => "noise-scaled",
+                    _ => "reml/gcv, but no frame could be fitted",
+                }
+            ),
         }
     }
 

@@ -302,6 +302,8 @@ mod tests {
             stroke: StrokeOutcome::NotAnalysed {
                 reason: "test".into(),
             },
+            lambda: 0.1,
+            smoothing: None,
         }
     }
 

@@ -23,7 +23,9 @@ use nalgebra::Vector3;
 
 use super::markers::PointTrack;
 use super::{PipelineError, PipelineOptions, WingInput};
-use crate::fit::{Baseline, FitModel, FrameFit, RigidFit};
+use crate::fit::smoothing::{LambdaRule, choose_for_frames};
+use crate::fit::{Baseline, FitModel, FrameFit, RigidFit, SmoothingChoice};
+use crate::gapfill::Provenance;
 use crate::measure::{BoundaryTags, Stroke, Surface, WingMetrics, analyse_stroke, measure_wing};
 use crate::subdiv::Tessellator;
 
@@ -123,6 +125,16 @@ pub struct WingReconstruction {
     /// One per frame.
     pub frames: Vec<WingFrameResult>,
     pub stroke: StrokeOutcome,
+    /// The thin-plate λ this wing's frames were fitted with; 0 in reconstructions stored
+    /// before λ was chosen per wing (they used [`super::Fitted::lambda`]).
+    #[serde(default)]
+    pub lambda: f64,
+    /// How λ was chosen from this wing's own frames (rules `reml` and `gcv`,
+    /// [`crate::fit::smoothing`]): the criterion, its curve over λ and the leave-one-marker-out
+    /// diagnostic; `None` for the rules `noise-scaled` and `fixed`, or when no frame could be
+    /// fitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub smoothing: Option<SmoothingChoice>,
 }
 
 impl WingReconstruction {
@@ -145,6 +157,7 @@ pub(super) struct Prepared<'a> {
     point_index: Vec<usize>,
     root: usize,
     tip: usize,
+    smoothing: Option<SmoothingChoice>,
 }
 
 fn to_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
@@ -238,6 +251,7 @@ impl<'a> Prepared<'a> {
             point_index,
             root,
             tip,
+            smoothing: None,
         })
     }
 
@@ -271,6 +285,44 @@ impl<'a> Prepared<'a> {
             self.model = self.model.with_lambda(fit.lambda)?;
         }
         self.model.set_huber_k(fit.huber_k_mm)
+    }
+
+    /// Chooses this wing's λ by `rule`'s criterion from its observed markers (interpolated
+    /// samples are a spline of the others, not evidence), with the trial's per-coordinate
+    /// marker noise `noise_mm` (C_p's σ̂), and re-factors the model with it
+    /// ([`choose_for_frames`]); nothing for the rules without a criterion, or when no frame can
+    /// be fitted (the λ set before stays).
+    ///
+    /// # Errors
+    /// [`crate::fit::FitError`] from the choice or the re-factored model.
+    pub(super) fn choose_smoothing(
+        &mut self,
+        points: &[PointTrack],
+        rule: LambdaRule,
+        noise_mm: Option<f64>,
+    ) -> Result<(), crate::fit::FitError> {
+        let Some(criterion) = rule.criterion() else {
+            return Ok(());
+        };
+        let n = points.first().map_or(0, |p| p.samples.len());
+        let frames: Vec<Vec<Option<Vector3<f64>>>> = (0..n)
+            .map(|i| {
+                self.point_index
+                    .iter()
+                    .map(|&p| {
+                        let s = &points[p].samples[i];
+                        (s.provenance == Provenance::Observed)
+                            .then(|| points[p].position(i))
+                            .flatten()
+                    })
+                    .collect()
+            })
+            .collect();
+        if let Some(choice) = choose_for_frames(&self.model, &frames, criterion, noise_mm)? {
+            self.model = self.model.with_lambda(choice.lambda)?;
+            self.smoothing = Some(choice);
+        }
+        Ok(())
     }
 
     fn frame(
@@ -353,6 +405,8 @@ impl<'a> Prepared<'a> {
             tip_marker: t.tip_marker.clone(),
             frames,
             stroke,
+            lambda: self.model.options().lambda,
+            smoothing: self.smoothing.clone(),
         })
     }
 

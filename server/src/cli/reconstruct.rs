@@ -23,6 +23,7 @@ use std::str::FromStr;
 use anyhow::{Context as _, bail};
 use nodus_recon::camera::ImageConvention;
 use nodus_recon::export::{self, GlbOptions};
+use nodus_recon::fit::LambdaRule;
 use nodus_recon::fit::noise::NoiseRule;
 use nodus_recon::formats::{coefs, points, profile};
 use nodus_recon::pipeline::{
@@ -89,9 +90,11 @@ pub struct Args {
     /// reference marker noise (`nodus_recon::fit::noise`).
     #[arg(long, value_name = "L", default_value_t = nodus_recon::fit::DEFAULT_LAMBDA)]
     pub lambda: f64,
+    /// `reml`, `gcv` or `cp` (λ chosen per wing from its own frames,
+    /// `nodus_recon::fit::smoothing`),
     /// `noise-scaled` (λ follows the trial's own triangulation residuals) or `fixed`.
-    #[arg(long, default_value = "noise-scaled")]
-    pub lambda_rule: NoiseRuleArg,
+    #[arg(long, default_value = "cp")]
+    pub lambda_rule: LambdaRuleArg,
     /// Huber threshold k of the fit, mm; with `--huber-rule noise-scaled`, the smallest k
     /// (raised to 2.795 × the trial's marker noise, `nodus_recon::fit::noise`).
     #[arg(long, value_name = "MM", default_value_t = nodus_recon::fit::DEFAULT_HUBER_K_MM)]
@@ -101,7 +104,7 @@ pub struct Args {
     pub huber_rule: NoiseRuleArg,
 }
 
-/// The `--lambda-rule` and `--huber-rule` values.
+/// The `--huber-rule` values.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum NoiseRuleArg {
     NoiseScaled,
@@ -113,6 +116,28 @@ impl From<NoiseRuleArg> for NoiseRule {
         match a {
             NoiseRuleArg::NoiseScaled => NoiseRule::NoiseScaled,
             NoiseRuleArg::Fixed => NoiseRule::Fixed,
+        }
+    }
+}
+
+/// The `--lambda-rule` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum LambdaRuleArg {
+    Reml,
+    Gcv,
+    Cp,
+    NoiseScaled,
+    Fixed,
+}
+
+impl From<LambdaRuleArg> for LambdaRule {
+    fn from(a: LambdaRuleArg) -> Self {
+        match a {
+            LambdaRuleArg::Reml => LambdaRule::Reml,
+            LambdaRuleArg::Gcv => LambdaRule::Gcv,
+            LambdaRuleArg::Cp => LambdaRule::Cp,
+            LambdaRuleArg::NoiseScaled => LambdaRule::NoiseScaled,
+            LambdaRuleArg::Fixed => LambdaRule::Fixed,
         }
     }
 }
@@ -254,10 +279,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let fit = rec.fit_options();
-    eprintln!(
-        "fit: thin-plate λ = {:.4}, Huber k = {:.3} mm",
-        fit.lambda, fit.huber_k_mm
-    );
+    eprintln!("fit: Huber k = {:.3} mm", fit.huber_k_mm);
+    for w in &rec.wings {
+        eprintln!("  {}", rec.lambda_line(w));
+    }
     // The server's verdict with its default criteria (the server flags or fails the job).
     let verdict = pipeline::sufficiency::assess(&rec, &pipeline::sufficiency::Criteria::default());
     if verdict.verdict != pipeline::sufficiency::Verdict::Sufficient {

@@ -184,10 +184,12 @@ pub struct ReconstructRequest {
 #[allow(dead_code)] // The wire description only: requests are parsed into `FitSettings`.
 pub struct FitSettingsDto {
     /// Thin-plate weight λ (> 0, dimensionless; default 0.1); with the `noise-scaled` rule,
-    /// its value at the reference marker noise.
+    /// its value at the reference marker noise; with `cp`, `reml` and `gcv`, where the
+    /// per-wing choice starts.
     pub lambda: Option<f64>,
-    /// How λ is set: `noise-scaled` (default: λ·(σ̂/σ_ref)², clamped) or `fixed`; any other
-    /// rule the pipeline offers, by its name.
+    /// How λ is set: `cp` (default: per wing, the minimum of Mallows' C_p over its frames with
+    /// the trial's marker noise), `reml`, `gcv` (per wing, without the noise), `noise-scaled`
+    /// (λ·(σ̂/σ_ref)², clamped) or `fixed`; any other rule the pipeline offers, by its name.
     #[schema(value_type = Option<String>, example = "fixed")]
     pub lambda_rule: Option<String>,
     /// Huber threshold k, mm (> 0; default 0.25); with the `noise-scaled` rule, the smallest

@@ -514,6 +514,8 @@ fn compute(
         "wings": rec.wings.iter().zip(&assessment.wings).map(|(w, a)| serde_json::json!({
             "name": w.name,
             "frames_fitted": w.fitted_count(),
+            "lambda": rec.wing_lambda(w),
+            "lambda_criterion": w.smoothing.as_ref().map(|s| s.criterion),
             "frames_measured": w.frames.iter().filter(|f| f.metrics.is_some()).count(),
             "frames_eligible": a.eligible_frames,
             "fitted_fraction": a.fitted_fraction,
