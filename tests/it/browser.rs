@@ -155,8 +155,10 @@ async fn shot(c: &Client, name: &str) {
 
 /// Polls `script` (a JS expression returning a value) until it is truthy.
 async fn wait_js(c: &Client, script: &str, what: &str) -> Value {
-    // Generous: debug builds on a loaded 2-core CI machine render figures slowly.
-    let deadline = Instant::now() + Duration::from_secs(120);
+    // Generous: debug builds on a loaded 2-core CI machine render figures slowly, and the
+    // reconstruction page's figures queue behind its accuracy scoring, which the default marker
+    // layout's larger cages (200–216 control vertices, was 119–130) made slower.
+    let deadline = Instant::now() + Duration::from_secs(300);
     loop {
         let v = c
             .execute(&format!("return ({script});"), vec![])
@@ -462,16 +464,22 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
             .iter()
             .find(|p| p["marker"] == marker && p["camera_id"] == cam)
             .map(|p| (p["u"].as_f64().unwrap(), p["v"].as_f64().unwrap()))
-            .expect("clicked by the demo operator in frame 0")
     };
+    // A marker of another span-wise station than pt1 (pt4 onwards on the default layout:
+    // pt2 and pt3 share pt1's chord, ≈ 2 mm apart, within the click radius at the views'
+    // zoom, so a click there would grab pt1), clicked by the demo operator in camera 1.
+    let far = (4..=18)
+        .map(|k| format!("pt{k}"))
+        .find(|m| demo_click(m, cam_ids[0]).is_some())
+        .expect("a marker of another station clicked by the demo operator in frame 0");
     c.execute(
-        "document.querySelector('.marker[data-marker=pt2]').click();",
+        &format!("document.querySelector('.marker[data-marker={far}]').click();"),
         vec![],
     )
     .await
     .unwrap();
     set_offline(&c, true).await;
-    let (u, v) = demo_click("pt2", cam_ids[0]);
+    let (u, v) = demo_click(&far, cam_ids[0]).expect("found above");
     click_image(&c, cam_ids[0], u, v).await;
     wait_js(
         &c,
@@ -484,7 +492,7 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
         .await
         .unwrap();
     assert!(
-        queued.as_str().unwrap().contains("\"pt2\""),
+        queued.as_str().unwrap().contains(&format!("\"{far}\"")),
         "queued locally: {queued}"
     );
     shot(&c, "06-digitizer-offline").await;
@@ -518,14 +526,20 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
         .await
         .unwrap();
     assert_eq!(res.status(), 200, "the other writer's batch");
-    // pt16 (the tip), far from the clicks made so far, so the click places rather than grabs.
+    // A marker near the tip (pt10–pt18), far from the clicks made so far, so the click places
+    // rather than grabs.
+    let tip = (10..=18)
+        .rev()
+        .map(|k| format!("pt{k}"))
+        .find(|m| *m != far && demo_click(m, cam_ids[1]).is_some())
+        .expect("a marker near the tip clicked by the demo operator in frame 0");
     c.execute(
-        "document.querySelector('.marker[data-marker=pt16]').click();",
+        &format!("document.querySelector('.marker[data-marker={tip}]').click();"),
         vec![],
     )
     .await
     .unwrap();
-    let (u, v) = demo_click("pt16", cam_ids[1]);
+    let (u, v) = demo_click(&tip, cam_ids[1]).expect("found above");
     click_image(&c, cam_ids[1], u, v).await;
     wait_js(&c, "document.getElementById('conflict').style.display !== 'none' && document.getElementById('conflict').textContent.includes('Someone else changed')", "the conflict banner").await;
     shot(&c, "07-digitizer-conflict").await;
@@ -565,8 +579,8 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
     for want in [
         ("pt1", cam_ids[0]),
         ("pt1", cam_ids[1]),
-        ("pt2", cam_ids[0]),
-        ("pt16", cam_ids[1]),
+        (far.as_str(), cam_ids[0]),
+        (tip.as_str(), cam_ids[1]),
         ("pt5", cam_ids[2]),
     ] {
         assert!(

@@ -287,7 +287,6 @@ impl FitModel {
         fit: &FrameFit,
         basis: &SmoothingBasis,
     ) -> Option<FrameSpectrum> {
-        let n = self.control_count();
         let vis: Vec<usize> = (0..self.marker_count())
             .filter(|&j| markers[j].is_some() && fit.weights[j].is_some())
             .collect();
@@ -295,13 +294,23 @@ impl FitModel {
         if m < 4 {
             return None;
         }
-        let mut wa = DMatrix::zeros(m, n); // W^½ A_V
+        let r = basis.t.ncols();
+        // W^½ A_V N₀ and W^½ A_V T from A's sparse rows (a limit stencil touches a few dozen
+        // of the N control vertices): m·nnz·N instead of m·N² for the dense product.
+        let mut g0: DMatrix<f64> = DMatrix::zeros(m, 3);
+        let mut wat: DMatrix<f64> = DMatrix::zeros(m, r);
         let mut wy = DMatrix::zeros(m, 3);
         let mut inv_sqrt_w = Vec::with_capacity(m);
         for (k, &j) in vis.iter().enumerate() {
             let sw = fit.weights[j]?.sqrt();
             for &(c, a) in &self.rows[j] {
-                wa[(k, c)] = sw * a;
+                let w = sw * a;
+                for i in 0..3 {
+                    g0[(k, i)] += w * basis.null[(c, i)];
+                }
+                for i in 0..r {
+                    wat[(k, i)] += w * basis.t[(c, i)];
+                }
             }
             let y = markers[j]? - fit.alignment.apply(&self.rest_markers[j]);
             for d in 0..3 {
@@ -309,7 +318,6 @@ impl FitModel {
             }
             inv_sqrt_w.push(1.0 / sw);
         }
-        let g0 = &wa * &basis.null; // m × 3
         let qr = g0.clone().qr();
         if qr
             .r()
@@ -323,7 +331,7 @@ impl FitModel {
         let q0 = qfull.columns(0, 3);
         let p0: Vec<f64> = (0..m).map(|j| q0.row(j).norm_squared()).collect();
         let f = qfull.columns(3, m - 3).into_owned(); // m × (m − 3)
-        let x = f.transpose() * (&wa * &basis.t); // (m − 3) × (N − 3)
+        let x = f.transpose() * &wat; // (m − 3) × (N − 3)
         let svd = x.svd(true, false);
         let u = svd.u?;
         let s: Vec<f64> = svd.singular_values.iter().map(|v| v * v).collect();
