@@ -233,7 +233,12 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
     if !browser_available() {
         return;
     }
-    let app = TestApp::spawn_seeded().await;
+    // The reconstruction page asks for four figures, the accuracy table and the 3D meshes at
+    // once; in a debug build on 2 cores each takes 15–25 s alone with the default marker
+    // layout's cages (200–216 control vertices), so together they pass the 30 s request limit
+    // and are answered 408. A release build answers in a fraction of that; the limit is raised
+    // here rather than for the product (making derived results cheap is issue 21).
+    let app = TestApp::spawn_seeded_with(&["--request-timeout-s", "600"]).await;
     let trial = wait_for_demo(&app).await;
     let trial_id = trial["id"].as_i64().unwrap();
     assert_eq!(trial["image_convention"], "upper-left-1");

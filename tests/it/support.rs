@@ -68,6 +68,11 @@ impl TestApp {
         Self::launch(&[], true).await
     }
 
+    /// As [`TestApp::spawn_seeded`], with extra `nodus serve` arguments.
+    pub async fn spawn_seeded_with(extra: &[&str]) -> TestApp {
+        Self::launch(extra, true).await
+    }
+
     async fn launch(extra: &[&str], demo: bool) -> TestApp {
         let dir = tempfile::tempdir().expect("temp dir");
         let (child, url, token) = start(&dir.path().join("data"), extra, demo);
