@@ -681,7 +681,10 @@ Files
                        per wing and frame the fit, rigid baselines, plane and metrics, stroke).
   metrics.csv          Twist and camber per wing, frame, direction and cut (METHOD.md):
                        twist_deg, camber_ratio, camber_position (fraction of the cut),
-                       length_mm, camber_mm.
+                       length_mm, camber_mm; then each cut's posterior s.d.
+                       (twist_sd_deg, camber_ratio_sd, camber_position_sd) and whether the
+                       markers see it (identifiable, twist_identifiable,
+                       camber_identifiable: the posterior-to-prior s.d. ratio <= 0.5).
   stroke.csv           Per wing and analysed frame: wing-beat, t/T, half-stroke, flapping
                        angle flap_deg.
   planes.csv           The least-squares plane of each wing and measured frame: centroid

@@ -142,8 +142,25 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     let mut lines = metrics.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "wing,frame,direction,cut,twist_deg,camber_ratio,camber_position,length_mm,camber_mm"
+        "wing,frame,direction,cut,twist_deg,camber_ratio,camber_position,length_mm,camber_mm,\
+         twist_sd_deg,camber_ratio_sd,camber_position_sd,identifiable,twist_identifiable,\
+         camber_identifiable"
     );
+    // Every measured cut has its posterior s.d. and flags (issue 18 items 3–4).
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let cuts: Vec<&Vec<&str>> = rows.iter().filter(|r| !r[4].is_empty()).collect();
+    assert!(!cuts.is_empty());
+    let with_sd = cuts.iter().filter(|r| !r[9].is_empty()).count();
+    assert!(
+        with_sd * 10 >= cuts.len() * 9,
+        "{with_sd} of {} cuts have an s.d.",
+        cuts.len()
+    );
+    for r in cuts.iter().filter(|r| !r[9].is_empty()) {
+        let sd: f64 = r[9].parse().expect("twist_sd_deg");
+        assert!(sd.is_finite() && sd >= 0.0, "{r:?}");
+        assert!(["true", "false"].contains(&r[12]), "{r:?}");
+    }
     let rec: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("reconstruction.json")).unwrap())
             .unwrap();
@@ -162,7 +179,7 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
         })
         .sum();
     assert!(measured >= 20, "{measured} of 24 wing-frames measured");
-    assert_eq!(lines.count(), measured * 18);
+    assert_eq!(rows.len(), measured * 18);
     // Every wing is measured in some frames (frames whose visible markers fix the placement
     // poorly are refused by the fit, so not necessarily the first).
     for w in wings {

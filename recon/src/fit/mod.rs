@@ -25,6 +25,8 @@
 //! - `cv`: leave-one-marker-out prediction and the choice of λ.
 //! - `noise`: the trial's marker noise from its residuals, and λ scaled to it.
 //! - `smoothing`: λ per wing from the trial's own evidence (REML or GCV over its frames).
+//! - `posterior`: the fit's posterior and prior as distributions of the control points, and
+//!   draws from them (the uncertainty of every metric).
 //!
 //! # The default λ
 //! [`FitModel`] takes λ and k as given. The pipeline chooses λ per wing from the wing's own
@@ -67,6 +69,7 @@ pub mod baseline;
 pub mod cv;
 pub mod model;
 pub mod noise;
+pub mod posterior;
 pub mod prior;
 pub mod rigid;
 pub mod smoothing;

@@ -63,6 +63,9 @@ pub struct FitModel {
     pub(crate) hat: DMatrix<f64>,
     pub(crate) paper: Option<PaperMarkers>,
     pub(crate) area_mm2: f64,
+    /// Q's bending subspace for prior draws (module `posterior`), computed on first use; it
+    /// does not depend on λ, so [`FitModel::with_lambda`] shares it.
+    pub(crate) prior_basis: std::sync::OnceLock<super::posterior::PriorBasis>,
 }
 
 impl FitModel {
@@ -121,6 +124,7 @@ impl FitModel {
             full_gain,
             hat,
             area_mm2: tp.area_mm2,
+            prior_basis: std::sync::OnceLock::new(),
         })
     }
 

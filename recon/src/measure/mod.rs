@@ -8,6 +8,8 @@
 //! - [`section`]: robust plane–mesh sections chained by topology into ordered polylines.
 //! - [`metrics`]: chord-wise and span-wise cuts, twist α_k, signed camber h_k, its position
 //!   and ratio.
+//! - [`spread`]: the s.d. of each cut's metrics over drawn surfaces, and whether the markers
+//!   see them (identifiability).
 //! - [`stroke`]: flapping angle, sub-frame stroke reversals, half-strokes, wing-beats, t/Γ.
 //! - [`table`]: the tidy metrics and stroke CSVs.
 //!
@@ -33,6 +35,7 @@ pub mod boundary;
 pub mod metrics;
 pub mod plane;
 pub mod section;
+pub mod spread;
 pub mod stroke;
 pub mod table;
 
@@ -43,6 +46,7 @@ pub use metrics::{
 };
 pub use plane::{Plane, PlaneError, least_squares_plane};
 pub use section::{Curve, CutPlane, End, Section, section};
+pub use spread::{CutSpread, Draws, MAX_RHO, MetricsSpread, spread};
 pub use stroke::{
     HalfStroke, Reversal, ReversalKind, Stroke, StrokeError, StrokeFrame, analyse_stroke,
     flapping_angles, reversals,

@@ -14,8 +14,15 @@
 //! | `camber_position` | position of h_k along the chord (or span), 0 at the leading (root) end | fraction |
 //! | `length_mm` | \|C_k\| (or \|P_k\|) | mm |
 //! | `camber_mm` | h_k, signed, positive toward Ω's normal | mm |
+//! | `twist_sd_deg` | posterior s.d. of α_k ([`super::spread`]) | degrees |
+//! | `camber_ratio_sd` | posterior s.d. of the camber ratio | fraction |
+//! | `camber_position_sd` | posterior s.d. of the camber position | fraction |
+//! | `identifiable` | `true` when the markers see both twist and camber of this cut, else `false` | |
+//! | `twist_identifiable` | the twist's posterior-to-prior s.d. ratio ρ ≤ 0.5 | |
+//! | `camber_identifiable` | the camber ratio's ρ ≤ 0.5 (its position shares the flag) | |
 //!
-//! METHOD.md fixes the first eight ("more may follow"); `camber_mm` follows. Units are in the
+//! METHOD.md fixes the first eight ("more may follow"); `camber_mm` and the uncertainty
+//! columns follow (issue 18 items 3–4); the last six are empty where no uncertainty was drawn. Units are in the
 //! column names (`_deg`, `_mm`; the rest are fractions) rather than in a second header line,
 //! which tidy-CSV readers would take for data. Missing values (a cut that misses the wing)
 //! are empty fields.
@@ -28,10 +35,11 @@
 //! Numbers are written in Rust's shortest round-trip form, so a reader recovers the f64s.
 
 use super::metrics::{Cut, WingMetrics};
+use super::spread::{CutSpread, MetricsSpread};
 use super::stroke::Stroke;
 
 /// The metrics CSV header (module docs).
-pub const METRICS_HEADER: [&str; 9] = [
+pub const METRICS_HEADER: [&str; 15] = [
     "wing",
     "frame",
     "direction",
@@ -41,6 +49,12 @@ pub const METRICS_HEADER: [&str; 9] = [
     "camber_position",
     "length_mm",
     "camber_mm",
+    "twist_sd_deg",
+    "camber_ratio_sd",
+    "camber_position_sd",
+    "identifiable",
+    "twist_identifiable",
+    "camber_identifiable",
 ];
 
 /// The stroke CSV header (module docs).
@@ -59,6 +73,8 @@ pub struct MetricsRow<'a> {
     pub wing: &'a str,
     pub frame: usize,
     pub metrics: &'a WingMetrics,
+    /// The metrics' posterior s.d. and identifiability, parallel to `metrics`.
+    pub spread: Option<&'a MetricsSpread>,
 }
 
 /// k (a fraction) in percent, without float noise: 0.3 → "30", 0.125 → "12.5".
@@ -90,12 +106,25 @@ fn write(records: impl IntoIterator<Item = Vec<String>>) -> String {
 pub fn metrics_csv<'a>(rows: impl IntoIterator<Item = MetricsRow<'a>>) -> String {
     let header = METRICS_HEADER.iter().map(|s| s.to_string()).collect();
     let body = rows.into_iter().flat_map(|row| {
+        let spreads: Vec<Option<&CutSpread>> = match row.spread {
+            Some(s) => s
+                .chordwise
+                .iter()
+                .chain(&s.spanwise)
+                .map(Option::as_ref)
+                .collect(),
+            None => Vec::new(),
+        };
         row.metrics
             .chordwise
             .iter()
             .chain(&row.metrics.spanwise)
-            .map(move |cut: &Cut| {
+            .enumerate()
+            .map(move |(i, cut): (usize, &Cut)| {
                 let m = cut.result.as_ref().ok();
+                let s = spreads.get(i).copied().flatten();
+                let flag =
+                    |f: fn(&CutSpread) -> bool| s.map(|s| f(s).to_string()).unwrap_or_default();
                 vec![
                     row.wing.to_string(),
                     row.frame.to_string(),
@@ -106,6 +135,12 @@ pub fn metrics_csv<'a>(rows: impl IntoIterator<Item = MetricsRow<'a>>) -> String
                     num(m.map(|m| m.camber_position)),
                     num(m.map(|m| m.length_mm)),
                     num(m.map(|m| m.camber_mm)),
+                    num(s.map(|s| s.twist_sd_deg)),
+                    num(s.map(|s| s.camber_ratio_sd)),
+                    num(s.map(|s| s.camber_position_sd)),
+                    flag(CutSpread::identifiable),
+                    flag(CutSpread::twist_identifiable),
+                    flag(CutSpread::camber_identifiable),
                 ]
             })
     });

@@ -40,6 +40,7 @@ pub mod markers;
 pub mod meshes;
 pub mod output;
 pub mod sufficiency;
+pub mod uncertainty;
 pub mod wing;
 mod wingfill;
 
@@ -58,6 +59,7 @@ use crate::triangulate::Mode;
 pub use markers::{PointSample, PointTrack};
 pub use meshes::{Surfaces, export_view, export_view_of};
 pub use output::{Fitted, MARKERS_HEADER, PLANES_HEADER, Reconstruction, SCHEMA};
+pub use uncertainty::UncertaintyOptions;
 pub use wing::{
     DeformableFit, FrameFitOutcome, RigidOutcome, StrokeOutcome, WingFrameResult,
     WingReconstruction,
@@ -174,6 +176,8 @@ pub struct PipelineOptions {
     /// them to the trial's times before triangulation ([`crate::sync::clicks_at_trial_times`]).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub frame_offsets: Vec<f64>,
+    /// How the metrics' posterior s.d. and identifiability are drawn ([`uncertainty`]).
+    pub uncertainty: UncertaintyOptions,
 }
 
 impl Default for PipelineOptions {
@@ -189,6 +193,7 @@ impl Default for PipelineOptions {
             frame_rate_hz: None,
             min_stroke_amplitude_deg: DEFAULT_MIN_STROKE_AMPLITUDE_DEG,
             frame_offsets: Vec::new(),
+            uncertainty: UncertaintyOptions::default(),
         }
     }
 }
@@ -327,6 +332,12 @@ fn validate(input: &PipelineInput) -> Result<(), PipelineError> {
     if o.frame_offsets.iter().any(|x| !x.is_finite()) {
         return bad("frame_offsets", "must be finite");
     }
+    if o.uncertainty.draws > uncertainty::MAX_DRAWS {
+        return bad("uncertainty.draws", "must be at most 256");
+    }
+    if o.uncertainty.level == 0 || o.uncertainty.level > 6 {
+        return bad("uncertainty.level", "must be between 1 and 6");
+    }
     Ok(())
 }
 
@@ -357,6 +368,7 @@ pub fn reconstruct(
     let noise = crate::fit::noise::estimate(&observations);
     let fit = input.options.fit.effective_options(noise.as_ref());
     for p in &mut prepared {
+        p.set_noise_mm(noise.map(|n| n.marker_mm));
         p.set_noise_settings(&fit)
             .map_err(|source| PipelineError::Template {
                 wing: p.name().to_owned(),

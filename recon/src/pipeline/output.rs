@@ -194,6 +194,7 @@ impl Reconstruction {
                     wing: &w.name,
                     frame: i + self.first_frame,
                     metrics,
+                    spread: f.spread.as_ref(),
                 })
             })
         }))

@@ -297,6 +297,7 @@ mod tests {
                     best_fit: none(),
                     metrics: None,
                     metrics_error: None,
+                    spread: None,
                 })
                 .collect(),
             stroke: StrokeOutcome::NotAnalysed {

@@ -45,7 +45,7 @@ pub(crate) fn run(b: &Bundle, xypts_path: &str) -> Reconstruction {
 }
 
 /// The pipeline on `xy` with the bundle's cameras and wings `inp`.
-fn run_points(
+pub(crate) fn run_points(
     inp: &Inputs,
     xy: &points::XyPoints,
     options: &PipelineOptions,

@@ -22,11 +22,14 @@ use std::ops::ControlFlow;
 use nalgebra::Vector3;
 
 use super::markers::PointTrack;
+use super::uncertainty::Sampler;
 use super::{PipelineError, PipelineOptions, WingInput};
 use crate::fit::smoothing::{LambdaRule, choose_for_frames};
 use crate::fit::{Baseline, FitModel, FrameFit, RigidFit, SmoothingChoice};
 use crate::gapfill::Provenance;
-use crate::measure::{BoundaryTags, Stroke, Surface, WingMetrics, analyse_stroke, measure_wing};
+use crate::measure::{
+    BoundaryTags, MetricsSpread, Stroke, Surface, WingMetrics, analyse_stroke, measure_wing,
+};
 use crate::subdiv::Tessellator;
 
 /// The deformable fit of one frame.
@@ -94,6 +97,11 @@ pub struct WingFrameResult {
     pub metrics: Option<WingMetrics>,
     /// Why a fitted frame has no metrics.
     pub metrics_error: Option<String>,
+    /// The posterior s.d. of every cut's metrics and whether the markers see them
+    /// ([`super::uncertainty`]), parallel to `metrics`; `None` without metrics, without a
+    /// noise estimate, with `uncertainty.draws` = 0, and in reconstructions stored before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spread: Option<MetricsSpread>,
 }
 
 /// The stroke analysis of one wing, or why there is none.
@@ -147,6 +155,9 @@ impl WingReconstruction {
     }
 }
 
+/// Most threads one wing's frames run on.
+const MAX_THREADS: usize = 8;
+
 /// Everything fixed per wing (built before the long work starts).
 pub(super) struct Prepared<'a> {
     input: &'a WingInput,
@@ -158,6 +169,10 @@ pub(super) struct Prepared<'a> {
     root: usize,
     tip: usize,
     smoothing: Option<SmoothingChoice>,
+    /// The trial's per-coordinate marker noise σ̂ (mm), for the metrics' uncertainty.
+    noise_mm: Option<f64>,
+    /// Draws and measures surfaces for the uncertainty (`None` when it is off).
+    sampler: Option<Sampler>,
 }
 
 fn to_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
@@ -242,6 +257,28 @@ impl<'a> Prepared<'a> {
                 source,
             },
         )?;
+        let u = &options.uncertainty;
+        let sampler = if u.draws == 0 {
+            None
+        } else if u.level >= options.level {
+            Some(Sampler::new(
+                tessellator.clone(),
+                rest.triangles(),
+                tags.clone(),
+                &input.name,
+            ))
+        } else {
+            let st = model.tessellator(u.level).map_err(template_error)?;
+            let rest = st
+                .evaluate(&to_arrays(model.rest_control()))
+                .flipped_if(t.mirrored);
+            let st_tags = BoundaryTags::carry(&rest.quads, model.control_count(), &t.edge_tags)
+                .map_err(|source| PipelineError::Boundary {
+                    wing: input.name.clone(),
+                    source,
+                })?;
+            Some(Sampler::new(st, rest.triangles(), st_tags, &input.name))
+        };
         Ok(Self {
             input,
             triangles: rest.triangles(),
@@ -252,6 +289,8 @@ impl<'a> Prepared<'a> {
             root,
             tip,
             smoothing: None,
+            noise_mm: None,
+            sampler,
         })
     }
 
@@ -264,6 +303,12 @@ impl<'a> Prepared<'a> {
         max_gap: usize,
     ) -> usize {
         super::wingfill::refill(&self.model, &self.point_index, points, claimed, max_gap)
+    }
+
+    /// Records the trial's per-coordinate marker noise σ̂ (mm; `None`: no observed sample),
+    /// the scale of the metrics' uncertainty.
+    pub(super) fn set_noise_mm(&mut self, noise_mm: Option<f64>) {
+        self.noise_mm = noise_mm;
     }
 
     pub(super) fn name(&self) -> &str {
@@ -325,9 +370,33 @@ impl<'a> Prepared<'a> {
         Ok(())
     }
 
+    /// Fits and measures frame `i` of `points`.
+    fn frame_at(
+        &self,
+        points: &[PointTrack],
+        i: usize,
+        options: &PipelineOptions,
+    ) -> WingFrameResult {
+        let markers: Vec<Option<Vector3<f64>>> = self
+            .point_index
+            .iter()
+            .map(|&p| points[p].position(i))
+            .collect();
+        let observed: Vec<bool> = self
+            .point_index
+            .iter()
+            .map(|&p| points[p].samples[i].provenance == Provenance::Observed)
+            .collect();
+        self.frame(i, &markers, &observed, options)
+    }
+
+    /// Fits and measures frame `index`, whose markers are `markers` (`observed[j]`: marker j
+    /// was triangulated, not gap-filled).
     fn frame(
         &self,
+        index: usize,
         markers: &[Option<Vector3<f64>>],
+        observed: &[bool],
         options: &PipelineOptions,
     ) -> WingFrameResult {
         let paper = rigid_outcome(self.model.rigid(Baseline::Paper, markers));
@@ -344,31 +413,47 @@ impl<'a> Prepared<'a> {
                     best_fit,
                     metrics: None,
                     metrics_error: None,
+                    spread: None,
                 };
             }
         };
-        let fit = deformable(fit);
-        let tess = self.tessellator.evaluate(&fit.control);
+        let control = to_arrays(&fit.control);
+        let positions = self.tessellator.stencils().positions(&control);
         let surface = Surface {
-            positions: &tess.positions,
+            positions: &positions,
             triangles: &self.triangles,
             tags: &self.tags,
         };
+        let (r, t) = (fit.predicted[self.root], fit.predicted[self.tip]);
         let (metrics, metrics_error) = match measure_wing(
             &surface,
-            fit.predicted[self.root],
-            fit.predicted[self.tip],
+            [r.x, r.y, r.z],
+            [t.x, t.y, t.z],
             &options.stations,
         ) {
             Ok(m) => (Some(m), None),
             Err(e) => (None, Some(e.to_string())),
         };
+        let spread = match (&metrics, &self.sampler, self.noise_mm) {
+            (Some(_), Some(sampler), Some(sigma)) => sampler.spread(
+                &self.model,
+                &fit,
+                observed,
+                (self.root, self.tip),
+                &options.stations,
+                sigma,
+                &options.uncertainty,
+                index,
+            ),
+            _ => None,
+        };
         WingFrameResult {
-            fit: FrameFitOutcome::Fitted(fit),
+            fit: FrameFitOutcome::Fitted(deformable(fit)),
             paper,
             best_fit,
             metrics,
             metrics_error,
+            spread,
         }
     }
 
@@ -384,15 +469,36 @@ impl<'a> Prepared<'a> {
     ) -> Result<WingReconstruction, PipelineError> {
         let n = points.first().map_or(0, |p| p.samples.len());
         let mut frames = Vec::with_capacity(n);
-        let mut markers = vec![None; self.point_index.len()];
-        for i in 0..n {
-            if progress(i).is_break() {
+        // Frames are independent: blocks of them run on every core (scoped threads, since
+        // nothing else in the crate needs a thread pool), in order, with progress and
+        // cancellation checked between blocks.
+        let threads = std::thread::available_parallelism()
+            .map_or(1, std::num::NonZeroUsize::get)
+            .clamp(1, MAX_THREADS);
+        let block = 2 * threads;
+        for start in (0..n).step_by(block) {
+            if progress(start).is_break() {
                 return Err(PipelineError::Cancelled);
             }
-            for (m, &p) in markers.iter_mut().zip(&self.point_index) {
-                *m = points[p].position(i);
-            }
-            frames.push(self.frame(&markers, options));
+            let end = (start + block).min(n);
+            let mut done: Vec<(usize, WingFrameResult)> = std::thread::scope(|s| {
+                let handles: Vec<_> = (0..threads.min(end - start))
+                    .map(|t| {
+                        s.spawn(move || {
+                            (start + t..end)
+                                .step_by(threads)
+                                .map(|i| (i, self.frame_at(points, i, options)))
+                                .collect::<Vec<_>>()
+                        })
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                    .collect()
+            });
+            done.sort_by_key(|(i, _)| *i);
+            frames.extend(done.into_iter().map(|(_, f)| f));
         }
         let stroke = self.stroke(&frames, options);
         let t = &self.input.template;

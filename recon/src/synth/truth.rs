@@ -92,6 +92,7 @@ pub fn true_metrics_csv(trial: &Trial) -> String {
                 wing: w.id.name(),
                 frame: f + 1,
                 metrics,
+                spread: None,
             })
         })
     }))

@@ -102,6 +102,18 @@ pub struct Args {
     /// `noise-scaled` (k follows the trial's own triangulation residuals) or `fixed`.
     #[arg(long, default_value = "noise-scaled")]
     pub huber_rule: NoiseRuleArg,
+    /// Posterior (and as many prior) draws per wing-frame for the metrics' s.d. and
+    /// identifiability columns (`nodus_recon::pipeline::uncertainty`); 0 leaves them empty.
+    #[arg(
+        long,
+        value_name = "K",
+        default_value_t = nodus_recon::pipeline::uncertainty::DEFAULT_DRAWS,
+        value_parser = clap::builder::TypedValueParser::map(
+            clap::value_parser!(u16).range(0..=256),
+            usize::from
+        )
+    )]
+    pub uncertainty_draws: usize,
 }
 
 /// The `--huber-rule` values.
@@ -224,6 +236,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             huber_k_mm: args.huber_k,
             huber_rule: args.huber_rule.into(),
             ..pipeline::FitSettings::default()
+        },
+        uncertainty: pipeline::UncertaintyOptions {
+            draws: args.uncertainty_draws,
+            ..pipeline::UncertaintyOptions::default()
         },
         ..PipelineOptions::default()
     };

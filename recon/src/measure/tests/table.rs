@@ -1,5 +1,6 @@
 use super::super::{
-    MetricsRow, Stations, Surface, analyse_stroke, measure_wing, metrics_csv, stroke_csv,
+    CutSpread, MetricsRow, MetricsSpread, Stations, Surface, analyse_stroke, measure_wing,
+    metrics_csv, stroke_csv,
 };
 use super::grid;
 
@@ -19,11 +20,19 @@ fn metrics_table() {
         wing: "right, hind",
         frame: 7,
         metrics: &w,
+        spread: None,
     }]);
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(
         lines[0],
-        "wing,frame,direction,cut,twist_deg,camber_ratio,camber_position,length_mm,camber_mm"
+        "wing,frame,direction,cut,twist_deg,camber_ratio,camber_position,length_mm,camber_mm,\
+         twist_sd_deg,camber_ratio_sd,camber_position_sd,identifiable,twist_identifiable,\
+         camber_identifiable"
+    );
+    assert!(
+        lines[1].ends_with(",,,,,,"),
+        "no uncertainty: empty fields: {}",
+        lines[1]
     );
     assert_eq!(lines.len(), 1 + 19);
     assert!(
@@ -38,6 +47,45 @@ fn metrics_table() {
     );
     assert!(lines[11].contains(",spanwise,10,"));
     assert!(lines[4].contains(",chordwise,40,"));
+
+    // With a spread: the s.d.s and flags of each cut, in the cuts' order.
+    let cut = |rho: f64| {
+        Some(CutSpread {
+            twist_sd_deg: 0.5,
+            camber_ratio_sd: 0.002,
+            camber_position_sd: 0.125,
+            twist_rho: Some(0.25),
+            camber_rho: Some(rho),
+        })
+    };
+    let mut chordwise: Vec<Option<CutSpread>> = w.chordwise.iter().map(|_| cut(0.25)).collect();
+    chordwise[1] = cut(0.9);
+    chordwise[9] = None;
+    let spread = MetricsSpread {
+        sigma_mm: 0.1,
+        draws: 16,
+        chordwise,
+        spanwise: w.spanwise.iter().map(|_| cut(0.25)).collect(),
+    };
+    let csv = metrics_csv([MetricsRow {
+        wing: "w",
+        frame: 7,
+        metrics: &w,
+        spread: Some(&spread),
+    }]);
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(
+        lines[1].ends_with(",0.5,0.002,0.125,true,true,true"),
+        "{}",
+        lines[1]
+    );
+    assert!(
+        lines[2].ends_with(",0.5,0.002,0.125,false,true,false"),
+        "{}",
+        lines[2]
+    );
+    assert!(lines[10].ends_with(",,,,,,"), "{}", lines[10]);
+    assert!(lines[11].ends_with(",true,true,true"), "{}", lines[11]);
 }
 
 #[test]
