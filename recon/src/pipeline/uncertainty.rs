@@ -248,6 +248,9 @@ mod tests {
         pub twist_sd_rms_deg: f64,
         pub camber_sd_rms: f64,
         pub n: usize,
+        /// Among the rows flagged identifiable (twist, camber): coverage, RMS error, count.
+        pub twist_identified: (f64, f64, usize),
+        pub camber_identified: (f64, f64, usize),
     }
 
     pub(crate) fn coverage(
@@ -283,6 +286,18 @@ mod tests {
                     c.camber_identifiable += f64::from(u8::from(sp.camber_identifiable()));
                     e2t += et * et;
                     e2c += ec * ec;
+                    if sp.twist_identifiable() {
+                        let t = &mut c.twist_identified;
+                        t.0 += f64::from(u8::from(et.abs() <= sp.twist_sd_deg));
+                        t.1 += et * et;
+                        t.2 += 1;
+                    }
+                    if sp.camber_identifiable() {
+                        let t = &mut c.camber_identified;
+                        t.0 += f64::from(u8::from(ec.abs() <= sp.camber_ratio_sd));
+                        t.1 += ec * ec;
+                        t.2 += 1;
+                    }
                     s2t += sp.twist_sd_deg.powi(2);
                     s2c += sp.camber_ratio_sd.powi(2);
                 }
@@ -297,6 +312,11 @@ mod tests {
         c.camber_rms = (e2c / n).sqrt();
         c.twist_sd_rms_deg = (s2t / n).sqrt();
         c.camber_sd_rms = (s2c / n).sqrt();
+        for t in [&mut c.twist_identified, &mut c.camber_identified] {
+            let k = t.2.max(1) as f64;
+            t.0 /= k;
+            t.1 = (t.1 / k).sqrt();
+        }
         c
     }
 

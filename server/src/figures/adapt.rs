@@ -62,6 +62,7 @@ pub fn from_reconstruction(
                 Some(FrameInput {
                     index,
                     metrics: result.metrics.as_ref()?,
+                    spread: result.spread.as_ref(),
                     positions: &surface.as_ref()?.positions,
                     triangles: &triangles,
                 })
@@ -119,6 +120,7 @@ pub fn aggregate_series(
                     index: row,
                     value: m.stats.mean,
                     sd: m.stats.sd,
+                    identifiable: true,
                 })
             })
     };

@@ -4,6 +4,7 @@
 use std::fmt::Display;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -105,10 +106,11 @@ pub(crate) fn draw_series_panel(
 ) -> Result<(), FigureError> {
     let (x0, x1) = input.range;
     let (y0, y1) = padded_range(
-        panel
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| (p.value, p.sd.unwrap_or(0.0)))),
+        panel.series.iter().flat_map(|s| {
+            s.points
+                .iter()
+                .map(|p| (p.value, p.sd.filter(|_| !input.band).unwrap_or(0.0)))
+        }),
         panel.include_zero,
         (-1.0, 1.0),
     );
@@ -190,6 +192,9 @@ pub(crate) fn draw_series_panel(
             }
             runs.last_mut().expect("pushed").push((p.t, p.value));
         }
+        if input.band {
+            draw_bands(&mut chart, s, step, colour, (y0, y1))?;
+        }
         for run in runs {
             if run.len() == 1 {
                 chart
@@ -210,6 +215,7 @@ pub(crate) fn draw_series_panel(
         let bars: Vec<_> = s
             .points
             .iter()
+            .filter(|_| !input.band)
             .filter_map(|p| {
                 let sd = p.sd?;
                 visible(p, sd).then_some((p, sd))
@@ -227,6 +233,28 @@ pub(crate) fn draw_series_panel(
                 )
             }))
             .map_err(draw_err)?;
+        // Values the markers do not see: a hollow ring on a white disc, never a confident
+        // point on the line.
+        let hollow: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .filter(|p| !p.identifiable)
+            .map(|p| (p.t, p.value))
+            .collect();
+        chart
+            .draw_series(
+                hollow
+                    .iter()
+                    .map(|&p| Circle::new(p, 6, super::style::WHITE.filled())),
+            )
+            .map_err(draw_err)?;
+        chart
+            .draw_series(
+                hollow
+                    .iter()
+                    .map(|&p| Circle::new(p, 6, colour.stroke_width(2))),
+            )
+            .map_err(draw_err)?;
     }
     if panel.series.iter().all(|s| s.points.is_empty()) {
         chart
@@ -240,6 +268,53 @@ pub(crate) fn draw_series_panel(
     Ok(())
 }
 
+/// The ± 1 s.d. band of one series: a translucent polygon per run of consecutive points with
+/// an s.d. (a run ends where the time step exceeds 1.5 × `step`, as the line's runs do),
+/// clipped to the panel's value range `y0`–`y1` (a posterior s.d. can be far wider than the
+/// values where the markers see nothing; the axis follows the values, not the bands).
+fn draw_bands<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    s: &TimeSeries,
+    step: f64,
+    colour: RGBColor,
+    (y0, y1): (f64, f64),
+) -> Result<(), FigureError> {
+    let mut runs: Vec<Vec<(f64, f64, f64)>> = Vec::new();
+    let mut last: Option<f64> = None;
+    for p in &s.points {
+        let Some(sd) = p.sd else {
+            last = None;
+            continue;
+        };
+        if last.is_none_or(|t| p.t - t > 1.5 * step) {
+            runs.push(Vec::new());
+        }
+        runs.last_mut().expect("pushed").push((
+            p.t,
+            (p.value - sd).max(y0),
+            (p.value + sd).min(y1),
+        ));
+        last = Some(p.t);
+    }
+    for run in runs.iter().filter(|r| r.len() >= 2) {
+        let outline: Vec<(f64, f64)> = run
+            .iter()
+            .map(|&(t, _, hi)| (t, hi))
+            .chain(run.iter().rev().map(|&(t, lo, _)| (t, lo)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                outline,
+                colour.mix(BAND_ALPHA).filled(),
+            )))
+            .map_err(|e| FigureError::Draw(e.to_string()))?;
+    }
+    Ok(())
+}
+
+/// Opacity of a posterior band: light enough that crossing bands and the lines stay legible.
+const BAND_ALPHA: f64 = 0.18;
+
 /// One legend row.
 pub(crate) enum LegendMark {
     /// A solid line in a station's colour.
@@ -248,6 +323,10 @@ pub(crate) enum LegendMark {
     Dashed,
     /// An error bar.
     ErrorBar,
+    /// A posterior band.
+    Band,
+    /// A hollow ring: not identifiable.
+    Hollow,
 }
 
 /// Draws a legend column into `area` from its top: a heading, then one row per entry.
@@ -281,6 +360,15 @@ pub(crate) fn draw_legend(
                     .map_err(draw_err)?;
                 }
             }
+            LegendMark::Band => area
+                .draw(&Rectangle::new(
+                    [(x, y - 12), (x + 44, y + 12)],
+                    GREY.mix(2.0 * BAND_ALPHA).filled(),
+                ))
+                .map_err(draw_err)?,
+            LegendMark::Hollow => area
+                .draw(&Circle::new((x + 22, y), 6, GREY.stroke_width(2)))
+                .map_err(draw_err)?,
             LegendMark::ErrorBar => {
                 let c = GREY.stroke_width(2);
                 for seg in [
@@ -384,8 +472,13 @@ pub(crate) fn stroke_figure(
         if !input.reversals.is_empty() {
             entries.push((LegendMark::Dashed, "stroke reversal".to_owned()));
         }
-        if input.has_error_bars() {
+        if input.band {
+            entries.push((LegendMark::Band, "± 1 posterior s.d.".to_owned()));
+        } else if input.has_error_bars() {
             entries.push((LegendMark::ErrorBar, "± 1 s.d.".to_owned()));
+        }
+        if input.has_unidentifiable() {
+            entries.push((LegendMark::Hollow, "markers do not see it".to_owned()));
         }
         draw_legend(&legend, "cut k", &entries)?;
         root.present().map_err(draw_err)?;

@@ -23,7 +23,9 @@
 use std::collections::BTreeMap;
 
 use nalgebra::Vector3;
-use nodus_recon::measure::{CutMetrics, Direction, Plane, ReversalKind, Stroke, WingMetrics};
+use nodus_recon::measure::{
+    CutMetrics, CutSpread, Direction, MetricsSpread, Plane, ReversalKind, Stroke, WingMetrics,
+};
 
 /// The quantity of a time-series figure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,6 +42,22 @@ impl Metric {
         match self {
             Metric::CamberRatio => cut.camber_ratio,
             Metric::Twist => cut.twist_deg,
+        }
+    }
+
+    /// The metric's posterior s.d. in one cut's spread.
+    pub fn sd_of(self, spread: &CutSpread) -> f64 {
+        match self {
+            Metric::CamberRatio => spread.camber_ratio_sd,
+            Metric::Twist => spread.twist_sd_deg,
+        }
+    }
+
+    /// Whether the markers see the metric in one cut ([`CutSpread`]'s flags).
+    pub fn identifiable_in(self, spread: &CutSpread) -> bool {
+        match self {
+            Metric::CamberRatio => spread.camber_identifiable(),
+            Metric::Twist => spread.twist_identifiable(),
         }
     }
 }
@@ -154,14 +172,17 @@ impl Window {
 /// The paper's Fig 6 instants: t/Γ = 0, 1/8, … 7/8.
 pub const EIGHTHS: [f64; 8] = [0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875];
 
-/// One point of a time series: a value, and its sample s.d. when it is a mean across
-/// operators.
+/// One point of a time series: a value, and its s.d. (across operators for an aggregate,
+/// the posterior's for one reconstruction).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SeriesPoint {
     /// On the window's time axis (t/Γ or frame).
     pub t: f64,
     pub value: f64,
     pub sd: Option<f64>,
+    /// False when the markers do not see the value (drawn hollow, never as a confident
+    /// point).
+    pub identifiable: bool,
 }
 
 /// One line of Fig 7 or 8: one cut station through time.
@@ -184,8 +205,11 @@ pub struct Sample {
     /// Sequence index of the frame (the stroke's frame index).
     pub index: usize,
     pub value: f64,
-    /// Sample s.d. across operators, for an aggregate.
+    /// Sample s.d. across operators for an aggregate, the posterior s.d. for one
+    /// reconstruction.
     pub sd: Option<f64>,
+    /// False when the markers do not see the value.
+    pub identifiable: bool,
 }
 
 /// The input of Fig 7 (camber ratio) or Fig 8 (twist): both directions of one wing.
@@ -203,6 +227,9 @@ pub struct StrokeSeries {
     pub spanwise: Vec<TimeSeries>,
     /// For an aggregate, how many operators it spans (the caption says "mean ± s.d., n = …").
     pub operators: Option<usize>,
+    /// The s.d.s are one reconstruction's posterior, drawn as a band around each line (an
+    /// aggregate's spread across operators is drawn as error bars).
+    pub band: bool,
 }
 
 impl StrokeSeries {
@@ -240,6 +267,7 @@ impl StrokeSeries {
                     t,
                     value: s.value,
                     sd: s.sd.filter(|v| v.is_finite()),
+                    identifiable: s.identifiable,
                 });
         }
         let mut chordwise = Vec::new();
@@ -261,36 +289,61 @@ impl StrokeSeries {
             chordwise,
             spanwise,
             operators: None,
+            band: false,
         }
     }
 
-    /// One reconstruction's metrics: `frames` gives (sequence index, metrics) for the frames
-    /// that were measured; missing cuts are gaps.
+    /// One reconstruction's metrics: `frames` gives (sequence index, metrics, their posterior
+    /// spread if drawn) for the frames that were measured; missing cuts are gaps. With a
+    /// spread, the series carries each cut's posterior s.d. (drawn as a band) and its
+    /// identifiability.
     pub fn from_metrics<'a>(
         wing: &str,
         metric: Metric,
         window: &Window,
-        frames: impl IntoIterator<Item = (usize, &'a WingMetrics)>,
+        frames: impl IntoIterator<Item = (usize, &'a WingMetrics, Option<&'a MetricsSpread>)>,
     ) -> Self {
-        let samples = frames.into_iter().flat_map(|(index, m)| {
+        let samples = frames.into_iter().flat_map(|(index, m, spread)| {
+            let spreads: Vec<Option<&CutSpread>> = spread
+                .map(|s| {
+                    s.chordwise
+                        .iter()
+                        .chain(&s.spanwise)
+                        .map(Option::as_ref)
+                        .collect()
+                })
+                .unwrap_or_default();
             m.chordwise
                 .iter()
                 .chain(&m.spanwise)
-                .filter_map(move |cut| {
+                .enumerate()
+                .filter_map(move |(i, cut)| {
                     let r = cut.result.as_ref().ok()?;
+                    let sp = spreads.get(i).copied().flatten();
                     Some(Sample {
                         direction: cut.direction,
                         station: cut.station,
                         index,
                         value: metric.of(r),
-                        sd: None,
+                        sd: sp.map(|s| metric.sd_of(s)),
+                        identifiable: sp.is_none_or(|s| metric.identifiable_in(s)),
                     })
                 })
         });
-        Self::from_samples(wing, metric, window, samples)
+        let mut series = Self::from_samples(wing, metric, window, samples);
+        series.band = series.has_error_bars();
+        series
     }
 
-    /// Whether any point carries an s.d. (an aggregate).
+    /// Whether any point is flagged not identifiable.
+    pub fn has_unidentifiable(&self) -> bool {
+        self.chordwise
+            .iter()
+            .chain(&self.spanwise)
+            .any(|s| s.points.iter().any(|p| !p.identifiable))
+    }
+
+    /// Whether any point carries an s.d. (an aggregate's, or a reconstruction's posterior).
     pub fn has_error_bars(&self) -> bool {
         self.chordwise
             .iter()
@@ -493,6 +546,8 @@ pub struct FrameInput<'a> {
     /// Sequence index (the stroke's frame index).
     pub index: usize,
     pub metrics: &'a WingMetrics,
+    /// The metrics' posterior s.d. and identifiability, when drawn.
+    pub spread: Option<&'a MetricsSpread>,
     /// The smooth surface's vertices (mm) and triangles, as measured.
     pub positions: &'a [[f64; 3]],
     pub triangles: &'a [[usize; 3]],

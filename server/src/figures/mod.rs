@@ -109,11 +109,17 @@ impl WingFigures {
     ) -> Self {
         let window = Window::from_stroke(stroke, first_frame);
         let pairs = || frames.iter().map(|f| (f.index, f.metrics));
+        let with_spread = || frames.iter().map(|f| (f.index, f.metrics, f.spread));
         Self {
             wing: wing.to_owned(),
             camber_lines: CamberLines::from_metrics(wing, &window, pairs(), &EIGHTHS),
-            camber_ratio: StrokeSeries::from_metrics(wing, Metric::CamberRatio, &window, pairs()),
-            twist: StrokeSeries::from_metrics(wing, Metric::Twist, &window, pairs()),
+            camber_ratio: StrokeSeries::from_metrics(
+                wing,
+                Metric::CamberRatio,
+                &window,
+                with_spread(),
+            ),
+            twist: StrokeSeries::from_metrics(wing, Metric::Twist, &window, with_spread()),
             distance: DistanceMap::twist_extremes(wing, &window, frames),
         }
     }

@@ -80,6 +80,7 @@ fn series(sd: bool) -> StrokeSeries {
                     t,
                     value: 0.05 * station * (std::f64::consts::TAU * t).sin(),
                     sd: sd.then_some(0.004),
+                    identifiable: true,
                 }
             })
             .collect(),
@@ -93,6 +94,7 @@ fn series(sd: bool) -> StrokeSeries {
         chordwise: [0.1, 0.5, 0.9].map(line).to_vec(),
         spanwise: [0.3, 0.7].map(line).to_vec(),
         operators: sd.then_some(8),
+        band: false,
     }
 }
 
@@ -184,6 +186,36 @@ mod stroke_series {
             t.iter()
                 .any(|s| s.contains("mean ± s.d. across 8 operators"))
         );
+    }
+
+    /// One reconstruction's posterior s.d.s are a band, not error bars: one translucent
+    /// polygon per series (every point has an s.d., no gap), no error-bar lines; points the
+    /// markers do not see get a hollow ring (a white disc under a coloured circle: two
+    /// circles each); the legend explains both.
+    #[test]
+    fn posterior_draws_bands_and_hollow_rings() {
+        let mut post = series(true);
+        post.operators = None;
+        post.band = true;
+        let mut hidden = 0;
+        for s in post.chordwise.iter_mut() {
+            for p in s.points.iter_mut().step_by(4) {
+                p.identifiable = false;
+                hidden += 1;
+            }
+        }
+        let plain_svg = fig7::svg(&series(false)).unwrap();
+        let svg = fig7::svg(&post).unwrap();
+        let (p, d) = (parse(&plain_svg), parse(&svg));
+        let lines = post.chordwise.len() + post.spanwise.len();
+        assert_eq!(count(&d, "polygon") - count(&p, "polygon"), lines);
+        assert_eq!(count(&d, "line"), count(&p, "line"), "no error bars");
+        // Legend: the ring sample is one more circle.
+        assert_eq!(count(&d, "circle") - count(&p, "circle"), 2 * hidden + 1);
+        let t = texts(&d);
+        assert!(t.iter().any(|s| s == "± 1 posterior s.d."), "{t:?}");
+        assert!(t.iter().any(|s| s == "markers do not see it"), "{t:?}");
+        assert!(!t.iter().any(|s| s == "± 1 s.d."));
     }
 
     /// An s.d. far below a pixel draws no error bar (its stroke would collapse to a point,
@@ -421,6 +453,7 @@ fn review_figures_from_synthetic_truth() {
             .map(|(index, (metrics, positions))| FrameInput {
                 index,
                 metrics,
+                spread: None,
                 positions,
                 triangles: &w.faces,
             })
