@@ -478,7 +478,7 @@ pub(crate) fn stroke_figure(
             entries.push((LegendMark::ErrorBar, "± 1 s.d.".to_owned()));
         }
         if input.has_unidentifiable() {
-            entries.push((LegendMark::Hollow, "markers do not see it".to_owned()));
+            entries.push((LegendMark::Hollow, "not identifiable".to_owned()));
         }
         draw_legend(&legend, "cut k", &entries)?;
         root.present().map_err(draw_err)?;

@@ -214,7 +214,7 @@ mod stroke_series {
         assert_eq!(count(&d, "circle") - count(&p, "circle"), 2 * hidden + 1);
         let t = texts(&d);
         assert!(t.iter().any(|s| s == "± 1 posterior s.d."), "{t:?}");
-        assert!(t.iter().any(|s| s == "markers do not see it"), "{t:?}");
+        assert!(t.iter().any(|s| s == "not identifiable"), "{t:?}");
         assert!(!t.iter().any(|s| s == "± 1 s.d."));
     }
 
