@@ -80,6 +80,8 @@ async fn settings_are_validated_and_part_of_the_key() {
             "sufficiency.max_click_noise_px",
         ),
         (json!({"temporal": true}), "temporal"),
+        (json!({"uncertainty_draws": 1000}), "uncertainty_draws"),
+        (json!({"uncertainty_draws": -1}), "uncertainty_draws"),
     ] {
         let (got, reason) = field_of(post(&app, did, body.clone()).await).await;
         assert_eq!(got, field, "{body}: {reason}");
@@ -130,6 +132,17 @@ async fn settings_are_validated_and_part_of_the_key() {
     .await;
     assert_ne!(strict["id"], plain["id"], "other criteria, another job");
     assert_eq!(strict["payload"]["sufficiency"]["min_fitted_fraction"], 0.9);
+
+    // The uncertainty's draws are settings too: stored in the options, another job.
+    assert_eq!(plain["payload"]["options"]["uncertainty"]["draws"], 8);
+    let none = submit_with(&app, did, json!({"uncertainty_draws": 0})).await;
+    assert_ne!(none["id"], plain["id"], "other draws, another job");
+    assert_eq!(none["payload"]["options"]["uncertainty"]["draws"], 0);
+    assert_eq!(
+        submit_with(&app, did, json!({"uncertainty_draws": 8})).await["id"],
+        plain["id"],
+        "the default written out is the same job"
+    );
 }
 
 /// The fit settings reach the pipeline (a fixed λ and k are the ones it fitted with), are

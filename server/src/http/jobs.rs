@@ -25,6 +25,7 @@ use crate::jobs::aggregate::{LeftOut, Member};
 use crate::jobs::reconstruct::{Inputs, Judged, Settings};
 use crate::store;
 use nodus_recon::pipeline::FitSettings;
+use nodus_recon::pipeline::UncertaintyOptions;
 use nodus_recon::pipeline::sufficiency::Criteria;
 
 /// The routes of this module.
@@ -174,6 +175,11 @@ pub struct ReconstructRequest {
     /// When the result counts as sufficient; fields left out keep their defaults.
     #[schema(value_type = Option<SufficiencyDto>)]
     pub sufficiency: Option<Criteria>,
+    /// Posterior (and as many prior) draws per wing-frame for the metrics' s.d. and
+    /// identifiability columns (`nodus reconstruct --uncertainty-draws`; 0 to 256, default 8;
+    /// 0 leaves them empty).
+    #[schema(minimum = 0, maximum = 256, example = 8)]
+    pub uncertainty_draws: Option<u32>,
 }
 
 /// The deformable fit's settings (`nodus_recon::pipeline::FitSettings`, README "How the fit
@@ -314,7 +320,17 @@ fn request_settings(req: &ReconstructRequest) -> ApiResult<Settings> {
     sufficiency
         .validate()
         .map_err(|e| ApiError::invalid(format!("sufficiency.{}", e.field), e.reason))?;
-    Ok(Settings::new(&fit, sufficiency))
+    let mut uncertainty = UncertaintyOptions::default();
+    if let Some(k) = req.uncertainty_draws {
+        if k as usize > nodus_recon::pipeline::uncertainty::MAX_DRAWS {
+            return Err(ApiError::invalid(
+                "uncertainty_draws",
+                "must be between 0 and 256",
+            ));
+        }
+        uncertainty.draws = k as usize;
+    }
+    Ok(Settings::new(&fit, sufficiency, uncertainty))
 }
 
 /// Filters of the job list.

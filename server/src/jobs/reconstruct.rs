@@ -26,7 +26,7 @@ use nodus_recon as recon;
 use recon::formats::points::XyPoints;
 use recon::pipeline::sufficiency::{self, Criteria, Verdict};
 use recon::pipeline::{
-    self, FitSettings, PipelineError, PipelineInput, PipelineOptions, WingInput,
+    self, FitSettings, PipelineError, PipelineInput, PipelineOptions, UncertaintyOptions, WingInput,
 };
 use serde::{Deserialize, Serialize};
 use sqlx::SqliteConnection;
@@ -70,20 +70,27 @@ pub struct Settings {
     /// a stored reconstruction's settings compare with themselves.
     pub fit: serde_json::Value,
     pub sufficiency: Option<Criteria>,
+    /// How the metrics' posterior s.d.s are drawn (`options.uncertainty`).
+    pub uncertainty: UncertaintyOptions,
 }
 
 impl Settings {
     /// The settings of a request.
-    pub fn new(fit: &FitSettings, sufficiency: Criteria) -> Self {
+    pub fn new(fit: &FitSettings, sufficiency: Criteria, uncertainty: UncertaintyOptions) -> Self {
         Settings {
             fit: serde_json::to_value(fit).unwrap_or_default(),
             sufficiency: Some(sufficiency),
+            uncertainty,
         }
     }
 
     /// The defaults: an empty request.
     pub fn defaults() -> Self {
-        Settings::new(&FitSettings::default(), Criteria::default())
+        Settings::new(
+            &FitSettings::default(),
+            Criteria::default(),
+            UncertaintyOptions::default(),
+        )
     }
 
     /// The settings `inputs` were made with.
@@ -95,6 +102,11 @@ impl Settings {
                 .cloned()
                 .unwrap_or_else(|| Settings::defaults().fit),
             sufficiency: inputs.sufficiency,
+            uncertainty: inputs
+                .options
+                .get("uncertainty")
+                .and_then(|u| serde_json::from_value(u.clone()).ok())
+                .unwrap_or_default(),
         }
     }
 }
@@ -195,7 +207,7 @@ impl Inputs {
             calibration_id: calibration.calibration_id,
             calibration_version: calibration.version,
             templates,
-            options: default_options(&trial, offsets, &settings.fit),
+            options: default_options(&trial, offsets, settings),
             sufficiency: settings.sufficiency,
         }))
     }
@@ -328,16 +340,18 @@ impl Inputs {
 }
 
 /// The pipeline's options for a trial: its frame rate, up axis and image convention, the
-/// cameras' frame offsets (empty when all are 0) and the fit settings `fit`; defaults
-/// otherwise.
+/// cameras' frame offsets (empty when all are 0), the fit settings and the uncertainty's
+/// draws of `settings`; defaults otherwise.
 fn default_options(
     trial: &store::trials::Trial,
     frame_offsets: Vec<f64>,
-    fit: &serde_json::Value,
+    settings: &Settings,
 ) -> serde_json::Value {
+    let fit = &settings.fit;
     let mut o = PipelineOptions {
         frame_rate_hz: Some(trial.frame_rate_hz),
         frame_offsets,
+        uncertainty: settings.uncertainty,
         ..PipelineOptions::default()
     };
     if let Some(c) =
