@@ -159,8 +159,10 @@ impl Posterior {
             let s: f64 = rng.sample(StandardNormal);
             s * sigma_mm
         });
-        let l = self.factor.l();
-        let d = l
+        // Lᵀ δ = z reads only L's lower triangle, so the factor's storage serves as it is.
+        let d = self
+            .factor
+            .l_dirty()
             .tr_solve_lower_triangular(&z)
             .expect("a Cholesky factor has a positive diagonal");
         to_points(&d)
