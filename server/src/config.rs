@@ -64,6 +64,12 @@ pub struct Config {
         hide = true
     )]
     pub job_step_delay_ms: u64,
+
+    /// Testing only, and only in debug builds: the job with this id panics in its blocking
+    /// computation, so that a test can check a poison job fails at once and the queue goes on.
+    #[cfg(debug_assertions)]
+    #[arg(long, env = "NODUS_TEST_PANIC_JOB", hide = true)]
+    pub test_panic_job: Option<i64>,
 }
 
 impl Config {
@@ -83,6 +89,10 @@ impl Config {
             workers: self.workers,
             lease: Duration::from_secs(self.job_lease_s.max(1)),
             step_delay: Duration::from_millis(self.job_step_delay_ms),
+            #[cfg(debug_assertions)]
+            panic_job: self.test_panic_job,
+            #[cfg(not(debug_assertions))]
+            panic_job: None,
         }
     }
 

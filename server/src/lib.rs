@@ -18,10 +18,13 @@
 //!   SVG and PNG.
 //! - `report`: the stored and served form of calibration reports.
 //! - `auth`: roles, token and session secrets, password hashing.
+//! - `bounds`: the maximum frame count and marker count, and the valid range of frame
+//!   indices and click coordinates, shared by the API, the jobs and the exports.
 
 pub mod accounts;
 pub mod auth;
 pub mod blobs;
+pub mod bounds;
 pub mod bundle;
 pub mod cli;
 pub mod config;

@@ -96,7 +96,7 @@ pub(crate) async fn submit(app: &TestApp, token: &str, digitization: i64) -> Val
     job
 }
 
-async fn get_job(app: &TestApp, id: i64) -> Value {
+pub(crate) async fn get_job(app: &TestApp, id: i64) -> Value {
     json(
         app.admin(Method::GET, &format!("/api/v1/jobs/{id}"))
             .send()
@@ -120,7 +120,12 @@ pub(crate) async fn wait_done(app: &TestApp, id: i64, limit: Duration) -> Value 
 }
 
 /// Polls a job until `pred` holds.
-async fn wait_until(app: &TestApp, id: i64, limit: Duration, pred: impl Fn(&Value) -> bool) {
+pub(crate) async fn wait_until(
+    app: &TestApp,
+    id: i64,
+    limit: Duration,
+    pred: impl Fn(&Value) -> bool,
+) {
     let deadline = Instant::now() + limit;
     loop {
         let job = get_job(app, id).await;

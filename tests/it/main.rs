@@ -12,6 +12,7 @@ mod exports;
 mod fitting;
 mod frames;
 mod health;
+mod hostile;
 mod jobs;
 mod meso;
 mod pooling;

@@ -76,6 +76,16 @@ pub enum FormatErrorKind {
         /// Rows present.
         found: usize,
     },
+    /// The file declares a table larger than [`MAX_TABLE_CELLS`] (a sparse file's size line).
+    #[error("a {rows} × {cols} table is larger than the {max} cells a file may declare")]
+    TooLarge {
+        /// Rows declared.
+        rows: usize,
+        /// Columns declared.
+        cols: usize,
+        /// [`MAX_TABLE_CELLS`].
+        max: usize,
+    },
     /// The CSV layer itself failed (e.g. invalid UTF-8).
     #[error("{message}")]
     Csv {
@@ -89,6 +99,12 @@ impl FormatError {
         Self { line, column, kind }
     }
 }
+
+/// Most cells (rows × columns) a file may declare for its dense table: 2²⁵ f64, 256 MiB, eight
+/// times a 10 000-frame DLTdv recording of 64 markers in 3 cameras (3.84 M cells). Flat files
+/// hold every cell they declare, so they are bounded by their length; a sparse file's size
+/// line could otherwise ask for any allocation.
+pub const MAX_TABLE_CELLS: usize = 1 << 25;
 
 /// A dense numeric table, row-major, NaN for missing; what every flat file holds below its
 /// header. Two tables are equal when they have the same shape and every value is equal or both

@@ -294,29 +294,47 @@ pub fn parse_xypts(text: &str) -> Result<(XyPoints, Dialect), FormatError> {
 /// Writes an `xypts` file: DLTdv dialects with `%.6f`, Argus with exact decimals and sorted
 /// headers.
 pub fn write_xypts(points: &XyPoints, dialect: Dialect) -> String {
-    let mut header = Vec::with_capacity(points.table.cols);
+    write_xypts_block(points, dialect, true)
+}
+
+/// Writes the rows of `points` as [`write_xypts`] does, with the header line only if
+/// `header`: a long file is written block by block (the first with its header, the others
+/// without), so that no table of all its frames need exist at once.
+pub fn write_xypts_block(points: &XyPoints, dialect: Dialect, header: bool) -> String {
+    let mut names = Vec::with_capacity(points.table.cols);
     for n in &points.names {
         for c in 1..=points.n_cameras {
             match dialect {
                 Dialect::Dltdv83 => {
-                    header.extend([format!("{n}_cam{c}_X"), format!("{n}_cam{c}_Y")])
+                    names.extend([format!("{n}_cam{c}_X"), format!("{n}_cam{c}_Y")])
                 }
                 Dialect::Dltdv84 => {
-                    header.extend([format!("{n}_cam{c}_U"), format!("{n}_cam{c}_V")])
+                    names.extend([format!("{n}_cam{c}_U"), format!("{n}_cam{c}_V")])
                 }
                 Dialect::Argus => {
-                    header.extend([format!("{n}_cam_{c}_x"), format!("{n}_cam_{c}_y")])
+                    names.extend([format!("{n}_cam_{c}_x"), format!("{n}_cam_{c}_y")])
                 }
             }
         }
     }
-    write_dialect(header, &points.table, dialect)
+    write_dialect_with(names, &points.table, dialect, header)
 }
 
 /// DLTdv: as is, `%.6f`. Argus: columns sorted by header, exact decimals.
 fn write_dialect(header: Vec<String>, table: &Table, dialect: Dialect) -> String {
+    write_dialect_with(header, table, dialect, true)
+}
+
+/// [`write_dialect`], writing the header line only if `emit_header`.
+fn write_dialect_with(
+    header: Vec<String>,
+    table: &Table,
+    dialect: Dialect,
+    emit_header: bool,
+) -> String {
     if dialect != Dialect::Argus {
-        return write_csv(&header, table, push_fixed6);
+        let shown: &[String] = if emit_header { &header } else { &[] };
+        return write_csv(shown, table, push_fixed6);
     }
     let mut order: Vec<usize> = (0..header.len()).collect();
     order.sort_by(|&a, &b| header[a].cmp(&header[b]));
@@ -327,7 +345,8 @@ fn write_dialect(header: Vec<String>, table: &Table, dialect: Dialect) -> String
             t.set(r, dst, table.get(r, src));
         }
     }
-    write_csv(&sorted_header, &t, push_exact)
+    let shown: &[String] = if emit_header { &sorted_header } else { &[] };
+    write_csv(shown, &t, push_exact)
 }
 
 /// Reads an `xyzpts` file (`<name>_X` in DLTdv, `<name>_x` in Argus).
@@ -521,6 +540,20 @@ pub fn parse_sparse(text: &str) -> Result<Table, FormatError> {
     let rows = index(size[0], size_no + 1, 1)?;
     let cols = index(size[1], size_no + 1, 2)?;
     let nnz = index(size[2], size_no + 1, 3)?;
+    if rows
+        .checked_mul(cols)
+        .is_none_or(|n| n > super::MAX_TABLE_CELLS)
+    {
+        return Err(FormatError::new(
+            size_no + 1,
+            0,
+            FormatErrorKind::TooLarge {
+                rows,
+                cols,
+                max: super::MAX_TABLE_CELLS,
+            },
+        ));
+    }
     let mut t = Table::nan(rows, cols);
     let mut count = 0;
     for (no, line) in lines {

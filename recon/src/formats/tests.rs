@@ -293,6 +293,36 @@ mod points {
         assert_eq!((e.line, e.column), (3, 3));
     }
 
+    /// A size line asking for more than MAX_TABLE_CELLS (or an overflowing product) is
+    /// refused before anything is allocated.
+    #[test]
+    fn sparse_refuses_tables_too_large_to_allocate() {
+        for size in ["999999999999\t999999999999\t1", "4000000\t384\t1"] {
+            let e = parse_sparse(&format!("title\n{size}\n1\t1\t1.0\n")).unwrap_err();
+            assert_eq!(e.line, 2, "{size}");
+            assert!(matches!(e.kind, FormatErrorKind::TooLarge { .. }), "{e}");
+        }
+    }
+
+    /// Blocks written one after another, the first with the header, make the whole file.
+    #[test]
+    fn xypts_written_in_blocks_equals_the_whole() {
+        let xy = sample_xy(&["pt1", "pt2"]);
+        for d in [Dialect::Dltdv83, Dialect::Dltdv84, Dialect::Argus] {
+            let mut blocks = String::new();
+            for f in 0..xy.frames() {
+                let mut one = XyPoints::new(xy.names.clone(), xy.n_cameras, 1);
+                for p in 0..2 {
+                    for c in 0..xy.n_cameras {
+                        one.set(0, p, c, xy.get(f, p, c));
+                    }
+                }
+                blocks.push_str(&write_xypts_block(&one, d, f == 0));
+            }
+            assert_eq!(blocks, write_xypts(&xy, d), "{d:?}");
+        }
+    }
+
     /// The DLTdv7 export of the cave-bats recording reads and writes back byte for byte.
     #[test]
     fn cave_bats_files_round_trip_byte_for_byte() {

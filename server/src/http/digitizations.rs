@@ -23,7 +23,7 @@ use super::extract::{
 };
 use super::{AppState, created, with_etag};
 use crate::auth::Role;
-use crate::store;
+use crate::{bounds, store};
 
 /// Largest point file accepted by the import route: a 10 000-frame, 3-camera recording of
 /// 64 markers in DLTdv's `%.6f` CSV is about 50 MB.
@@ -119,10 +119,10 @@ async fn digitizations_import(
         .await?
         .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
     let trial_convention = ImageConvention::of_trial(&trial)?;
-    let mut heights = Vec::with_capacity(camera_ids.len());
+    let mut sizes = Vec::with_capacity(camera_ids.len());
     for id in &camera_ids {
         match store::cameras::get(state.db.read(), *id).await? {
-            Some(c) if c.trial_id == trial_id => heights.push(c.height_px as f64),
+            Some(c) if c.trial_id == trial_id => sizes.push((c.width_px, c.height_px)),
             _ => {
                 return Err(ApiError::invalid(
                     "cameras",
@@ -132,18 +132,39 @@ async fn digitizations_import(
         }
     }
     let points = parse_points(text, camera_ids.len())?;
-    if store::users::get(state.db.read(), operator_id)
-        .await?
-        .is_none()
-    {
-        return Err(ApiError::invalid(
-            "operator_id",
-            format!("user {operator_id} does not exist"),
-        ));
+    match store::users::get(state.db.read(), operator_id).await? {
+        Some(u) if u.role != Role::Viewer.as_str() => {}
+        Some(_) => return Err(ApiError::invalid("operator_id", "viewers cannot digitize")),
+        None => {
+            return Err(ApiError::invalid(
+                "operator_id",
+                format!("user {operator_id} does not exist"),
+            ));
+        }
     }
     let from: recon::camera::ImageConvention =
         q.convention.unwrap_or(ImageConvention::UpperLeft1).into();
     let to: recon::camera::ImageConvention = trial_convention.into();
+    let heights: Vec<f64> = sizes.iter().map(|s| s.1 as f64).collect();
+    check_imported(&points, &trial, &sizes, |k, uv| {
+        from.convert_point(to, heights[k], &uv)
+    })?;
+    let known = store::markers::list(state.db.read(), trial_id).await?;
+    let added = points
+        .names
+        .iter()
+        .filter(|n| !known.iter().any(|m| &m.name == *n))
+        .count();
+    if known.len() + added > bounds::MAX_MARKERS {
+        return Err(ApiError::invalid(
+            "body",
+            format!(
+                "the trial would have {} markers; at most {}",
+                known.len() + added,
+                bounds::MAX_MARKERS
+            ),
+        ));
+    }
 
     let mut tx = state.db.begin_write().await?;
     if store::digitizations::of_operator(&mut *tx, trial_id, operator_id)
@@ -183,6 +204,79 @@ async fn digitizations_import(
         Some(version),
         DigitizationDto::from(row),
     ))
+}
+
+/// Checks an imported file against the trial before anything is written: every value is a
+/// finite number or missing (`NaN`; `inf`, `1e309` and 400-digit numbers are not), rows beyond
+/// the trial's frames hold no clicks, and every click, converted by `convert` to the trial's
+/// convention, lies within [`bounds::coord_range`] of its camera's image (`sizes`, px).
+///
+/// # Errors
+/// 422 on `body`, naming the data row (1-based, frame = row − 1), marker, camera and
+/// coordinate of the first bad value.
+fn check_imported(
+    points: &XyPoints,
+    trial: &store::trials::Trial,
+    sizes: &[(i64, i64)],
+    convert: impl Fn(usize, Vector2<f64>) -> Vector2<f64>,
+) -> ApiResult<()> {
+    let limit = bounds::frame_limit(trial) as usize;
+    let t = &points.table;
+    for row in 0..t.rows {
+        for col in 0..t.cols {
+            let x = t.get(row, col);
+            if x.is_nan() {
+                continue;
+            }
+            let (p, k, axis) = (
+                col / (2 * points.n_cameras),
+                (col / 2) % points.n_cameras,
+                col % 2,
+            );
+            let at = format!(
+                "data row {} (frame {row}), marker {}, camera {}, {}",
+                row + 1,
+                points.names.get(p).map_or("?", String::as_str),
+                k + 1,
+                ["u", "v"][axis]
+            );
+            if !x.is_finite() {
+                return Err(ApiError::invalid(
+                    "body",
+                    format!("{at}: {x} is not a finite number (write NaN where not clicked)"),
+                ));
+            }
+            if row >= limit {
+                return Err(ApiError::invalid(
+                    "body",
+                    format!("{at}: the trial has {limit} frames (frame_count)"),
+                ));
+            }
+        }
+        for p in 0..points.names.len() {
+            for (k, &(w, h)) in sizes.iter().enumerate() {
+                let Some(uv) = points.get(row, p, k) else {
+                    continue;
+                };
+                let uv = convert(k, uv);
+                if !bounds::click_ok(uv.x, uv.y, w, h) {
+                    return Err(ApiError::invalid(
+                        "body",
+                        format!(
+                            "data row {} (frame {row}), marker {}, camera {}: ({}, {}) px is \
+                             outside the {w}×{h} px image extended by its size on each side",
+                            row + 1,
+                            points.names[p],
+                            k + 1,
+                            uv.x,
+                            uv.y
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Comma-separated camera ids.
@@ -316,13 +410,26 @@ async fn digitizations_xypts(
         .await?
         .0;
     let markers = store::markers::list(db, d.trial_id).await?;
-    let clicks = store::digitizations::points(db, digitization_id).await?;
+    let mut clicks = store::digitizations::points(db, digitization_id).await?;
+    // Clicks stored before the bounds existed may index frames no file should hold; they are
+    // left out (and logged) rather than sizing the file by them (crate::bounds).
+    let limit = bounds::frame_limit(&trial);
+    let before = clicks.len();
+    clicks.retain(|c| bounds::frame_ok(c.frame, limit) && c.u.is_finite() && c.v.is_finite());
+    if clicks.len() < before {
+        tracing::warn!(
+            digitization_id,
+            skipped = before - clicks.len(),
+            limit,
+            "xypts export left out stored clicks outside the trial's frames or not finite"
+        );
+    }
     let frames = clicks
         .iter()
         .map(|p| p.frame + 1)
         .max()
         .unwrap_or(0)
-        .max(trial.frame_count) as usize;
+        .max(trial.frame_count.min(limit)) as usize;
     let names: Vec<String> = markers.iter().map(|m| m.name.clone()).collect();
     let dialect = if names
         .iter()
@@ -333,21 +440,91 @@ async fn digitizations_xypts(
     } else {
         Dialect::Dltdv84
     };
-    let from: recon::camera::ImageConvention = trial_convention.into();
-    let to: recon::camera::ImageConvention = q.convention.unwrap_or(trial_convention).into();
-    let mut table = XyPoints::new(names, cameras.len(), frames);
-    for c in &clicks {
-        let (Some(p), Some(k)) = (
-            markers.iter().position(|m| m.marker_id == c.marker_id),
-            cameras.iter().position(|cam| cam.camera_id == c.camera_id),
-        ) else {
-            continue;
-        };
-        let uv = from.convert_point(to, cameras[k].height_px as f64, &Vector2::new(c.u, c.v));
-        table.set(c.frame as usize, p, k, Some(uv));
+    let blocks = XyptsBlocks {
+        from: trial_convention.into(),
+        to: q.convention.unwrap_or(trial_convention).into(),
+        marker_ids: markers.iter().map(|m| m.marker_id).collect(),
+        cameras: cameras
+            .iter()
+            .map(|c| (c.camera_id, c.height_px as f64))
+            .collect(),
+        names,
+        dialect,
+        clicks,
+        next_click: 0,
+        next_frame: 0,
+        frames,
+        header_done: false,
+    };
+    let stream = futures_util::stream::iter(blocks.map(Ok::<_, std::convert::Infallible>));
+    Ok((
+        [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
+        axum::body::Body::from_stream(stream),
+    )
+        .into_response())
+}
+
+/// Cells (frames × columns) of one block of an `xypts` export: 2²⁰ f64, 8 MiB, whatever the
+/// trial's frame count, so the response is streamed in memory bounded by this, not by frames.
+const EXPORT_BLOCK_CELLS: usize = 1 << 20;
+
+/// An `xypts` file written block by block: the first block with the header, each of at most
+/// [`EXPORT_BLOCK_CELLS`] cells, filled from `clicks` (sorted by frame, all within `frames`).
+struct XyptsBlocks {
+    from: recon::camera::ImageConvention,
+    to: recon::camera::ImageConvention,
+    /// The trial's markers' ids, in column order.
+    marker_ids: Vec<i64>,
+    /// The trial's cameras' ids and heights (px, for the convention change), in column order.
+    cameras: Vec<(i64, f64)>,
+    names: Vec<String>,
+    dialect: Dialect,
+    clicks: Vec<store::digitizations::Point>,
+    next_click: usize,
+    next_frame: usize,
+    frames: usize,
+    /// Whether the header (with the first block) has been written.
+    header_done: bool,
+}
+
+impl Iterator for XyptsBlocks {
+    type Item = String;
+
+    fn next(&mut self) -> Option<String> {
+        if self.header_done && self.next_frame >= self.frames {
+            return None;
+        }
+        let cols = (self.names.len() * self.cameras.len() * 2).max(1);
+        let rows = (EXPORT_BLOCK_CELLS / cols)
+            .max(1)
+            .min(self.frames - self.next_frame);
+        let mut table = XyPoints::new(self.names.clone(), self.cameras.len(), rows);
+        let end = self.next_frame + rows;
+        while let Some(c) = self.clicks.get(self.next_click) {
+            let frame = c.frame as usize;
+            if frame >= end {
+                break;
+            }
+            self.next_click += 1;
+            let (Some(p), Some(k)) = (
+                self.marker_ids.iter().position(|m| *m == c.marker_id),
+                self.cameras.iter().position(|cam| cam.0 == c.camera_id),
+            ) else {
+                continue;
+            };
+            let uv = self
+                .from
+                .convert_point(self.to, self.cameras[k].1, &Vector2::new(c.u, c.v));
+            table.set(frame - self.next_frame, p, k, Some(uv));
+        }
+        self.next_frame = end;
+        let header = !std::mem::replace(&mut self.header_done, true);
+        Some(recon::formats::points::write_xypts_block(
+            &table,
+            self.dialect,
+            header,
+        ))
     }
-    let csv = recon::formats::points::write_xypts(&table, dialect);
-    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv).into_response())
 }
 
 /// Most clicks one batch may upsert or delete.
@@ -566,9 +743,12 @@ async fn digitizations_points_patch(
     let cameras = store::cameras::list(state.db.read(), d.trial_id, store::Window::all())
         .await?
         .0;
-    let known = |id: i64| cameras.iter().any(|c| c.camera_id == id);
+    let trial = store::trials::get(state.db.read(), d.trial_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("trial", d.trial_id))?;
+    let limit = bounds::frame_limit(&trial);
     for (i, p) in req.upserts.iter().enumerate() {
-        if !known(p.camera_id) {
+        let Some(cam) = cameras.iter().find(|c| c.camera_id == p.camera_id) else {
             return Err(ApiError::invalid(
                 format!("upserts[{i}].camera_id"),
                 format!(
@@ -576,12 +756,32 @@ async fn digitizations_points_patch(
                     p.camera_id, d.trial_id
                 ),
             ));
-        }
-        if p.frame < 0 || !(p.u.is_finite() && p.v.is_finite()) {
+        };
+        if !bounds::frame_ok(p.frame, limit) {
             return Err(ApiError::invalid(
-                format!("upserts[{i}]"),
-                "frame ≥ 0 and finite u, v",
+                format!("upserts[{i}].frame"),
+                format!(
+                    "must be 0 to {} (trial {} has {limit} frames)",
+                    limit - 1,
+                    d.trial_id
+                ),
             ));
+        }
+        for (field, x, size) in [("u", p.u, cam.width_px), ("v", p.v, cam.height_px)] {
+            let range = bounds::coord_range(size);
+            if !(x.is_finite() && range.contains(&x)) {
+                return Err(ApiError::invalid(
+                    format!("upserts[{i}].{field}"),
+                    format!(
+                        "must be a finite number of px from {} to {} (camera {} is {}×{} px)",
+                        range.start(),
+                        range.end(),
+                        cam.name,
+                        cam.width_px,
+                        cam.height_px
+                    ),
+                ));
+            }
         }
         if p.marker.trim().is_empty() || p.marker.chars().count() > 100 {
             return Err(ApiError::invalid(
@@ -601,6 +801,25 @@ async fn digitizations_points_patch(
         )));
     }
     let markers = store::markers::list(&mut *tx, d.trial_id).await?;
+    let mut new_names: Vec<&str> = req
+        .upserts
+        .iter()
+        .map(|p| p.marker.as_str())
+        .filter(|n| !markers.iter().any(|m| m.name == *n))
+        .collect();
+    new_names.sort_unstable();
+    new_names.dedup();
+    if markers.len() + new_names.len() > bounds::MAX_MARKERS {
+        return Err(ApiError::invalid(
+            "upserts",
+            format!(
+                "trial {} would have {} markers; at most {}",
+                d.trial_id,
+                markers.len() + new_names.len(),
+                bounds::MAX_MARKERS
+            ),
+        ));
+    }
     let mut deleted = 0;
     for k in &req.deletes {
         if let Some(m) = markers.iter().find(|m| m.name == k.marker) {

@@ -525,8 +525,9 @@ pub struct TrialCreate {
     /// Frames per second, > 0.
     #[schema(exclusive_minimum = 0.0)]
     pub frame_rate_hz: f64,
-    /// Frames per camera, ≥ 0.
-    #[schema(minimum = 0, maximum = 10_000_000)]
+    /// Frames per camera, 0 to 10⁶ (`bounds::MAX_FRAME_COUNT`); 0 = not declared, when frame
+    /// indices are bounded by 10⁶ alone.
+    #[schema(minimum = 0, maximum = 1_000_000)]
     #[serde(default)]
     pub frame_count: i64,
     /// Default `upper-left-0`.
@@ -548,7 +549,8 @@ pub struct TrialPatch {
     pub species: Option<String>,
     #[schema(exclusive_minimum = 0.0)]
     pub frame_rate_hz: Option<f64>,
-    #[schema(minimum = 0, maximum = 10_000_000)]
+    /// As in [`TrialCreate`]; refused (409) below a frame the trial's data uses.
+    #[schema(minimum = 0, maximum = 1_000_000)]
     pub frame_count: Option<i64>,
     pub image_convention: Option<ImageConvention>,
     pub up_axis: Option<UpAxis>,
@@ -1177,9 +1179,12 @@ pub struct PointDto {
     #[schema(min_length = 1, max_length = 100)]
     pub marker: String,
     pub camera_id: i64,
-    #[schema(minimum = 0)]
+    /// 0-based, below the trial's `frame_count` (or 10⁶ when it is 0).
+    #[schema(minimum = 0, maximum = 999_999)]
     pub frame: i64,
+    /// px, finite, within the camera's image extended by its width on both sides.
     pub u: f64,
+    /// px, finite, within the camera's image extended by its height on both sides.
     pub v: f64,
 }
 

@@ -41,6 +41,7 @@ use super::dto::{
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppPath, AppQuery, Auth, OperatorRole, parse_json};
 use crate::blobs::{Blobs, hex};
+use crate::bounds;
 use crate::imaging::{self, Adjust, Decoded};
 use crate::store;
 
@@ -206,6 +207,29 @@ async fn frame_size(state: &AppState, camera: &store::cameras::Camera) -> ApiRes
     }
 }
 
+/// The exclusive bound of the frame indices of `camera`'s trial ([`bounds::frame_limit`]).
+async fn frame_limit(state: &AppState, camera: &store::cameras::Camera) -> ApiResult<i64> {
+    let trial = store::trials::get(state.db.read(), camera.trial_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("trial", camera.trial_id))?;
+    Ok(bounds::frame_limit(&trial))
+}
+
+/// 422 on `field` unless `frame` is an index of a trial with `limit` frames.
+fn check_index(frame: i64, limit: i64, field: &str) -> ApiResult<()> {
+    if bounds::frame_ok(frame, limit) {
+        Ok(())
+    } else {
+        Err(ApiError::invalid(
+            field,
+            format!(
+                "must be 0 to {} (the trial's frame_count, or 10⁶ when it is 0)",
+                limit - 1
+            ),
+        ))
+    }
+}
+
 async fn camera(state: &AppState, camera_id: i64) -> ApiResult<store::cameras::Camera> {
     store::cameras::get(state.db.read(), camera_id)
         .await?
@@ -310,10 +334,9 @@ async fn frames_put(
     AppPath((camera_id, frame)): AppPath<(i64, i64)>,
     body: Body,
 ) -> ApiResult<Response> {
-    if frame < 0 {
-        return Err(ApiError::invalid("frame", "must be ≥ 0"));
-    }
     let cam = camera(&state, camera_id).await?;
+    let limit = frame_limit(&state, &cam).await?;
+    check_index(frame, limit, "frame")?;
     let expect = frame_size(&state, &cam).await?;
     let up = spool(body, &state.blobs, state.config.upload_limit).await?;
     let (file, sha, name) = (up.file, up.sha256, cam.name.clone());
@@ -390,6 +413,7 @@ async fn frames_import(
     }
     let cam = camera(&state, camera_id).await?;
     let expect = frame_size(&state, &cam).await?;
+    let frames_limit = frame_limit(&state, &cam).await?;
     let limit = state.config.upload_limit;
     let up = spool(body, &state.blobs, limit).await?;
     let (name, blobs) = (cam.name.clone(), state.blobs.clone());
@@ -415,6 +439,7 @@ async fn frames_import(
             let field = format!("body[{path}]");
             let index = entry_index(&path)
                 .ok_or_else(|| ApiError::invalid(&field, "the file name has no frame number"))?;
+            check_index(index, frames_limit, &field)?;
             if let Some(other) = seen.insert(index, path.clone()) {
                 return Err(ApiError::invalid(
                     &field,
@@ -800,10 +825,8 @@ async fn masks_put(
     headers: HeaderMap,
     body: Body,
 ) -> ApiResult<Response> {
-    if frame < 0 {
-        return Err(ApiError::invalid("frame", "must be ≥ 0"));
-    }
     let cam = camera(&state, camera_id).await?;
+    check_index(frame, frame_limit(&state, &cam).await?, "frame")?;
     let templates = store::templates::list(state.db.read(), cam.trial_id).await?;
     if !templates.iter().any(|t| t.name == wing) {
         return Err(ApiError::invalid(

@@ -15,6 +15,7 @@ use super::dto::{
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth, IfMatch};
 use super::{AppState, created, with_etag};
+use crate::bounds::MAX_FRAME_COUNT;
 use crate::store;
 
 /// The routes of this module.
@@ -23,9 +24,6 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(trials_list, trials_create))
         .routes(routes!(trials_get, trials_update, trials_delete))
 }
-
-/// Most frames a trial may declare per camera (about three hours at 1000 fps).
-const MAX_FRAME_COUNT: i64 = 10_000_000;
 
 /// Lists trials, optionally of one study.
 #[utoipa::path(get, path = "/trials", tag = "trials", params(PageQuery, TrialFilter),
@@ -160,7 +158,8 @@ async fn trials_get(
         (status = 200, description = "Changed", body = TrialDto,
          headers(("ETag" = String, description = "The trial's new version"))),
         (status = 404, description = "No such trial", body = super::error::Problem),
-        (status = 409, description = "The study has a trial of that name", body = super::error::Problem),
+        (status = 409, description = "The study has a trial of that name, or `frame_count` is \
+         below a frame the trial's clicks, frames or masks use", body = super::error::Problem),
         (status = 412, description = "If-Match is stale", body = super::error::Problem),
     ))]
 async fn trials_update(
@@ -191,6 +190,19 @@ async fn trials_update(
     let mut checks = Checks::default();
     check_trial(&mut checks, &t);
     checks.finish()?;
+    // A declared count must cover every frame the trial's clicks, frames and masks use.
+    if req.frame_count.is_some()
+        && t.frame_count > 0
+        && let Some(last) = store::trials::last_frame_used(&mut tx, trial_id).await?
+        && last >= t.frame_count
+    {
+        return Err(ApiError::Conflict(format!(
+            "frame_count {} would orphan data: the trial's clicks, frames or masks use frame \
+             {last}; delete them first or declare at least {}",
+            t.frame_count,
+            last + 1
+        )));
+    }
     store::trials::update(&mut tx, &t).await?;
     let t = store::trials::get(&mut *tx, trial_id)
         .await?

@@ -349,7 +349,7 @@ pub async fn run(
             serde_json::from_slice(&bytes).map_err(std::io::Error::other)
         })
         .await
-        .map_err(|e| JobError::Transient(format!("loading a reconstruction panicked: {e}")))??;
+        .map_err(JobError::from_join)??;
         if with_clicks {
             let inputs = Inputs::of_row(&row)
                 .map_err(|e| JobError::Invalid(format!("reconstruction {id}: {e}")))?;
@@ -383,14 +383,14 @@ pub async fn run(
         serde_json::to_vec(&agg).map(|j| (j, agg.operators.len()))
     })
     .await
-    .map_err(|e| JobError::Transient(format!("pooling panicked: {e}")))?
+    .map_err(JobError::from_join)?
     .map_err(|e| JobError::Invalid(format!("the aggregate does not serialize: {e}")))?;
     control.check()?;
     let size = json.len() as i64;
     let blobs = ctx.blobs.clone();
     let sha = tokio::task::spawn_blocking(move || blobs.put(&json))
         .await
-        .map_err(|e| JobError::Transient(format!("storing the result panicked: {e}")))??;
+        .map_err(JobError::from_join)??;
     let mut tx = ctx.db.begin_write().await?;
     store::images::insert_blob(&mut tx, &sha, size, "application/json").await?;
     let id = store::aggregates::insert(

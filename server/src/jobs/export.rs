@@ -177,7 +177,7 @@ pub async fn run(
         Ok((sha, size, fresh, entries))
     })
     .await
-    .map_err(|e| JobError::Transient(format!("building the archive panicked: {e}")))??;
+    .map_err(JobError::from_join)??;
     let (sha, size, fresh, entries) = built;
     let zip = Stored {
         sha,
@@ -411,7 +411,7 @@ async fn run_aggregate(
             Ok((sha, size, fresh, entries))
         })
         .await
-        .map_err(|e| JobError::Transient(format!("building the archive panicked: {e}")))??;
+        .map_err(JobError::from_join)??;
     let options = ExportOptions {
         surfaces: Vec::new(),
         formats: Vec::new(),

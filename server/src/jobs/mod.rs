@@ -16,6 +16,15 @@
 //! 5. **Reap**: at start, running jobs left by an earlier process of this data directory are
 //!    put back in the queue; periodically, so are jobs whose lease expired.
 //!
+//! # Poison jobs
+//! A job whose work panics (in its async steps or on its blocking thread) is caught
+//! (`catch_unwind`, or the `JoinError` of `spawn_blocking`) and failed at once with the panic
+//! message: retrying code that panicked on the same inputs would panic again. The worker goes
+//! on with the next job. A job that kills the whole process (an abort, e.g. on allocation
+//! failure) cannot be caught; the start after such a death counts a crash against every job the
+//! dead process was running (`job.crashes`), and the start that finds a job's second crash
+//! quarantines it (fails it with the reason) instead of running it a third time.
+//!
 //! Lease owners are `<node>/<process>/<worker>`: the node id is kept in the data directory
 //! (`node-id`), the process id is random per start, so a restarted server never mistakes an
 //! old lease for its own and a dead process's leases are recognised at once.
@@ -33,6 +42,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+use futures_util::FutureExt;
 use tokio::sync::{Notify, watch};
 use tokio::task::JoinHandle;
 
@@ -49,6 +59,9 @@ pub struct Settings {
     /// Test knob: a pause at every step of a job (0 = none). Makes jobs slow enough to kill
     /// the server in the middle of one; never set it in production.
     pub step_delay: Duration,
+    /// Test knob (debug builds only, `--test-panic-job`): the job with this id panics in its
+    /// blocking computation. Always `None` in release builds.
+    pub panic_job: Option<i64>,
 }
 
 /// The jobs side of the application state: wakes workers and tells streams to end.
@@ -115,6 +128,41 @@ pub enum JobError {
     /// This worker's lease was taken away; someone else owns the job now.
     #[error("the lease was lost")]
     LeaseLost,
+    /// The job's code panicked (a bug met by these inputs); it fails at once, since running
+    /// the same code on the same inputs again would panic again.
+    #[error("the job panicked: {0}")]
+    Panicked(String),
+}
+
+impl JobError {
+    /// The error of a blocking task that did not return: its panic, or (the runtime shutting
+    /// down) a shutdown.
+    pub fn from_join(e: tokio::task::JoinError) -> JobError {
+        if e.is_panic() {
+            JobError::Panicked(panic_message(e.into_panic().as_ref()))
+        } else {
+            JobError::Shutdown
+        }
+    }
+}
+
+/// The text of a panic payload (`panic!` with a literal gives `&str`, with arguments `String`).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".to_string()
+    }
+}
+
+/// The test knob of [`Settings::panic_job`]: panics if `job_id` is the job to poison. Call on
+/// the job's blocking thread.
+pub fn test_panic_hook(settings: &Settings, job_id: i64) {
+    if settings.panic_job == Some(job_id) {
+        panic!("test panic in job {job_id} (--test-panic-job)");
+    }
 }
 
 impl From<sqlx::Error> for JobError {
@@ -216,8 +264,16 @@ impl Pool {
         let process = uuid::Uuid::new_v4().simple().to_string()[..8].to_string();
         let live = format!("{node}/{process}/");
         let mut tx = ctx.db.begin_write().await?;
+        let quarantined =
+            store::jobs::quarantine_crashed(&mut tx, &format!("{node}/"), &live).await?;
         let reaped = store::jobs::reap(&mut tx, &format!("{node}/"), &live).await?;
         tx.commit().await?;
+        if quarantined > 0 {
+            tracing::warn!(
+                quarantined,
+                "failed jobs that were running during two process deaths (poison jobs)"
+            );
+        }
         if reaped > 0 {
             tracing::info!(reaped, "re-queued jobs left running by an earlier process");
         }
@@ -322,11 +378,20 @@ async fn run_one(ctx: &Context, handle: &Handle, owner: &str, job: store::jobs::
         control.clone(),
     ));
     tracing::info!(job_id = job.job_id, kind = %job.kind, attempt = job.attempts, "job started");
-    let result = match job.kind.as_str() {
-        "reconstruct" => reconstruct::run(ctx, &job, owner, control.clone()).await,
-        "aggregate" => aggregate::run(ctx, &job, owner, control.clone()).await,
-        "export" => export::run(ctx, &job, owner, control.clone()).await,
-        other => Err(JobError::Invalid(format!("unknown job kind {other:?}"))),
+    let work = async {
+        match job.kind.as_str() {
+            "reconstruct" => reconstruct::run(ctx, &job, owner, control.clone()).await,
+            "aggregate" => aggregate::run(ctx, &job, owner, control.clone()).await,
+            "export" => export::run(ctx, &job, owner, control.clone()).await,
+            other => Err(JobError::Invalid(format!("unknown job kind {other:?}"))),
+        }
+    };
+    // A panic in the job's async steps would otherwise end this worker task, leaving the job
+    // `running` with live heartbeats and the queue one worker short. The job's state is in the
+    // database and the control block, so nothing shared is left half-changed by unwinding.
+    let result = match std::panic::AssertUnwindSafe(work).catch_unwind().await {
+        Ok(r) => r,
+        Err(payload) => Err(JobError::Panicked(panic_message(payload.as_ref()))),
     };
     beat.abort();
     let _ = beat.await;
@@ -345,6 +410,10 @@ async fn run_one(ctx: &Context, handle: &Handle, owner: &str, job: store::jobs::
             }
             Err(JobError::Invalid(msg)) => {
                 store::jobs::finish(&mut tx, id, owner, "failed", msg).await?;
+            }
+            Err(e @ JobError::Panicked(_)) => {
+                tracing::error!(job_id = id, error = %e, "a job panicked; failed at once");
+                store::jobs::finish(&mut tx, id, owner, "failed", &e.to_string()).await?;
             }
             Err(JobError::Transient(msg)) if job.attempts < job.max_attempts => {
                 let after = store::now_ms() + backoff(job.attempts).as_millis() as i64;

@@ -410,12 +410,39 @@ async fn load(ctx: &Context, want: &Inputs) -> Result<Loaded, JobError> {
         )));
     }
     let names: Vec<String> = markers.iter().map(|m| m.name.clone()).collect();
+    if names.len() > crate::bounds::MAX_MARKERS {
+        return Err(JobError::Invalid(format!(
+            "trial {} has {} markers, more than the {} a trial may have",
+            want.trial_id,
+            names.len(),
+            crate::bounds::MAX_MARKERS
+        )));
+    }
+    // Clicks stored before the bounds existed may index frames no table can hold: refuse them
+    // by name rather than size a table by them (crate::bounds).
+    let limit = crate::bounds::frame_limit(&trial);
+    let bad: Vec<&store::digitizations::Point> = clicks
+        .iter()
+        .filter(|c| {
+            !(crate::bounds::frame_ok(c.frame, limit) && c.u.is_finite() && c.v.is_finite())
+        })
+        .collect();
+    if let Some(first) = bad.first() {
+        return Err(JobError::Invalid(format!(
+            "digitization {} has {} click(s) outside the trial's frames 0..{limit} or not finite \
+             (first: marker {}, frame {}); delete them and submit again",
+            want.digitization_id,
+            bad.len(),
+            first.marker,
+            first.frame
+        )));
+    }
     let frames = clicks
         .iter()
         .map(|p| p.frame + 1)
         .max()
         .unwrap_or(0)
-        .max(trial.frame_count) as usize;
+        .max(trial.frame_count.min(limit)) as usize;
     // Columns in the calibration's camera order, the order of its DLTs; clicks in cameras the
     // calibration does not cover cannot be triangulated and are left out. Lens distortion is
     // removed here, per camera, so the pipeline sees ideal DLT coordinates.
@@ -572,16 +599,21 @@ pub async fn run(
     let loaded = load(ctx, &inputs).await?;
     let c = control.clone();
     let options = inputs.options.clone();
-    let computed = tokio::task::spawn_blocking(move || compute(&loaded, &options, &criteria, &c))
-        .await
-        .map_err(|e| JobError::Transient(format!("the computation panicked: {e}")))??;
+    let settings = ctx.settings.clone();
+    let job_id = job.job_id;
+    let computed = tokio::task::spawn_blocking(move || {
+        super::test_panic_hook(&settings, job_id);
+        compute(&loaded, &options, &criteria, &c)
+    })
+    .await
+    .map_err(JobError::from_join)??;
     control.check()?;
     let blobs = ctx.blobs.clone();
     let json = computed.json;
     let size = json.len() as i64;
     let sha = tokio::task::spawn_blocking(move || blobs.put(&json))
         .await
-        .map_err(|e| JobError::Transient(format!("storing the result panicked: {e}")))??;
+        .map_err(JobError::from_join)??;
     let templates_json =
         serde_json::to_string(&inputs.templates).map_err(|e| JobError::Transient(e.to_string()))?;
     let options_json = inputs.options.to_string();

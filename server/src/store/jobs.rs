@@ -317,6 +317,43 @@ pub async fn reap(
     Ok(failed.rows_affected() + queued.rows_affected())
 }
 
+/// At start, before [`reap`]: counts a crash against every job still `running` under a dead
+/// process of this node (`owner_prefix%` but not `live_prefix%`), and quarantines (fails,
+/// with the reason) those that had crashed a process before, so a job that kills the server
+/// runs at most twice. Returns how many jobs were quarantined.
+pub async fn quarantine_crashed(
+    tx: &mut SqliteConnection,
+    owner_prefix: &str,
+    live_prefix: &str,
+) -> Result<u64, sqlx::Error> {
+    let now = now_ms();
+    let node = format!("{owner_prefix}%");
+    let live = format!("{live_prefix}%");
+    let failed = sqlx::query!(
+        "UPDATE job SET state = 'failed', lease_owner = NULL, lease_expires_at = NULL,
+                        crashes = crashes + 1,
+                        error = 'quarantined: the server process died twice while running this job',
+                        message = 'failed', finished_at = $1, updated_at = $1
+         WHERE state = 'running' AND crashes >= 1
+           AND lease_owner LIKE $2 AND lease_owner NOT LIKE $3",
+        now,
+        node,
+        live
+    )
+    .execute(&mut *tx)
+    .await?;
+    sqlx::query!(
+        "UPDATE job SET crashes = crashes + 1, updated_at = $1
+         WHERE state = 'running' AND lease_owner LIKE $2 AND lease_owner NOT LIKE $3",
+        now,
+        node,
+        live
+    )
+    .execute(&mut *tx)
+    .await?;
+    Ok(failed.rows_affected())
+}
+
 /// Asks a job to stop: a queued job is cancelled at once, a running one is flagged for its
 /// worker to honour between steps. Finished jobs are left as they are. Returns the job.
 pub async fn request_cancel(

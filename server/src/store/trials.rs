@@ -126,6 +126,30 @@ pub async fn update(tx: &mut SqliteConnection, t: &Trial) -> Result<(), sqlx::Er
     Ok(())
 }
 
+/// The largest frame index the trial's data uses: clicks of any digitization, stored frames
+/// and expert masks of any camera; `None` when it has none. A `frame_count` at or below it
+/// would orphan that data.
+pub async fn last_frame_used(
+    tx: &mut SqliteConnection,
+    trial_id: i64,
+) -> Result<Option<i64>, sqlx::Error> {
+    sqlx::query_scalar!(
+        r#"SELECT max(f) AS "f?: i64" FROM (
+               SELECT max(p.frame) AS f FROM point2d p
+                 JOIN digitization d ON d.digitization_id = p.digitization_id
+                WHERE d.trial_id = $1
+               UNION ALL
+               SELECT max(fr.frame) FROM frame fr
+                 JOIN camera c ON c.camera_id = fr.camera_id WHERE c.trial_id = $1
+               UNION ALL
+               SELECT max(m.frame) FROM mask m
+                 JOIN camera c ON c.camera_id = m.camera_id WHERE c.trial_id = $1)"#,
+        trial_id
+    )
+    .fetch_one(tx)
+    .await
+}
+
 /// What still belongs to a trial: `(kind, count)` for cameras, calibrations, digitizations
 /// and wing templates, leaving out kinds with none.
 pub async fn dependents(
