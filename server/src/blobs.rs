@@ -147,6 +147,39 @@ impl Blobs {
     }
 }
 
+impl Blobs {
+    /// Deletes what interrupted writes left behind: every file in the upload spool
+    /// (`<data dir>/tmp/`, where a killed upload leaves its partial body) and the temporary
+    /// files (`.tmp…`) of [`Blobs::put`] in the blob directories. Blobs themselves are left to
+    /// `nodus gc`, which knows which are referenced. Only safe while no other process writes
+    /// blobs ([`DataDirLock::exclusive`]); `nodus serve` calls it at start.
+    pub fn empty_spool(&self) -> std::io::Result<Swept> {
+        let mut out = Swept::default();
+        if let Ok(entries) = std::fs::read_dir(self.spool()) {
+            for f in entries {
+                let f = f?.path();
+                if f.is_file() {
+                    out.add(&f, true)?;
+                }
+            }
+        }
+        for dir in std::fs::read_dir(&self.root)? {
+            let dir = dir?.path();
+            if !dir.is_dir() {
+                continue;
+            }
+            for f in std::fs::read_dir(&dir)? {
+                let f = f?.path();
+                let name = f.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+                if f.is_file() && name.starts_with(".tmp") {
+                    out.add(&f, true)?;
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// An advisory lock on a data directory's blob store (`<data dir>/blobs.lock`), released when
 /// dropped or when the process ends. Every process that writes blobs (`nodus serve`,
 /// `nodus import-bundle`) holds it shared; `nodus gc` needs it exclusively, so it never deletes

@@ -24,6 +24,7 @@ use serde_json::Value;
 use crate::blobs::Blobs;
 use crate::report::CalibrationReportDto;
 use crate::store::{self, Db};
+use crate::unzip::{Bounded, Budget};
 
 /// The bundle schema this importer reads.
 pub const SCHEMA: &str = "nodus-synth-bundle/2";
@@ -65,7 +66,17 @@ impl Source for DirSource {
 pub struct ZipSource {
     archive: Mutex<zip::ZipArchive<Cursor<Vec<u8>>>>,
     prefix: String,
+    /// What the archive may still inflate to, across every file read (crate::unzip).
+    budget: Mutex<Budget>,
 }
+
+/// Largest file of a bundle (bytes): its largest files are 1024² px PNG frames and masks
+/// (a few MB) and digitization CSVs of a few thousand frames; 64 MiB leaves room for ten times
+/// that and stops a zip bomb long before it costs memory.
+pub const MAX_BUNDLE_FILE_BYTES: u64 = 64 << 20;
+
+/// Most a bundle archive may inflate to in all (bytes), over every file it is read for.
+pub const MAX_BUNDLE_INFLATED_BYTES: u64 = 4 << 30;
 
 impl ZipSource {
     /// Opens an archive and finds its `manifest.json`.
@@ -81,6 +92,7 @@ impl ZipSource {
         Ok(Self {
             archive: Mutex::new(archive),
             prefix,
+            budget: Mutex::new(Budget::new(MAX_BUNDLE_INFLATED_BYTES)),
         })
     }
 
@@ -90,8 +102,13 @@ impl ZipSource {
         let mut f = archive
             .by_name(&name)
             .with_context(|| format!("the archive has no {path}"))?;
-        let mut out = Vec::with_capacity(f.size() as usize);
-        f.read_to_end(&mut out)?;
+        // The declared size is the sender's word: capacity is capped, the output bounded.
+        let mut out = Vec::with_capacity(f.size().min(MAX_BUNDLE_FILE_BYTES) as usize);
+        let compressed = f.compressed_size();
+        let mut budget = self.budget.lock().expect("budget lock");
+        Bounded::new(&mut f, path, compressed, MAX_BUNDLE_FILE_BYTES, &mut budget)
+            .read_to_end(&mut out)
+            .with_context(|| format!("unpacking {path}"))?;
         Ok(out)
     }
 }

@@ -18,6 +18,7 @@
 //!   SVG and PNG.
 //! - `report`: the stored and served form of calibration reports.
 //! - `auth`: roles, token and session secrets, password hashing.
+//! - `unzip`: inflating zip entries from outside as a stream, bounded in size and ratio.
 //! - `bounds`: the maximum frame count and marker count, and the valid range of frame
 //!   indices and click coordinates, shared by the API, the jobs and the exports.
 
@@ -35,6 +36,7 @@ pub mod imaging;
 pub mod jobs;
 pub mod report;
 pub mod store;
+pub mod unzip;
 
 use std::future::Future;
 

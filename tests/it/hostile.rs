@@ -322,3 +322,110 @@ async fn a_job_running_at_two_deaths_is_quarantined() {
     let ran = wait_done(&app, next, Duration::from_secs(300)).await;
     assert_eq!(ran["state"], "succeeded", "{ran}");
 }
+
+/// A zip with one entry `name` of `len` zero bytes, deflated (about 1000:1).
+fn bomb(name: &str, len: usize) -> Vec<u8> {
+    use std::io::Write;
+    let mut w = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    w.start_file(name, opts).unwrap();
+    let chunk = vec![0u8; 1 << 20];
+    for _ in 0..len >> 20 {
+        w.write_all(&chunk).unwrap();
+    }
+    w.finish().unwrap().into_inner()
+}
+
+/// Defect 6: a frame zip whose one entry inflates to 128 MiB was inflated whole into memory
+/// (up to the 2 GiB upload limit) before it was found not to be an image. Entries now inflate
+/// as a stream, stopped at the largest file a frame of the camera can be (413); a bundle's
+/// manifest is stopped the same way (422 naming the entry).
+#[tokio::test]
+async fn zip_bombs_stop_within_their_bounds() {
+    let app = TestApp::spawn().await;
+    let (_, trial) = app.study_and_trial().await;
+    let res = app
+        .admin(Method::POST, &format!("/api/v1/trials/{trial}/cameras"))
+        .json(&json!({"name": "small", "width_px": 64, "height_px": 64}))
+        .send()
+        .await
+        .unwrap();
+    let cam = json(res).await["id"].as_i64().unwrap();
+    let archive = bomb("frame000001.png", 128 << 20);
+    assert!(archive.len() < 1 << 20, "{} bytes", archive.len());
+    let res = app
+        .admin(Method::POST, &format!("/api/v1/cameras/{cam}/frames"))
+        .header("content-type", "application/zip")
+        .body(archive)
+        .send()
+        .await
+        .unwrap();
+    let p = problem(res, 413).await;
+    assert!(
+        p["detail"]
+            .as_str()
+            .unwrap()
+            .contains("unpacks to more than"),
+        "{p}"
+    );
+
+    let res = app
+        .admin(Method::POST, "/api/v1/bundles")
+        .header("content-type", "application/zip")
+        .body(bomb("manifest.json", 128 << 20))
+        .send()
+        .await
+        .unwrap();
+    let p = problem(res, 422).await;
+    assert!(
+        p["errors"][0]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("unpacks to more than"),
+        "{p}"
+    );
+    let health = app.anon(Method::GET, "/healthz").send().await.unwrap();
+    assert_eq!(health.status(), 200);
+}
+
+/// Item 6: a killed upload leaves its partial body in `<data dir>/tmp` (and `Blobs::put` its
+/// `.tmp…` file in a blob directory); the next start deletes both.
+#[tokio::test]
+async fn a_restart_empties_the_upload_spool() {
+    let mut app = TestApp::spawn().await;
+    app.kill();
+    let data = app.dir.path().join("data");
+    std::fs::create_dir_all(data.join("tmp")).unwrap();
+    std::fs::write(data.join("tmp/.tmpKILLED"), vec![7u8; 1 << 20]).unwrap();
+    std::fs::create_dir_all(data.join("blobs/ab")).unwrap();
+    std::fs::write(data.join("blobs/ab/.tmpHALF"), b"half a blob").unwrap();
+    app.restart(&[]).await;
+    assert_eq!(std::fs::read_dir(data.join("tmp")).unwrap().count(), 0);
+    assert!(!data.join("blobs/ab/.tmpHALF").exists());
+    let health = app.anon(Method::GET, "/healthz").send().await.unwrap();
+    assert_eq!(health.status(), 200);
+}
+
+/// Item 9: text after the JSON value (`{"name":"x"} garbage`) was accepted (201); it is a
+/// malformed body (400), and nothing is created.
+#[tokio::test]
+async fn trailing_garbage_after_json_is_malformed() {
+    let app = TestApp::spawn().await;
+    let res = app
+        .admin(Method::POST, "/api/v1/studies")
+        .header("content-type", "application/json")
+        .body(r#"{"name":"x"} garbage"#)
+        .send()
+        .await
+        .unwrap();
+    problem(res, 400).await;
+    let res = app
+        .admin(Method::POST, "/api/v1/studies")
+        .header("content-type", "application/json")
+        .body("{\"name\":\"x\"} \n")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201, "trailing whitespace is fine");
+}

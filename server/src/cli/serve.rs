@@ -38,6 +38,7 @@ impl Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     init_logging();
     let config = args.config;
+    empty_spool(&config.data_dir);
     // Held while serving: `nodus gc` must not run beside a process that stores blobs. A file
     // system without locks only loses that protection, so it is a warning, not a failure.
     let _lock = crate::blobs::DataDirLock::shared(&config.data_dir)
@@ -123,6 +124,28 @@ async fn seed_demo_trial(db: Db, blobs: crate::blobs::Blobs) {
             "seeded the demo trial"
         ),
         Err(e) => tracing::error!(error = %format!("{e:#}"), "could not seed the demo trial"),
+    }
+}
+
+/// Empties the upload spool of what killed uploads left (issue 19, item 6), if no other
+/// process uses the data directory: with another server or an import running, their files in
+/// the spool are live, so it is left for the next start or `nodus gc`.
+fn empty_spool(data_dir: &std::path::Path) {
+    let emptied = crate::blobs::DataDirLock::exclusive(data_dir).and_then(|lock| {
+        let Some(_lock) = lock else {
+            return Ok(None);
+        };
+        crate::blobs::Blobs::open(data_dir)?.empty_spool().map(Some)
+    });
+    match emptied {
+        Ok(Some(swept)) if swept.files > 0 => tracing::info!(
+            files = swept.files,
+            bytes = swept.bytes,
+            "emptied the upload spool of interrupted uploads"
+        ),
+        Ok(Some(_)) => {}
+        Ok(None) => tracing::warn!("another process uses the data directory; spool left as is"),
+        Err(e) => tracing::warn!(error = %e, "could not empty the upload spool"),
     }
 }
 

@@ -58,8 +58,13 @@ impl<T: DeserializeOwned, S: Send + Sync> FromRequest<S> for AppJson<T> {
 /// Deserializes JSON, telling syntax errors (400) from data errors (422 with the field path).
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     let de = &mut serde_json::Deserializer::from_slice(bytes);
-    match serde_path_to_error::deserialize::<_, T>(de) {
-        Ok(v) => Ok(v),
+    match serde_path_to_error::deserialize::<_, T>(&mut *de) {
+        // One JSON value and only whitespace after it (RFC 8259 §2): `{"name":"x"} garbage`
+        // is not a JSON text, whatever a lenient reader would make of its start.
+        Ok(v) => de
+            .end()
+            .map(|()| v)
+            .map_err(|e| ApiError::BadRequest(format!("malformed JSON: {e}"))),
         Err(e) => {
             let path = e.path().to_string();
             let inner = e.into_inner();

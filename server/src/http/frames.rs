@@ -44,6 +44,7 @@ use crate::blobs::{Blobs, hex};
 use crate::bounds;
 use crate::imaging::{self, Adjust, Decoded};
 use crate::store;
+use crate::unzip::{Bounded, Budget, Refused};
 
 /// The routes of this module.
 pub fn router() -> OpenApiRouter<AppState> {
@@ -367,6 +368,38 @@ async fn frames_put(
     })
 }
 
+/// How many times `--upload-limit` a frame zip may inflate to in all: images barely deflate,
+/// so a genuine archive of frames inflates to about its own size.
+const ZIP_INFLATE_FACTOR: u64 = 4;
+
+/// The largest file one frame of a `width` × `height` px camera can be: an uncompressed
+/// 16-bit RGBA TIFF (8 bytes a pixel) and 1 MiB of headers and metadata. A zip entry
+/// inflating past it cannot be a frame, and is stopped there.
+fn frame_file_cap((width, height): (i64, i64)) -> u64 {
+    (width.max(1) as u64)
+        .saturating_mul(height.max(1) as u64)
+        .saturating_mul(8)
+        .saturating_add(1 << 20)
+}
+
+/// Writes through to `out`, hashing what passes.
+struct HashingWriter<W> {
+    out: W,
+    hasher: Sha256,
+}
+
+impl<W: std::io::Write> std::io::Write for HashingWriter<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.out.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
 /// The frame index a zip entry names: the last run of digits in its file name.
 fn entry_index(name: &str) -> Option<i64> {
     let file = name.rsplit('/').next()?;
@@ -425,6 +458,8 @@ async fn frames_import(
             .map_err(|e| ApiError::invalid("body", format!("not a zip archive: {e}")))?;
         let mut out: Vec<(Checked, tempfile::NamedTempFile)> = Vec::new();
         let mut seen = std::collections::BTreeMap::new();
+        let mut budget = Budget::new(limit.saturating_mul(ZIP_INFLATE_FACTOR));
+        let entry_cap = frame_file_cap(expect).min(limit);
         for i in 0..zip.len() {
             let mut entry = zip
                 .by_index(i)
@@ -446,24 +481,32 @@ async fn frames_import(
                     format!("frame {index} is also {other}"),
                 ));
             }
-            let mut bytes = Vec::new();
-            entry
-                .by_ref()
-                .take(limit + 1)
-                .read_to_end(&mut bytes)
-                .map_err(|e| ApiError::invalid(&field, format!("cannot unpack: {e}")))?;
-            if bytes.len() as u64 > limit {
-                return Err(ApiError::PayloadTooLarge(format!(
-                    "{path} unpacks to more than {limit} bytes"
-                )));
-            }
-            let d = imaging::decode_bytes(&bytes).map_err(|r| ApiError::invalid(&field, r))?;
+            // Inflated as a stream into its own temporary file, hashed on the way, and
+            // stopped as soon as it passes the bounds (crate::unzip): never whole in memory.
+            let compressed = entry.compressed_size();
+            let file = blobs.temp_file().map_err(anyhow::Error::from)?;
+            let mut hashing = HashingWriter {
+                out: std::io::BufWriter::new(file.reopen().map_err(anyhow::Error::from)?),
+                hasher: Sha256::new(),
+            };
+            let mut reader = Bounded::new(&mut entry, &path, compressed, entry_cap, &mut budget);
+            let size =
+                std::io::copy(&mut reader, &mut hashing).map_err(|e| match Refused::of(&e) {
+                    Some(r) => ApiError::PayloadTooLarge(r.to_string()),
+                    None => ApiError::invalid(&field, format!("cannot unpack: {e}")),
+                })?;
+            let HashingWriter {
+                out: written,
+                hasher,
+            } = hashing;
+            written
+                .into_inner()
+                .map_err(|e| anyhow::Error::from(e.into_error()))?;
+            let sha = hex(&hasher.finalize());
+            let reader = BufReader::new(file.reopen().map_err(anyhow::Error::from)?);
+            let d = imaging::decode(reader).map_err(|r| ApiError::invalid(&field, r))?;
             check_size(&d, expect, &name, &field)?;
-            let sha = hex(&Sha256::digest(&bytes));
-            let c =
-                checked(index, sha, bytes.len() as i64, &d, &blobs).map_err(anyhow::Error::from)?;
-            let mut file = blobs.temp_file().map_err(anyhow::Error::from)?;
-            std::io::Write::write_all(&mut file, &bytes).map_err(anyhow::Error::from)?;
+            let c = checked(index, sha, size as i64, &d, &blobs).map_err(anyhow::Error::from)?;
             out.push((c, file));
         }
         if out.is_empty() {
