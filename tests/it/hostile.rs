@@ -429,3 +429,42 @@ async fn trailing_garbage_after_json_is_malformed() {
         .unwrap();
     assert_eq!(res.status(), 201, "trailing whitespace is fine");
 }
+
+/// Item 9: all-zero, 1e308 or rank-deficient DLT coefficients were stored as a calibration;
+/// each is 422 naming the camera, while a real camera's coefficients are accepted.
+#[tokio::test]
+async fn degenerate_dlt_coefficients_are_refused() {
+    use nalgebra::Matrix3x4;
+    use nodus_recon::camera::Dlt;
+    let app = TestApp::spawn().await;
+    let (_, trial) = app.study_and_trial().await;
+    let cam = camera(&app, trial).await;
+    let real = Dlt::from_matrix(&Matrix3x4::new(
+        1000.0, 0.0, 512.0, 5.0e5, 0.0, 1000.0, 512.0, 5.0e5, 0.0, 0.0, 1.0, 1000.0,
+    ))
+    .l;
+    let mut parallel = real;
+    parallel[8..11].copy_from_slice(&[real[0], real[1], real[2]]);
+    let post = |name: &str, dlt: Vec<f64>| {
+        app.admin(
+            Method::POST,
+            &format!("/api/v1/trials/{trial}/calibrations"),
+        )
+        .json(&json!({"name": name, "coefficients": [{"camera_id": cam, "dlt": dlt}]}))
+        .send()
+    };
+    for (name, dlt) in [
+        ("zero", vec![0.0; 11]),
+        ("huge", vec![1e308; 11]),
+        ("parallel", parallel.to_vec()),
+    ] {
+        let p = problem(post(name, dlt).await.unwrap(), 422).await;
+        assert_eq!(p["errors"][0]["field"], "coefficients", "{name}: {p}");
+        let reason = p["errors"][0]["reason"].as_str().unwrap();
+        assert!(
+            reason.contains(&format!("camera {cam}")),
+            "{name}: {reason}"
+        );
+    }
+    assert_eq!(post("real", real.to_vec()).await.unwrap().status(), 201);
+}

@@ -109,6 +109,46 @@ impl Loaded {
     }
 }
 
+/// Largest magnitude a DLT coefficient may have. Coefficients are px per mm (L1–L3, L5–L7),
+/// px (L4, L8) and 1/mm (L9–L11): in any unit a lab uses they stay far below 10¹²; larger
+/// values overflow the products of triangulation (issue 19: 1e308 was accepted).
+const MAX_DLT_COEFFICIENT: f64 = 1e12;
+
+/// Smallest |det M| / (‖m₁‖·‖m₂‖·‖m₃‖) of the DLT's 3×3 part M (rows m₁ = L1–L3, m₂ = L5–L7,
+/// m₃ = L9–L11): the volume of its rows against that of orthogonal rows of the same lengths,
+/// scale-free. 0 means no camera centre exists (all-zero or rank-deficient coefficients);
+/// real cameras are near 1e-3 and more (m₃ is the viewing direction, m₁ and m₂ the image axes).
+const MIN_DLT_VOLUME: f64 = 1e-12;
+
+/// Checks 11 DLT coefficients describe a camera: each within [`MAX_DLT_COEFFICIENT`], and the
+/// 3×3 part invertible (H&Z §6.2.4: the centre is −M⁻¹·p₄, so a singular M has none).
+///
+/// # Errors
+/// Why not, as a sentence for a 422.
+fn check_dlt(l: &[f64; 11]) -> Result<(), String> {
+    if let Some((i, x)) = l
+        .iter()
+        .enumerate()
+        .find(|(_, x)| !(x.is_finite() && x.abs() <= MAX_DLT_COEFFICIENT))
+    {
+        return Err(format!(
+            "coefficient L{} = {x} is beyond ±{MAX_DLT_COEFFICIENT:e}",
+            i + 1
+        ));
+    }
+    let m = nalgebra::Matrix3::new(l[0], l[1], l[2], l[4], l[5], l[6], l[8], l[9], l[10]);
+    let scale: f64 = m.row_iter().map(|r| r.norm()).product();
+    let volume = m.determinant().abs() / scale;
+    if !(scale > 0.0 && volume.is_finite() && volume >= MIN_DLT_VOLUME) {
+        return Err(
+            "the coefficients are degenerate: their 3×3 part (L1–L3, L5–L7, L9–L11) is not \
+             invertible, so they describe no camera"
+                .into(),
+        );
+    }
+    Ok(())
+}
+
 /// Loads a calibration with its cameras' coefficients and lens profiles (404 if absent).
 pub(super) async fn load(state: &AppState, calibration_id: i64) -> ApiResult<Loaded> {
     load_from(&state.db, calibration_id).await
@@ -573,6 +613,8 @@ fn make(
                     format!("camera {camera_id}: coefficient {bad} is not finite"),
                 ));
             }
+            check_dlt(&dlt.l)
+                .map_err(|why| ApiError::invalid(field, format!("camera {camera_id}: {why}")))?;
             let h = height(field, camera_id)?;
             out.push(CameraDlt {
                 camera_id,

@@ -958,7 +958,7 @@ fn check_level(level: Option<usize>) -> ApiResult<Option<usize>> {
         (status = 304, description = "The client's copy is current"),
         (status = 404, description = "No such reconstruction", body = super::error::Problem),
         (status = 409, description = "No wing has a height map or venation, a template changed since, or nothing was fitted", body = super::error::Problem),
-        (status = 422, description = "Bad level", body = super::error::Problem),
+        (status = 422, description = "Bad level, or one over the budget of vertices × frames (`MAX_GLB_VERTEX_FRAMES`)", body = super::error::Problem),
     ))]
 async fn mesosurface_glb(
     State(state): State<AppState>,
@@ -988,6 +988,8 @@ async fn mesosurface_glb(
                 .filter(|r| *r > 0.0)
                 .unwrap_or(1.0);
             let prepared = prepare(&blobs, rec, wings, &meso, level)?;
+            let vertices = prepared.iter().map(|w| w.uv.uv.len()).sum();
+            check_glb_cost(vertices, rec.frames, level)?;
             let tracks = prepared
                 .iter()
                 .map(|w| {
@@ -1005,6 +1007,30 @@ async fn mesosurface_glb(
         },
     )
     .await
+}
+
+/// Most vertex-frames (tessellation vertices × frames, over all wings) an animated
+/// mesosurface may hold: every one costs a displaced position and normal while the file is
+/// built (~100 bytes with the mesh around it), so 4·10⁶ keeps one request near 400 MB. The
+/// default demo (4 wings, level 3, 48 frames) is ~3·10⁵; level 5 of 1000 frames was 10⁸ and
+/// took the server down at 9.4 GB (issue 19, defect 2).
+const MAX_GLB_VERTEX_FRAMES: usize = 4_000_000;
+
+/// 422 on `level` when an animated glTF of `vertices` (all wings' tessellations at `level`)
+/// over `frames` frames would pass [`MAX_GLB_VERTEX_FRAMES`]: checked once the tessellation
+/// is known, before any frame is displaced.
+fn check_glb_cost(vertices: usize, frames: usize, level: usize) -> ApiResult<()> {
+    let cost = vertices.saturating_mul(frames);
+    if cost > MAX_GLB_VERTEX_FRAMES {
+        return Err(ApiError::invalid(
+            "level",
+            format!(
+                "level {level} is {vertices} vertices × {frames} frames = {cost} vertex-frames, \
+                 more than the {MAX_GLB_VERTEX_FRAMES} one glTF may hold; ask a lower level"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The trial's up axis as glTF needs it (as `wings.glb`).
@@ -1264,4 +1290,18 @@ async fn render_png(
         },
     )
     .await
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The demo's animated glTF passes; level 5 of 1000 frames (issue 19's 9.4 GB) does not.
+    #[test]
+    fn glb_cost_is_bounded_before_any_frame_is_displaced() {
+        assert!(check_glb_cost(4 * 1_600, 48, 3).is_ok());
+        let e = check_glb_cost(4 * 25_000, 1000, 5).unwrap_err();
+        assert!(matches!(e, ApiError::Validation(ref f) if f[0].field == "level"));
+        assert!(check_glb_cost(usize::MAX, 2, 5).is_err());
+    }
 }
