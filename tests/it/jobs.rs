@@ -330,6 +330,15 @@ async fn twenty_operators_autosaving_lose_nothing() {
         .unwrap_or(60);
     let app = std::sync::Arc::new(TestApp::spawn().await);
     let (_, trial) = app.study_and_trial().await;
+    // Each batch clicks 40 new frames: declare the most frames a trial may have, since clicks
+    // beyond the declared count are refused (issue 19).
+    let res = app
+        .admin(Method::PATCH, &format!("/api/v1/trials/{trial}"))
+        .json(&json!({"frame_count": 1_000_000}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
     let cam = json(
         app.admin(Method::POST, &format!("/api/v1/trials/{trial}/cameras"))
             .json(&json!({"name": "cam1", "width_px": 1024, "height_px": 1024}))
