@@ -96,7 +96,7 @@ pub(crate) async fn submit(app: &TestApp, token: &str, digitization: i64) -> Val
     job
 }
 
-async fn get_job(app: &TestApp, id: i64) -> Value {
+pub(crate) async fn get_job(app: &TestApp, id: i64) -> Value {
     json(
         app.admin(Method::GET, &format!("/api/v1/jobs/{id}"))
             .send()
@@ -120,7 +120,12 @@ pub(crate) async fn wait_done(app: &TestApp, id: i64, limit: Duration) -> Value 
 }
 
 /// Polls a job until `pred` holds.
-async fn wait_until(app: &TestApp, id: i64, limit: Duration, pred: impl Fn(&Value) -> bool) {
+pub(crate) async fn wait_until(
+    app: &TestApp,
+    id: i64,
+    limit: Duration,
+    pred: impl Fn(&Value) -> bool,
+) {
     let deadline = Instant::now() + limit;
     loop {
         let job = get_job(app, id).await;
@@ -325,6 +330,15 @@ async fn twenty_operators_autosaving_lose_nothing() {
         .unwrap_or(60);
     let app = std::sync::Arc::new(TestApp::spawn().await);
     let (_, trial) = app.study_and_trial().await;
+    // Each batch clicks 40 new frames: declare the most frames a trial may have, since clicks
+    // beyond the declared count are refused (issue 19).
+    let res = app
+        .admin(Method::PATCH, &format!("/api/v1/trials/{trial}"))
+        .json(&json!({"frame_count": 1_000_000}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
     let cam = json(
         app.admin(Method::POST, &format!("/api/v1/trials/{trial}/cameras"))
             .json(&json!({"name": "cam1", "width_px": 1024, "height_px": 1024}))

@@ -6,9 +6,8 @@ use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, OriginalUri, State};
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use nalgebra::Vector2;
 use nodus_recon as recon;
-use recon::formats::points::{Dialect, XyPoints};
+use recon::formats::points::Dialect;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -23,7 +22,10 @@ use super::extract::{
 };
 use super::{AppState, created, with_etag};
 use crate::auth::Role;
-use crate::store;
+use crate::{bounds, store};
+
+mod xypts;
+use xypts::{XyptsBlocks, check_imported, parse_ids, parse_points};
 
 /// Largest point file accepted by the import route: a 10 000-frame, 3-camera recording of
 /// 64 markers in DLTdv's `%.6f` CSV is about 50 MB.
@@ -119,10 +121,10 @@ async fn digitizations_import(
         .await?
         .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
     let trial_convention = ImageConvention::of_trial(&trial)?;
-    let mut heights = Vec::with_capacity(camera_ids.len());
+    let mut sizes = Vec::with_capacity(camera_ids.len());
     for id in &camera_ids {
         match store::cameras::get(state.db.read(), *id).await? {
-            Some(c) if c.trial_id == trial_id => heights.push(c.height_px as f64),
+            Some(c) if c.trial_id == trial_id => sizes.push((c.width_px, c.height_px)),
             _ => {
                 return Err(ApiError::invalid(
                     "cameras",
@@ -132,18 +134,39 @@ async fn digitizations_import(
         }
     }
     let points = parse_points(text, camera_ids.len())?;
-    if store::users::get(state.db.read(), operator_id)
-        .await?
-        .is_none()
-    {
-        return Err(ApiError::invalid(
-            "operator_id",
-            format!("user {operator_id} does not exist"),
-        ));
+    match store::users::get(state.db.read(), operator_id).await? {
+        Some(u) if u.role != Role::Viewer.as_str() => {}
+        Some(_) => return Err(ApiError::invalid("operator_id", "viewers cannot digitize")),
+        None => {
+            return Err(ApiError::invalid(
+                "operator_id",
+                format!("user {operator_id} does not exist"),
+            ));
+        }
     }
     let from: recon::camera::ImageConvention =
         q.convention.unwrap_or(ImageConvention::UpperLeft1).into();
     let to: recon::camera::ImageConvention = trial_convention.into();
+    let heights: Vec<f64> = sizes.iter().map(|s| s.1 as f64).collect();
+    check_imported(&points, &trial, &sizes, |k, uv| {
+        from.convert_point(to, heights[k], &uv)
+    })?;
+    let known = store::markers::list(state.db.read(), trial_id).await?;
+    let added = points
+        .names
+        .iter()
+        .filter(|n| !known.iter().any(|m| &m.name == *n))
+        .count();
+    if known.len() + added > bounds::MAX_MARKERS {
+        return Err(ApiError::invalid(
+            "body",
+            format!(
+                "the trial would have {} markers; at most {}",
+                known.len() + added,
+                bounds::MAX_MARKERS
+            ),
+        ));
+    }
 
     let mut tx = state.db.begin_write().await?;
     if store::digitizations::of_operator(&mut *tx, trial_id, operator_id)
@@ -183,66 +206,6 @@ async fn digitizations_import(
         Some(version),
         DigitizationDto::from(row),
     ))
-}
-
-/// Comma-separated camera ids.
-fn parse_ids(s: &str) -> ApiResult<Vec<i64>> {
-    let ids: Vec<i64> = s
-        .split(',')
-        .map(|t| t.trim().parse::<i64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| {
-            ApiError::BadRequest("bad query: cameras must be comma-separated camera ids".into())
-        })?;
-    for (i, id) in ids.iter().enumerate() {
-        if ids[..i].contains(id) {
-            return Err(ApiError::invalid(
-                "cameras",
-                format!("camera {id} is listed twice"),
-            ));
-        }
-    }
-    Ok(ids)
-}
-
-/// A flat `xypts` CSV (any dialect) or a sparse TSV, checked against the camera count.
-fn parse_points(text: &str, n_cameras: usize) -> ApiResult<XyPoints> {
-    let sparse = text.lines().nth(1).is_some_and(|l| l.contains('\t'));
-    let points = if sparse {
-        let table = recon::formats::points::parse_sparse(text)
-            .map_err(|e| ApiError::invalid("body", e.to_string()))?;
-        if table.cols % (2 * n_cameras) != 0 {
-            return Err(ApiError::invalid(
-                "body",
-                format!(
-                    "{} columns do not divide into {n_cameras} cameras × (u, v)",
-                    table.cols
-                ),
-            ));
-        }
-        let names = (1..=table.cols / (2 * n_cameras))
-            .map(|i| format!("pt{i}"))
-            .collect();
-        XyPoints {
-            names,
-            n_cameras,
-            table,
-        }
-    } else {
-        recon::formats::points::parse_xypts(text)
-            .map_err(|e| ApiError::invalid("body", e.to_string()))?
-            .0
-    };
-    if points.n_cameras != n_cameras {
-        return Err(ApiError::invalid(
-            "cameras",
-            format!(
-                "the file has {} cameras but {n_cameras} camera ids were given",
-                points.n_cameras
-            ),
-        ));
-    }
-    Ok(points)
 }
 
 /// One digitization.
@@ -316,13 +279,26 @@ async fn digitizations_xypts(
         .await?
         .0;
     let markers = store::markers::list(db, d.trial_id).await?;
-    let clicks = store::digitizations::points(db, digitization_id).await?;
+    let mut clicks = store::digitizations::points(db, digitization_id).await?;
+    // Clicks stored before the bounds existed may index frames no file should hold; they are
+    // left out (and logged) rather than sizing the file by them (crate::bounds).
+    let limit = bounds::frame_limit(&trial);
+    let before = clicks.len();
+    clicks.retain(|c| bounds::frame_ok(c.frame, limit) && c.u.is_finite() && c.v.is_finite());
+    if clicks.len() < before {
+        tracing::warn!(
+            digitization_id,
+            skipped = before - clicks.len(),
+            limit,
+            "xypts export left out stored clicks outside the trial's frames or not finite"
+        );
+    }
     let frames = clicks
         .iter()
         .map(|p| p.frame + 1)
         .max()
         .unwrap_or(0)
-        .max(trial.frame_count) as usize;
+        .max(trial.frame_count.min(limit)) as usize;
     let names: Vec<String> = markers.iter().map(|m| m.name.clone()).collect();
     let dialect = if names
         .iter()
@@ -333,21 +309,28 @@ async fn digitizations_xypts(
     } else {
         Dialect::Dltdv84
     };
-    let from: recon::camera::ImageConvention = trial_convention.into();
-    let to: recon::camera::ImageConvention = q.convention.unwrap_or(trial_convention).into();
-    let mut table = XyPoints::new(names, cameras.len(), frames);
-    for c in &clicks {
-        let (Some(p), Some(k)) = (
-            markers.iter().position(|m| m.marker_id == c.marker_id),
-            cameras.iter().position(|cam| cam.camera_id == c.camera_id),
-        ) else {
-            continue;
-        };
-        let uv = from.convert_point(to, cameras[k].height_px as f64, &Vector2::new(c.u, c.v));
-        table.set(c.frame as usize, p, k, Some(uv));
-    }
-    let csv = recon::formats::points::write_xypts(&table, dialect);
-    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv).into_response())
+    let blocks = XyptsBlocks {
+        from: trial_convention.into(),
+        to: q.convention.unwrap_or(trial_convention).into(),
+        marker_ids: markers.iter().map(|m| m.marker_id).collect(),
+        cameras: cameras
+            .iter()
+            .map(|c| (c.camera_id, c.height_px as f64))
+            .collect(),
+        names,
+        dialect,
+        clicks,
+        next_click: 0,
+        next_frame: 0,
+        frames,
+        header_done: false,
+    };
+    let stream = futures_util::stream::iter(blocks.map(Ok::<_, std::convert::Infallible>));
+    Ok((
+        [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
+        axum::body::Body::from_stream(stream),
+    )
+        .into_response())
 }
 
 /// Most clicks one batch may upsert or delete.
@@ -566,9 +549,12 @@ async fn digitizations_points_patch(
     let cameras = store::cameras::list(state.db.read(), d.trial_id, store::Window::all())
         .await?
         .0;
-    let known = |id: i64| cameras.iter().any(|c| c.camera_id == id);
+    let trial = store::trials::get(state.db.read(), d.trial_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("trial", d.trial_id))?;
+    let limit = bounds::frame_limit(&trial);
     for (i, p) in req.upserts.iter().enumerate() {
-        if !known(p.camera_id) {
+        let Some(cam) = cameras.iter().find(|c| c.camera_id == p.camera_id) else {
             return Err(ApiError::invalid(
                 format!("upserts[{i}].camera_id"),
                 format!(
@@ -576,12 +562,32 @@ async fn digitizations_points_patch(
                     p.camera_id, d.trial_id
                 ),
             ));
-        }
-        if p.frame < 0 || !(p.u.is_finite() && p.v.is_finite()) {
+        };
+        if !bounds::frame_ok(p.frame, limit) {
             return Err(ApiError::invalid(
-                format!("upserts[{i}]"),
-                "frame ≥ 0 and finite u, v",
+                format!("upserts[{i}].frame"),
+                format!(
+                    "must be 0 to {} (trial {} has {limit} frames)",
+                    limit - 1,
+                    d.trial_id
+                ),
             ));
+        }
+        for (field, x, size) in [("u", p.u, cam.width_px), ("v", p.v, cam.height_px)] {
+            let range = bounds::coord_range(size);
+            if !(x.is_finite() && range.contains(&x)) {
+                return Err(ApiError::invalid(
+                    format!("upserts[{i}].{field}"),
+                    format!(
+                        "must be a finite number of px from {} to {} (camera {} is {}×{} px)",
+                        range.start(),
+                        range.end(),
+                        cam.name,
+                        cam.width_px,
+                        cam.height_px
+                    ),
+                ));
+            }
         }
         if p.marker.trim().is_empty() || p.marker.chars().count() > 100 {
             return Err(ApiError::invalid(
@@ -601,6 +607,25 @@ async fn digitizations_points_patch(
         )));
     }
     let markers = store::markers::list(&mut *tx, d.trial_id).await?;
+    let mut new_names: Vec<&str> = req
+        .upserts
+        .iter()
+        .map(|p| p.marker.as_str())
+        .filter(|n| !markers.iter().any(|m| m.name == *n))
+        .collect();
+    new_names.sort_unstable();
+    new_names.dedup();
+    if markers.len() + new_names.len() > bounds::MAX_MARKERS {
+        return Err(ApiError::invalid(
+            "upserts",
+            format!(
+                "trial {} would have {} markers; at most {}",
+                d.trial_id,
+                markers.len() + new_names.len(),
+                bounds::MAX_MARKERS
+            ),
+        ));
+    }
     let mut deleted = 0;
     for k in &req.deletes {
         if let Some(m) = markers.iter().find(|m| m.name == k.marker) {
