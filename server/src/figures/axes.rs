@@ -1,5 +1,6 @@
 //! Shared chart code: text styles, the time-series panel of Figs 7–8 (lines per cut, dashed
-//! stroke reversals, half-stroke labels, error bars) and the station legend.
+//! stroke reversals, half-stroke labels, error bars or posterior bands, hollow rings where the
+//! markers do not see a value) and the station legend.
 
 use std::fmt::Display;
 

@@ -1,6 +1,7 @@
 //! Fig 7: camber ratio h_k/|C_k| (chord-wise) and h_k/|P_k| (span-wise) against t/Γ over one
 //! wing-beat, one line per cut, the stroke reversal dashed; ± s.d. error bars for an
-//! aggregate across operators (Koehler et al. 2012, Fig. 7).
+//! aggregate across operators, a ± 1 posterior s.d. band and hollow rings where the markers do
+//! not see the value for one reconstruction (Koehler et al. 2012, Fig. 7).
 
 use super::FigureError;
 use super::axes::{StrokeFigure, stroke_figure};

@@ -1,6 +1,7 @@
 //! Fig 8: local twist α_k (degrees) against t/Γ over one wing-beat, chord-wise and span-wise,
 //! one line per cut, the stroke reversal dashed; ± s.d. error bars for an aggregate across
-//! operators (Koehler et al. 2012, Fig. 8).
+//! operators, a ± 1 posterior s.d. band and hollow rings where the markers do not see the value
+//! for one reconstruction (Koehler et al. 2012, Fig. 8).
 
 use super::FigureError;
 use super::axes::{StrokeFigure, stroke_figure};
