@@ -363,9 +363,10 @@ mod tests {
     /// Not met for chord-wise camber (and short for twist): its error (RMS 0.024–0.029) is
     /// about the true camber's own RMS (0.030), equally at 0.35 and 0.7 px and at every fixed λ
     /// from 1e-5 to 3, and with noise-free operator clicks (0.032), while noise-free clicks of
-    /// every marker give 0.003–0.013: the error is the frames where 5–17 of 18–22 markers are
-    /// gap-filled or hidden (per-frame twist error 3–8° there, 0.4–1° where all are observed),
-    /// a systematic error no noise posterior sees. The flag says so: ≤ 7 % of chord-wise camber
+    /// every marker give 0.003–0.013 per station: the error is systematic, from the frames where
+    /// 5–17 of 18–22 markers are gap-filled or hidden (per-frame twist error 3–8° there, 0.4–1°
+    /// where all are observed) and, even with every marker exact, a camber ≈ 40 % low where it
+    /// peaks between a chord's three markers; no noise posterior sees either. The flag says so: ≤ 7 % of chord-wise camber
     /// rows are identifiable on every layout.
     #[test]
     #[ignore = "measurement (40 s): coverage and identifiability on 3 layouts × 2 noise levels; \
