@@ -45,8 +45,9 @@ use crate::subdiv::Tessellator;
 pub const PROBE_MM: f64 = 0.02;
 
 /// Default posterior (and prior) draws per wing-frame: the s.d. of an s.d. from K draws is
-/// ≈ 1/sqrt(2K) relative, 25 % at K = 8 (a 68 % coverage then reads ≈ 62–72 %); each pair of
-/// draws costs about as much as fitting and measuring the frame once.
+/// ≈ 1/sqrt(2K) relative, 25 % at K = 8; averaged over many rows that costs a nominal 68 %
+/// coverage only ≈ 1.5 points (E[2Φ(1 + ε) − 1] with ε ~ N(0, 0.25²) is 0.668 to second
+/// order). Each pair of draws costs about as much as measuring the frame twice.
 pub const DEFAULT_DRAWS: usize = 8;
 
 /// Largest number of draws a run may ask for (each costs a tessellation and a measurement).
