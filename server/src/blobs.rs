@@ -122,32 +122,17 @@ impl Blobs {
         delete: bool,
     ) -> std::io::Result<Swept> {
         let mut out = Swept::default();
-        for dir in std::fs::read_dir(&self.root)? {
-            let dir = dir?.path();
-            if !dir.is_dir() {
-                continue;
+        self.each_blob_file(|f, name| {
+            if keep.contains(name) {
+                Ok(())
+            } else {
+                out.add(f, delete)
             }
-            for f in std::fs::read_dir(&dir)? {
-                let f = f?.path();
-                let name = f.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-                if f.is_file() && !keep.contains(name) {
-                    out.add(&f, delete)?;
-                }
-            }
-        }
-        if let Ok(entries) = std::fs::read_dir(self.spool()) {
-            for f in entries {
-                let f = f?.path();
-                if f.is_file() {
-                    out.add(&f, delete)?;
-                }
-            }
-        }
+        })?;
+        self.each_spool_file(|f| out.add(f, delete))?;
         Ok(out)
     }
-}
 
-impl Blobs {
     /// Deletes what interrupted writes left behind: every file in the upload spool
     /// (`<data dir>/tmp/`, where a killed upload leaves its partial body) and the temporary
     /// files (`.tmp…`) of [`Blobs::put`] in the blob directories. Blobs themselves are left to
@@ -155,28 +140,56 @@ impl Blobs {
     /// blobs ([`DataDirLock::exclusive`]); `nodus serve` calls it at start.
     pub fn empty_spool(&self) -> std::io::Result<Swept> {
         let mut out = Swept::default();
-        if let Ok(entries) = std::fs::read_dir(self.spool()) {
-            for f in entries {
-                let f = f?.path();
-                if f.is_file() {
-                    out.add(&f, true)?;
-                }
+        self.each_spool_file(|f| out.add(f, true))?;
+        self.each_blob_file(|f, name| {
+            if name.starts_with(".tmp") {
+                out.add(f, true)
+            } else {
+                Ok(())
             }
-        }
+        })?;
+        Ok(out)
+    }
+
+    /// Calls `f(path, file name)` for every file in the blob directories (one level of
+    /// sub-directories under the root).
+    fn each_blob_file(
+        &self,
+        mut f: impl FnMut(&Path, &str) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
         for dir in std::fs::read_dir(&self.root)? {
             let dir = dir?.path();
             if !dir.is_dir() {
                 continue;
             }
-            for f in std::fs::read_dir(&dir)? {
-                let f = f?.path();
-                let name = f.file_name().and_then(|n| n.to_str()).unwrap_or_default();
-                if f.is_file() && name.starts_with(".tmp") {
-                    out.add(&f, true)?;
+            for file in std::fs::read_dir(&dir)? {
+                let file = file?.path();
+                let name = file
+                    .file_name()
+                    .and_then(|n| n.to_str())
+                    .unwrap_or_default();
+                if file.is_file() {
+                    f(&file, name)?;
                 }
             }
         }
-        Ok(out)
+        Ok(())
+    }
+
+    /// Calls `f(path)` for every file in the upload spool (none when it does not exist).
+    fn each_spool_file(
+        &self,
+        mut f: impl FnMut(&Path) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        if let Ok(entries) = std::fs::read_dir(self.spool()) {
+            for file in entries {
+                let file = file?.path();
+                if file.is_file() {
+                    f(&file)?;
+                }
+            }
+        }
+        Ok(())
     }
 }
 

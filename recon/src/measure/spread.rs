@@ -80,6 +80,17 @@ pub struct MetricsSpread {
     pub spanwise: Vec<Option<CutSpread>>,
 }
 
+impl MetricsSpread {
+    /// Every cut's spread, chord-wise then span-wise: the order of
+    /// `metrics.chordwise.iter().chain(&metrics.spanwise)` and of the metrics table's rows.
+    pub fn cuts(&self) -> impl Iterator<Item = Option<&CutSpread>> {
+        self.chordwise
+            .iter()
+            .chain(&self.spanwise)
+            .map(Option::as_ref)
+    }
+}
+
 /// One set of draws: the metrics of each drawn surface (`None`: not measurable) and the
 /// factor that brings their spread to the reported noise (1 when drawn at it; module
 /// `pipeline::uncertainty` draws the prior at a smaller probe amplitude and scales up).

@@ -106,15 +106,8 @@ fn write(records: impl IntoIterator<Item = Vec<String>>) -> String {
 pub fn metrics_csv<'a>(rows: impl IntoIterator<Item = MetricsRow<'a>>) -> String {
     let header = METRICS_HEADER.iter().map(|s| s.to_string()).collect();
     let body = rows.into_iter().flat_map(|row| {
-        let spreads: Vec<Option<&CutSpread>> = match row.spread {
-            Some(s) => s
-                .chordwise
-                .iter()
-                .chain(&s.spanwise)
-                .map(Option::as_ref)
-                .collect(),
-            None => Vec::new(),
-        };
+        let spreads: Vec<Option<&CutSpread>> =
+            row.spread.map(|s| s.cuts().collect()).unwrap_or_default();
         row.metrics
             .chordwise
             .iter()

@@ -179,6 +179,36 @@ fn to_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
     v.iter().map(|p| [p.x, p.y, p.z]).collect()
 }
 
+/// The tessellator of `model`'s limit surface at `level`, its triangles wound dorsal on both
+/// sides (a mirrored template's +z is ventral) and its boundary tags: what a surface is
+/// measured on.
+///
+/// # Errors
+/// [`PipelineError::Template`], [`PipelineError::Boundary`].
+fn measured_surface(
+    model: &FitModel,
+    input: &WingInput,
+    level: usize,
+) -> Result<(Tessellator, Vec<[usize; 3]>, BoundaryTags), PipelineError> {
+    let t = &input.template;
+    let tessellator = model
+        .tessellator(level)
+        .map_err(|source| PipelineError::Template {
+            wing: input.name.clone(),
+            source,
+        })?;
+    let rest = tessellator
+        .evaluate(&to_arrays(model.rest_control()))
+        .flipped_if(t.mirrored);
+    let tags = BoundaryTags::carry(&rest.quads, model.control_count(), &t.edge_tags).map_err(
+        |source| PipelineError::Boundary {
+            wing: input.name.clone(),
+            source,
+        },
+    )?;
+    Ok((tessellator, rest.triangles(), tags))
+}
+
 fn rigid_outcome(r: Result<RigidFit, crate::fit::FitError>) -> RigidOutcome {
     match r {
         Ok(r) => RigidOutcome::Fitted {
@@ -246,42 +276,21 @@ impl<'a> Prepared<'a> {
                 })
         };
         let (root, tip) = (marker(&t.root_marker)?, marker(&t.tip_marker)?);
-        let tessellator = model.tessellator(options.level).map_err(template_error)?;
-        // Dorsal winding for both sides (a mirrored template's +z is ventral).
-        let rest = tessellator
-            .evaluate(&to_arrays(model.rest_control()))
-            .flipped_if(t.mirrored);
-        let tags = BoundaryTags::carry(&rest.quads, model.control_count(), &t.edge_tags).map_err(
-            |source| PipelineError::Boundary {
-                wing: input.name.clone(),
-                source,
-            },
-        )?;
+        let (tessellator, triangles, tags) = measured_surface(&model, input, options.level)?;
         let u = &options.uncertainty;
         let sampler = if u.draws == 0 {
             None
-        } else if u.level >= options.level {
-            Some(Sampler::new(
-                tessellator.clone(),
-                rest.triangles(),
-                tags.clone(),
-                &input.name,
-            ))
         } else {
-            let st = model.tessellator(u.level).map_err(template_error)?;
-            let rest = st
-                .evaluate(&to_arrays(model.rest_control()))
-                .flipped_if(t.mirrored);
-            let st_tags = BoundaryTags::carry(&rest.quads, model.control_count(), &t.edge_tags)
-                .map_err(|source| PipelineError::Boundary {
-                    wing: input.name.clone(),
-                    source,
-                })?;
-            Some(Sampler::new(st, rest.triangles(), st_tags, &input.name))
+            let (st, triangles, tags) = if u.level >= options.level {
+                (tessellator.clone(), triangles.clone(), tags.clone())
+            } else {
+                measured_surface(&model, input, u.level)?
+            };
+            Some(Sampler::new(st, triangles, tags, &input.name))
         };
         Ok(Self {
             input,
-            triangles: rest.triangles(),
+            triangles,
             model,
             tessellator,
             tags,

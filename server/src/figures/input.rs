@@ -304,15 +304,8 @@ impl StrokeSeries {
         frames: impl IntoIterator<Item = (usize, &'a WingMetrics, Option<&'a MetricsSpread>)>,
     ) -> Self {
         let samples = frames.into_iter().flat_map(|(index, m, spread)| {
-            let spreads: Vec<Option<&CutSpread>> = spread
-                .map(|s| {
-                    s.chordwise
-                        .iter()
-                        .chain(&s.spanwise)
-                        .map(Option::as_ref)
-                        .collect()
-                })
-                .unwrap_or_default();
+            let spreads: Vec<Option<&CutSpread>> =
+                spread.map(|s| s.cuts().collect()).unwrap_or_default();
             m.chordwise
                 .iter()
                 .chain(&m.spanwise)

@@ -134,16 +134,7 @@ async fn digitizations_import(
         }
     }
     let points = parse_points(text, camera_ids.len())?;
-    match store::users::get(state.db.read(), operator_id).await? {
-        Some(u) if u.role != Role::Viewer.as_str() => {}
-        Some(_) => return Err(ApiError::invalid("operator_id", "viewers cannot digitize")),
-        None => {
-            return Err(ApiError::invalid(
-                "operator_id",
-                format!("user {operator_id} does not exist"),
-            ));
-        }
-    }
+    check_operator(&state, operator_id).await?;
     let from: recon::camera::ImageConvention =
         q.convention.unwrap_or(ImageConvention::UpperLeft1).into();
     let to: recon::camera::ImageConvention = trial_convention.into();
@@ -336,6 +327,19 @@ async fn digitizations_xypts(
 /// Most clicks one batch may upsert or delete.
 const MAX_BATCH: usize = 10_000;
 
+/// The digitization's operator `operator_id` exists and may digitize (not a viewer); 422 on
+/// `operator_id` otherwise. Creation and import check the same way.
+async fn check_operator(state: &AppState, operator_id: i64) -> ApiResult<()> {
+    match store::users::get(state.db.read(), operator_id).await? {
+        Some(u) if u.role != Role::Viewer.as_str() => Ok(()),
+        Some(_) => Err(ApiError::invalid("operator_id", "viewers cannot digitize")),
+        None => Err(ApiError::invalid(
+            "operator_id",
+            format!("user {operator_id} does not exist"),
+        )),
+    }
+}
+
 /// The digitization, if the caller may write to it: its operator, or an admin.
 async fn writable(
     state: &AppState,
@@ -379,16 +383,7 @@ async fn digitizations_create(
             "only admins assign digitizations to others or set blind mode".into(),
         ));
     }
-    match store::users::get(state.db.read(), operator_id).await? {
-        Some(u) if u.role != Role::Viewer.as_str() => {}
-        Some(_) => return Err(ApiError::invalid("operator_id", "viewers cannot digitize")),
-        None => {
-            return Err(ApiError::invalid(
-                "operator_id",
-                format!("user {operator_id} does not exist"),
-            ));
-        }
-    }
+    check_operator(&state, operator_id).await?;
     let mut tx = state.db.begin_write().await?;
     if store::trials::get(&mut *tx, trial_id).await?.is_none() {
         return Err(ApiError::not_found("trial", trial_id));
