@@ -27,6 +27,8 @@
 //! - `smoothing`: λ per wing from the trial's own evidence (REML or GCV over its frames).
 //! - `posterior`: the fit's posterior and prior as distributions of the control points, and
 //!   draws from them (the uncertainty of every metric).
+//! - `temporal`: the temporal prior coupling neighbouring frames (second differences of the
+//!   smooth shape components, μ by C_p); `banded`: the block-banded Cholesky it solves with.
 //!
 //! # The default λ
 //! [`FitModel`] takes λ and k as given. The pipeline chooses λ per wing from the wing's own
@@ -65,6 +67,7 @@
 //! - geometry.md §2.3 (formulation), Halstead, Kass & DeRose (1993) (limit masks).
 //! - Huber (1964), *Robust estimation of a location parameter*; Holland & Welsch (1977) (IRLS).
 
+pub mod banded;
 pub mod baseline;
 pub mod cv;
 pub mod model;
@@ -74,6 +77,7 @@ pub mod prior;
 pub mod rigid;
 pub mod smoothing;
 pub mod solve;
+pub mod temporal;
 
 use nalgebra::Vector3;
 

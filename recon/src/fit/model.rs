@@ -66,6 +66,9 @@ pub struct FitModel {
     /// Q's bending subspace for prior draws (module `posterior`), computed on first use; it
     /// does not depend on λ, so [`FitModel::with_lambda`] shares it.
     pub(crate) prior_basis: std::sync::OnceLock<super::posterior::PriorBasis>,
+    /// Q's smoothest eigenvectors for the temporal prior (module `temporal`), computed on
+    /// first use and shared like `prior_basis`.
+    pub(crate) temporal_basis: std::sync::OnceLock<nalgebra::DMatrix<f64>>,
 }
 
 impl FitModel {
@@ -125,6 +128,7 @@ impl FitModel {
             hat,
             area_mm2: tp.area_mm2,
             prior_basis: std::sync::OnceLock::new(),
+            temporal_basis: std::sync::OnceLock::new(),
         })
     }
 

@@ -96,6 +96,10 @@ pub struct FitSettings {
     /// Convergence: largest control-vertex move, mm.
     pub tolerance_mm: f64,
     pub max_iterations: usize,
+    /// Couple neighbouring frames by the temporal prior, its weight μ chosen by C_p
+    /// ([`crate::fit::temporal`]); needs the trial's marker noise (without an observed sample
+    /// the frames stay independent).
+    pub temporal: bool,
 }
 
 impl Default for FitSettings {
@@ -109,6 +113,7 @@ impl Default for FitSettings {
             min_markers: o.min_markers,
             tolerance_mm: o.tolerance_mm,
             max_iterations: o.max_iterations,
+            temporal: false,
         }
     }
 }
@@ -428,5 +433,7 @@ pub fn reconstruct(
     ))
 }
 
+#[cfg(test)]
+mod temporal_tests;
 #[cfg(test)]
 mod tests;

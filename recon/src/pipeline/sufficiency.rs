@@ -305,6 +305,7 @@ mod tests {
             },
             lambda: 0.1,
             smoothing: None,
+            temporal: None,
         }
     }
 

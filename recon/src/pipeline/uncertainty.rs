@@ -9,6 +9,9 @@
 //! between markers that the noise alone does not explain):
 //! 1. K posterior draws P_s = P̂ + δ_s, δ_s ~ N(0, σ̂² H⁻¹) per coordinate, H from the
 //!    observed markers only (gap-filled ones are not evidence, [`FitModel::posterior`]);
+//!    with the temporal prior, conditioned on the neighbouring frames
+//!    ([`crate::fit::temporal::TemporalFrame::draw`]; the leave-one-out σ̃ keeps the frame's
+//!    own leverages, which the coupling only lowers, so it errs large);
 //! 2. for ρ, the same posterior draws and K prior draws δ_s ~ N(0, σ̂² (λSQ)⁺) on the bending
 //!    subspace, all at the probe amplitude P̂ + β δ_s, β = min(1, [`PROBE_MM`] / r) with r the
 //!    prior's RMS control-vertex displacement at σ̂, so that they stay in the range where the
@@ -30,10 +33,12 @@
 //! # Units
 //! mm; the metrics' own units.
 
-use nalgebra::Vector3;
-use rand::SeedableRng;
+use nalgebra::{DMatrix, Vector3};
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
+use crate::fit::temporal::TemporalFrame;
 use crate::fit::{FitModel, FrameFit};
 use crate::measure::{
     BoundaryTags, Draws, MetricsSpread, Stations, Surface, WingMetrics, measure_wing, spread,
@@ -131,8 +136,10 @@ impl Sampler {
     }
 
     /// The spread of every metric of frame `frame`'s fit (module docs), with the posterior of
-    /// the markers that are evidence (`observed[j]`: not gap-filled); `None` when the posterior
-    /// cannot be factored or the fitted surface cannot be measured at this level.
+    /// the markers that are evidence (`observed[j]`: not gap-filled), conditioned on the
+    /// neighbouring frames when the temporal prior coupled them (`temporal`,
+    /// [`TemporalFrame::draw`]); `None` when the posterior cannot be factored or the fitted
+    /// surface cannot be measured at this level.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn spread(
         &self,
@@ -144,6 +151,7 @@ impl Sampler {
         sigma_mm: f64,
         options: &UncertaintyOptions,
         frame: usize,
+        temporal: Option<&TemporalFrame>,
     ) -> Option<MetricsSpread> {
         if options.draws == 0 {
             return None;
@@ -182,7 +190,20 @@ impl Sampler {
                 .collect()
         };
         let deltas: Vec<Vec<Vector3<f64>>> = (0..options.draws)
-            .map(|_| posterior.draw(sigma, &mut rng))
+            .map(|_| {
+                let z = posterior.draw(sigma, &mut rng);
+                match temporal {
+                    // The neighbouring frames' evidence on the smooth shape components.
+                    Some(t) => {
+                        let basis = model.temporal_basis();
+                        let xi = DMatrix::from_fn(basis.ncols(), 3, |_, _| {
+                            rng.sample::<f64, _>(StandardNormal)
+                        });
+                        t.draw(basis, &z, &xi, sigma)
+                    }
+                    None => z,
+                }
+            })
             .collect();
         let measured = |deltas: &[Vec<Vector3<f64>>], beta: f64| -> Vec<Option<WingMetrics>> {
             deltas
@@ -228,7 +249,7 @@ impl Sampler {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::super::tests::{inputs, run_points};
     use super::super::*;
     use crate::formats::points;

@@ -25,6 +25,7 @@ use super::markers::PointTrack;
 use super::uncertainty::Sampler;
 use super::{PipelineError, PipelineOptions, WingInput};
 use crate::fit::smoothing::{LambdaRule, choose_for_frames};
+use crate::fit::temporal::{FrameTerm, TemporalChoice, TemporalFrame, smooth_in_time};
 use crate::fit::{Baseline, FitModel, FrameFit, RigidFit, SmoothingChoice};
 use crate::gapfill::Provenance;
 use crate::measure::{
@@ -143,6 +144,10 @@ pub struct WingReconstruction {
     /// fitted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub smoothing: Option<SmoothingChoice>,
+    /// How the temporal prior's weight μ was chosen ([`crate::fit::temporal`]); `None`
+    /// without the prior, without a noise estimate or without a run of 3 fitted frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub temporal: Option<TemporalChoice>,
 }
 
 impl WingReconstruction {
@@ -379,45 +384,71 @@ impl<'a> Prepared<'a> {
         Ok(())
     }
 
-    /// Fits and measures frame `i` of `points`.
-    fn frame_at(
+    /// Frame `i`'s markers (`None`: missing) and which of them were observed (not
+    /// gap-filled).
+    fn markers_at(
         &self,
         points: &[PointTrack],
         i: usize,
-        options: &PipelineOptions,
-    ) -> WingFrameResult {
-        let markers: Vec<Option<Vector3<f64>>> = self
+    ) -> (Vec<Option<Vector3<f64>>>, Vec<bool>) {
+        let markers = self
             .point_index
             .iter()
             .map(|&p| points[p].position(i))
             .collect();
-        let observed: Vec<bool> = self
+        let observed = self
             .point_index
             .iter()
             .map(|&p| points[p].samples[i].provenance == Provenance::Observed)
             .collect();
-        self.frame(i, &markers, &observed, options)
+        (markers, observed)
     }
 
-    /// Fits and measures frame `index`, whose markers are `markers` (`observed[j]`: marker j
-    /// was triangulated, not gap-filled).
-    fn frame(
+    /// Fits frame `i` of `points` (the baselines and the deformable fit) and, with the
+    /// temporal prior, prepares its term ([`crate::fit::temporal`]).
+    fn fit_at(&self, points: &[PointTrack], i: usize, temporal: bool) -> Fitting {
+        let (markers, observed) = self.markers_at(points, i);
+        let paper = rigid_outcome(self.model.rigid(Baseline::Paper, &markers));
+        let best_fit = rigid_outcome(self.model.rigid(Baseline::BestFit, &markers));
+        let fit = self.model.fit(&markers).map_err(|e| e.to_string());
+        let term = match (&fit, temporal) {
+            (Ok(f), true) => self.model.temporal_term(f, &markers, &observed).ok(),
+            _ => None,
+        };
+        Fitting {
+            visible: markers.iter().filter(|m| m.is_some()).count(),
+            markers,
+            observed,
+            paper,
+            best_fit,
+            fit,
+            term,
+        }
+    }
+
+    /// Measures a fitted frame `index` (after the temporal prior, when `temporal` is given:
+    /// its control points replace the frame's own, and its posterior the frame's).
+    fn measure_at(
         &self,
         index: usize,
-        markers: &[Option<Vector3<f64>>],
-        observed: &[bool],
+        f: Fitting,
+        temporal: Option<&TemporalFrame>,
         options: &PipelineOptions,
     ) -> WingFrameResult {
-        let paper = rigid_outcome(self.model.rigid(Baseline::Paper, markers));
-        let best_fit = rigid_outcome(self.model.rigid(Baseline::BestFit, markers));
-        let fit = match self.model.fit(markers) {
+        let Fitting {
+            markers,
+            observed,
+            paper,
+            best_fit,
+            fit,
+            visible,
+            ..
+        } = f;
+        let mut fit = match fit {
             Ok(f) => f,
-            Err(e) => {
+            Err(reason) => {
                 return WingFrameResult {
-                    fit: FrameFitOutcome::NotFitted {
-                        visible: markers.iter().filter(|m| m.is_some()).count(),
-                        reason: e.to_string(),
-                    },
+                    fit: FrameFitOutcome::NotFitted { visible, reason },
                     paper,
                     best_fit,
                     metrics: None,
@@ -426,6 +457,9 @@ impl<'a> Prepared<'a> {
                 };
             }
         };
+        if let Some(t) = temporal {
+            retarget(&self.model, &mut fit, &t.control, &markers);
+        }
         let control = to_arrays(&fit.control);
         let positions = self.tessellator.stencils().positions(&control);
         let surface = Surface {
@@ -447,12 +481,13 @@ impl<'a> Prepared<'a> {
             (Some(_), Some(sampler), Some(sigma)) => sampler.spread(
                 &self.model,
                 &fit,
-                observed,
+                &observed,
                 (self.root, self.tip),
                 &options.stations,
                 sigma,
                 &options.uncertainty,
                 index,
+                temporal,
             ),
             _ => None,
         };
@@ -466,7 +501,8 @@ impl<'a> Prepared<'a> {
         }
     }
 
-    /// Fits and measures every frame; `progress(i)` is called before frame index `i`.
+    /// Fits and measures every frame; `progress(i)` is called before frame index `i` (twice
+    /// through the frames with the temporal prior: fits, then measurements).
     ///
     /// # Errors
     /// [`PipelineError::Cancelled`].
@@ -477,38 +513,36 @@ impl<'a> Prepared<'a> {
         progress: &mut dyn FnMut(usize) -> ControlFlow<()>,
     ) -> Result<WingReconstruction, PipelineError> {
         let n = points.first().map_or(0, |p| p.samples.len());
-        let mut frames = Vec::with_capacity(n);
-        // Frames are independent: blocks of them run on every core (scoped threads, since
-        // nothing else in the crate needs a thread pool), in order, with progress and
-        // cancellation checked between blocks.
-        let threads = std::thread::available_parallelism()
-            .map_or(1, std::num::NonZeroUsize::get)
-            .clamp(1, MAX_THREADS);
-        let block = 2 * threads;
-        for start in (0..n).step_by(block) {
-            if progress(start).is_break() {
-                return Err(PipelineError::Cancelled);
-            }
-            let end = (start + block).min(n);
-            let mut done: Vec<(usize, WingFrameResult)> = std::thread::scope(|s| {
-                let handles: Vec<_> = (0..threads.min(end - start))
-                    .map(|t| {
-                        s.spawn(move || {
-                            (start + t..end)
-                                .step_by(threads)
-                                .map(|i| (i, self.frame_at(points, i, options)))
-                                .collect::<Vec<_>>()
-                        })
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-                    .collect()
-            });
-            done.sort_by_key(|(i, _)| *i);
-            frames.extend(done.into_iter().map(|(_, f)| f));
-        }
+        // The temporal prior needs the trial's noise for its C_p.
+        let temporal = options.fit.temporal && self.noise_mm.is_some();
+        let (frames, temporal_choice) = if temporal {
+            let fitted = par_frames(n, &mut |i| progress(i / 2), |i| {
+                self.fit_at(points, i, true)
+            })?;
+            let terms: Vec<_> = fitted.iter().map(|f| f.term.clone()).collect();
+            let smoothed =
+                smooth_in_time(&self.model, &terms, self.noise_mm.expect("checked above"));
+            drop(terms);
+            let (choice, per_frame) = match smoothed {
+                Some((c, p)) => (Some(c), p),
+                None => (None, vec![None; n]),
+            };
+            let mut slots: Vec<Option<Fitting>> = fitted.into_iter().map(Some).collect();
+            let slots = std::sync::Mutex::new(&mut slots);
+            let frames = par_frames(n, &mut |i| progress((n + i) / 2), |i| {
+                let f = slots.lock().expect("no panic while held")[i]
+                    .take()
+                    .expect("each frame measured once");
+                self.measure_at(i, f, per_frame[i].as_ref(), options)
+            })?;
+            (frames, choice)
+        } else {
+            let frames = par_frames(n, progress, |i| {
+                let f = self.fit_at(points, i, false);
+                self.measure_at(i, f, None, options)
+            })?;
+            (frames, None)
+        };
         let stroke = self.stroke(&frames, options);
         let t = &self.input.template;
         Ok(WingReconstruction {
@@ -522,6 +556,7 @@ impl<'a> Prepared<'a> {
             stroke,
             lambda: self.model.options().lambda,
             smoothing: self.smoothing.clone(),
+            temporal: temporal_choice,
         })
     }
 
@@ -564,4 +599,83 @@ impl<'a> Prepared<'a> {
             },
         }
     }
+}
+
+/// One frame after fitting, before measuring.
+struct Fitting {
+    markers: Vec<Option<Vector3<f64>>>,
+    observed: Vec<bool>,
+    visible: usize,
+    paper: RigidOutcome,
+    best_fit: RigidOutcome,
+    fit: Result<FrameFit, String>,
+    /// Its term of the temporal prior (with the prior on and the frame fitted).
+    term: Option<FrameTerm>,
+}
+
+/// Replaces `fit`'s control points by `control` and recomputes what follows from them: the
+/// markers' limit points, residuals and their RMS (weights and alignment stay the frame's).
+fn retarget(
+    model: &FitModel,
+    fit: &mut FrameFit,
+    control: &[Vector3<f64>],
+    markers: &[Option<Vector3<f64>>],
+) {
+    fit.control = control.to_vec();
+    fit.predicted = model.marker_limits(control);
+    fit.residuals_mm = markers
+        .iter()
+        .zip(&fit.predicted)
+        .map(|(m, p)| m.map(|m| (m - p).norm()))
+        .collect();
+    let r: Vec<f64> = fit.residuals_mm.iter().flatten().copied().collect();
+    fit.rms_residual_mm = if r.is_empty() {
+        0.0
+    } else {
+        (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt()
+    };
+}
+
+/// `work(i)` for every frame index in 0..n on every core, in order: blocks of frames run on
+/// scoped threads (nothing else in the crate needs a thread pool), with `progress` and
+/// cancellation checked between blocks.
+///
+/// # Errors
+/// [`PipelineError::Cancelled`].
+fn par_frames<T: Send>(
+    n: usize,
+    progress: &mut dyn FnMut(usize) -> ControlFlow<()>,
+    work: impl Fn(usize) -> T + Sync,
+) -> Result<Vec<T>, PipelineError> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZeroUsize::get)
+        .clamp(1, MAX_THREADS);
+    let block = 2 * threads;
+    let mut out = Vec::with_capacity(n);
+    for start in (0..n).step_by(block) {
+        if progress(start).is_break() {
+            return Err(PipelineError::Cancelled);
+        }
+        let end = (start + block).min(n);
+        let work = &work;
+        let mut done: Vec<(usize, T)> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..threads.min(end - start))
+                .map(|t| {
+                    s.spawn(move || {
+                        (start + t..end)
+                            .step_by(threads)
+                            .map(|i| (i, work(i)))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                .collect()
+        });
+        done.sort_by_key(|(i, _)| *i);
+        out.extend(done.into_iter().map(|(_, f)| f));
+    }
+    Ok(out)
 }

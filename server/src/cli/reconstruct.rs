@@ -114,6 +114,11 @@ pub struct Args {
         )
     )]
     pub uncertainty_draws: usize,
+    /// Couple neighbouring frames by the temporal prior (second differences of the wing's
+    /// smooth shape, its weight chosen by C_p; `nodus_recon::fit::temporal`). Off by default:
+    /// see the README's "Temporal prior" for what it gains and costs.
+    #[arg(long)]
+    pub temporal: bool,
 }
 
 /// The `--huber-rule` values.
@@ -235,6 +240,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             lambda_rule: args.lambda_rule.into(),
             huber_k_mm: args.huber_k,
             huber_rule: args.huber_rule.into(),
+            temporal: args.temporal,
             ..pipeline::FitSettings::default()
         },
         uncertainty: pipeline::UncertaintyOptions {
