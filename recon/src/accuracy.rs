@@ -1,6 +1,6 @@
 //! Reconstruction accuracy against expert segmentations (Koehler et al. 2012, "Reconstruction
-//! accuracy evaluation", eq. 3, Table 2, Fig. 4; METHOD.md "Accuracy against expert
-//! segmentation").
+//! accuracy evaluation", eq. 3, Table 2, Fig. 4; docs/method.md, "Scoring against expert
+//! masks").
 //!
 //! # Model
 //! A reconstructed wing surface (the limit tessellation, level ≥ 3, world mm) is projected with

@@ -1,4 +1,4 @@
-//! Error bars across operators (METHOD.md "Operators and error bars"; issue 7 item 4).
+//! Error bars across operators (docs/method.md, "Operators and error bars"; issue 7 item 4).
 //!
 //! Several operators digitize the same trial; each digitization is reconstructed on its own
 //! ([`crate::pipeline`]). [`aggregate`] pools them.

@@ -36,7 +36,7 @@
 //! - Abdel-Aziz & Karara (1971); Hatze (1988), *High-precision three-dimensional
 //!   photogrammetric calibration and object space reconstruction using a modified DLT-approach*.
 //! - Hartley & Zisserman (2003) §4.4 (normalisation), §7.1–7.2 (DLT and geometric error), A6.2 (LM).
-//! - research/digitizing.md §3.2, §3.4.
+//! - docs/method.md, "Cameras and calibration" (the solvers and the report's residuals).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Matrix4, SymmetricEigen, Vector2, Vector3};
 

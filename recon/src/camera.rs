@@ -9,11 +9,11 @@
 //!
 //! which is the 3×4 projection matrix P = [[L1 L2 L3 L4], [L5 L6 L7 L8], [L9 L10 L11 1]]
 //! normalised so that P₃₄ = 1. The coefficients are in the trial's image convention
-//! (METHOD.md, "Units and frames").
+//! (docs/method.md, "Cameras and calibration").
 //!
 //! Besides projection this module holds the camera centre C (the null vector of P), the RQ
 //! decomposition P ∝ K·R·[I | −C] into intrinsics and rotation, and the image conventions with
-//! the affine maps between them (METHOD.md, "Units and frames").
+//! the affine maps between them (docs/method.md, "Cameras and calibration").
 //!
 //! # References
 //! - Abdel-Aziz & Karara (1971), *Direct linear transformation from comparator coordinates
@@ -241,8 +241,9 @@ pub struct Decomposition {
     pub rotation: [[f64; 3]; 3],
 }
 
-/// Where the image origin sits and where the first pixel's centre is (METHOD.md, "Units and
-/// frames"). u always points right; v points down for upper-left origins and up for lower-left.
+/// Where the image origin sits and where the first pixel's centre is (docs/method.md, "Cameras
+/// and calibration"). u always points right; v points down for upper-left origins and up for
+/// lower-left.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum ImageConvention {
     /// Upper-left origin, first pixel centre (0, 0): OpenCV, DeepLabCut. Nodus's default.

@@ -24,7 +24,7 @@
 //! # References
 //! - Brown (1966), *Decentering distortion of lenses*, Photogramm. Eng. 32:444–462.
 //! - Bouguet, *Camera Calibration Toolbox for Matlab* (the [k1 k2 p1 p2 k3] ordering).
-//! - research/digitizing.md §3.5.
+//! - docs/method.md, "Cameras and calibration" (lens distortion).
 
 use nalgebra::{Matrix2, Vector2};
 

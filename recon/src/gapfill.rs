@@ -17,18 +17,18 @@
 //!
 //! Hand-written rather than a crate: the `splines` crate (5.0) offers Catmull-Rom and Bézier
 //! keys, which are only C¹ and need extra keys beyond the ends, not the natural C² spline
-//! through all samples that METHOD.md asks for; the solver is twenty lines.
+//! through all samples that docs/method.md describes; the solver is twenty lines.
 //!
 //! # Units
 //! Time in frames (the sample index); values in whatever unit they come in (mm for xyz).
 //!
 //! # References
 //! - de Boor (1978), *A Practical Guide to Splines*, ch. IV (cubic spline interpolation).
-//! - METHOD.md, "Calibration and triangulation" (gap filling, default `max_gap` 10).
+//! - docs/method.md, "Gap filling" (default `max_gap` 10).
 
 use nalgebra::Vector3;
 
-/// METHOD.md's default: gaps of at most 10 frames are filled.
+/// The default (docs/method.md, "Gap filling"): gaps of at most 10 frames are filled.
 pub const DEFAULT_MAX_GAP: usize = 10;
 
 /// Where a sample's value comes from.

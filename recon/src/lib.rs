@@ -6,8 +6,8 @@
 //! the same way from a script or a notebook binding.
 //!
 //! The method is Koehler et al. (2012), *3D reconstruction and analysis of wing deformation
-//! in free-flying dragonflies*, J. Exp. Biol. 215:3018–3027, with the conventions fixed in
-//! the project's `METHOD.md`.
+//! in free-flying dragonflies*, J. Exp. Biol. 215:3018–3027, with the conventions Nodus fixes
+//! where the paper leaves them open, all written down in `docs/method.md`.
 //!
 //! # Units
 //! World coordinates are millimetres in the calibration's frame; image coordinates are

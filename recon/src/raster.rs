@@ -1,13 +1,13 @@
 //! Projection of triangle meshes through a DLT and triangle rasterization at pixel centres.
 //!
 //! Used to draw expert masks of synthetic trials and, later, to score a reconstruction against
-//! them (METHOD.md, "Accuracy against expert segmentation"): every triangle of the tessellated
+//! them (docs/method.md, "Scoring against expert masks"): every triangle of the tessellated
 //! surface is projected with the camera's DLT and rasterized **without culling** (a wing seen
 //! from either side covers the same pixels).
 //!
 //! # Conventions
 //! - Image coordinates in px, upper-left origin, x to the right, y down; the centre of pixel
-//!   (column i, row j) is at (i, j), i.e. the first pixel centre is at 0 (METHOD.md default).
+//!   (column i, row j) is at (i, j), i.e. the first pixel centre is at 0 (Nodus's default).
 //!   Coordinates in a 1-based convention must be shifted by −1 before rasterizing.
 //! - A pixel belongs to a triangle when its centre lies inside the triangle **or on its
 //!   boundary** (all three edge functions ≥ 0 for either winding). Shared edges are therefore
@@ -125,8 +125,8 @@ impl Mask {
         out
     }
 
-    /// A mask from one byte per pixel, row-major: set where the byte is nonzero (METHOD.md:
-    /// "nonzero = wing").
+    /// A mask from one byte per pixel, row-major: set where the byte is nonzero (docs/method.md,
+    /// "Scoring against expert masks": nonzero = wing).
     ///
     /// # Panics
     /// If `bytes` does not hold `width·height` values.

@@ -1,5 +1,5 @@
-//! Wing templates: the control mesh a wing's surface is fitted from (METHOD.md, "Wing templates
-//! and surfaces"), in the JSON interchange form of METHOD.md ("Template file").
+//! Wing templates: the control mesh a wing's surface is fitted from (docs/method.md,
+//! "Templates"), in the JSON interchange form of docs/method.md, "File formats".
 //!
 //! # Frame and units
 //! The template lies in the wing's own plane, in mm: x from root toward tip, y from the leading
@@ -36,9 +36,9 @@
 //! the markers do not reach it. On a regular quad cage with `edge-and-corner`, A is the
 //! cubic-B-spline collocation matrix `T_u ⊗ T_v` (interior rows (1/6, 4/6, 1/6), boundary
 //! vertices ⅔ v + ⅙ + ⅙ along the edge, corners 1), diagonally dominant and well
-//! conditioned: 2-norm condition numbers 4.5 (4 × 4) to 8.5 (10 × 10) (`research/geometry.md`
-//! §2.3). Irregular vertices and triangles (which take one refinement level first) change the
-//! weights, not the picture. The solve is a dense LU (N ≲ 100); the condition number is
+//! conditioned: 2-norm condition numbers 4.5 (4 × 4) to 8.5 (10 × 10) (docs/method.md,
+//! "Templates"). Irregular vertices and triangles (which take one refinement level first) change
+//! the weights, not the picture. The solve is a dense LU (N ≲ 100); the condition number is
 //! computed from the singular values and the template is refused above [`MAX_CONDITION`].
 //! Rounding then leaves limit-point errors of about cond · 1e-16 · |Q| (≈ 1e-13 mm on a 35 mm
 //! wing).
@@ -116,7 +116,7 @@ pub struct TemplateMarker {
     pub vertex: usize,
 }
 
-/// A wing template (METHOD.md JSON form; field order is the file's).
+/// A wing template (the JSON form of docs/method.md, "File formats"; field order is the file's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Template {
     pub name: String,
@@ -159,7 +159,7 @@ impl Template {
 }
 
 /// The JSON that accompanies an uploaded OBJ control mesh ([`Template::from_obj`]): the
-/// METHOD.md template form without `vertices` and `faces` (other keys are ignored).
+/// template JSON form without `vertices` and `faces` (other keys are ignored).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TemplateTags {
     pub name: String,

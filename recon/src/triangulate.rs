@@ -236,7 +236,7 @@ pub fn triangulate_point(
 /// `x` in mm, clicks in px; returns px.
 ///
 /// # References
-/// DLTdv's `rrmse.m` (checked against DLTdv7 output, research/digitizing.md §4 B).
+/// DLTdv's `rrmse.m` (checked against DLTdv7 output; docs/method.md, "Triangulation").
 pub fn dltdv_residual(
     dlts: &[Dlt],
     uvs: &[Option<Vector2<f64>>],

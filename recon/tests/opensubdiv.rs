@@ -8,8 +8,8 @@
 //! - refined points at levels 1–3, limit positions and both limit tangents of the level-3
 //!   vertices must agree to 1e-6.
 //!
-//! Shapes: our own analogues of the OpenSubdiv regression shapes named in
-//! `research/geometry.md` §4 (tent, edge-and-corner grids, corner tags, extraordinary
+//! Shapes: our own analogues of OpenSubdiv's regression shapes (`regression/shapes/catmark_*`:
+//! tent, edge-and-corner grids, corner tags, extraordinary
 //! boundary vertices, non-quads, semi-sharp darts), plus a cube with creases and a wing cage.
 //! Set `NODUS_OSD_SHAPES` to an OpenSubdiv checkout's `regression/shapes` directory to also
 //! run the original `catmark_*.h` shapes (read at test time, never copied into this repo).
@@ -367,7 +367,8 @@ fn own_shapes() -> Vec<(String, String)> {
     shapes
 }
 
-/// The regression shapes of geometry.md §4, read from an OpenSubdiv checkout if given.
+/// OpenSubdiv's regression shapes (`regression/shapes/catmark_*.h`), read from an OpenSubdiv
+/// checkout if given.
 fn osd_shapes() -> Vec<(String, String)> {
     let Ok(dir) = std::env::var("NODUS_OSD_SHAPES") else {
         return Vec::new();

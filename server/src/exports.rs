@@ -679,7 +679,7 @@ Units and conventions
 Files
   reconstruction.json  The whole result (triangulated markers with provenance and residuals,
                        per wing and frame the fit, rigid baselines, plane and metrics, stroke).
-  metrics.csv          Twist and camber per wing, frame, direction and cut (METHOD.md):
+  metrics.csv          Twist and camber per wing, frame, direction and cut (docs/method.md):
                        twist_deg, camber_ratio, camber_position (fraction of the cut),
                        length_mm, camber_mm; then each cut's posterior s.d.
                        (twist_sd_deg, camber_ratio_sd, camber_position_sd) and whether the

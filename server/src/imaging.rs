@@ -6,7 +6,7 @@
 //! upload: 16-bit samples v become round(v/257) (the full range maps onto 0–255). Dark footage
 //! (e.g. 12-bit sensors in 16-bit files) is made visible by [`Adjust`] on request.
 //!
-//! Masks are binary: a pixel is wing when any colour sample is nonzero (METHOD.md); they are
+//! Masks are binary: a pixel is wing when any colour sample is nonzero (docs/method.md); they are
 //! stored normalized as 8-bit grey PNGs, 0 background and 255 wing, so equal masks are equal
 //! blobs.
 

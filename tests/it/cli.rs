@@ -79,8 +79,8 @@ fn bad_arguments_fail_cleanly() {
 }
 
 /// `nodus synth` then `nodus reconstruct` on its output: every table is written with
-/// METHOD.md's header and one row per wing, fitted frame, direction and cut (18 cuts); a
-/// template naming a marker the point file lacks fails with the marker's name and writes
+/// the metrics header of docs/method.md and one row per wing, fitted frame, direction and cut (18
+/// cuts); a template naming a marker the point file lacks fails with the marker's name and writes
 /// nothing.
 #[test]
 fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {

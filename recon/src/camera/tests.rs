@@ -131,7 +131,7 @@ mod convention {
             UpperLeft0.convert_point(LowerLeft0, h, &p),
             Vector2::new(0.0, 511.0)
         );
-        // research/digitizing.md §0.1: y7 = H + 1 − y8 between DLTdv 7 and DLTdv 8.
+        // docs/method.md, "Cameras and calibration": y7 = H + 1 − y8 between DLTdv 7 and 8.
         let y8 = 100.25;
         let y7 = UpperLeft1
             .convert_point(LowerLeft1, h, &Vector2::new(3.0, y8))

@@ -10,7 +10,7 @@
 //! `first_frame + i`, at time `i / frame_rate_hz` s from the first exported frame.
 //!
 //! # Units and conventions
-//! - Input: world millimetres in the calibration's frame (METHOD.md), normals unit length,
+//! - Input: world millimetres in the calibration's frame (docs/method.md), normals unit length,
 //!   faces counter-clockwise seen from the side the normals point to (the dorsal side for a
 //!   template wound +z dorsal).
 //! - OBJ, PLY, VTK, CSV: millimetres in the world frame, unchanged; f64 written as the
@@ -140,7 +140,7 @@ impl Faces {
     }
 }
 
-/// The trial's world axis that points up (METHOD.md: default +Z).
+/// The trial's world axis that points up (docs/method.md, "Stroke": default +Z).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum UpAxis {
     PlusX,
@@ -167,7 +167,7 @@ impl UpAxis {
         }
     }
 
-    /// The axis as METHOD.md and the trial record write it: `+X`, `-X`, …, `+Z`, `-Z`.
+    /// The axis as docs/method.md and the trial record write it: `+X`, `-X`, …, `+Z`, `-Z`.
     pub fn as_str(self) -> &'static str {
         match self {
             UpAxis::PlusX => "+X",

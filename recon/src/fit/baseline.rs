@@ -1,4 +1,4 @@
-//! The rigid baselines of METHOD.md: the template moved rigidly, no deformation.
+//! The rigid baselines (docs/method.md, "Fit"): the template moved rigidly, no deformation.
 //!
 //! - **`paper`** (Koehler et al. 2012, "Reconstruction accuracy"): the template placed on the
 //!   plane through three markers, the root marker, the leading-edge marker nearest 75 % span

@@ -2,8 +2,9 @@
 //!
 //! For every frame and every visible marker j, the frame is fitted without j and j's
 //! predicted limit point `a_jᵀ P₋ⱼ` is compared with the measured m_j. The RMS of those
-//! distances is the LOO error; it directly simulates a missing marker (geometry.md §2.3).
-//! Frames that cannot be fitted without j (too few markers left) are skipped and counted.
+//! distances is the LOO error; it directly simulates a missing marker (docs/method.md,
+//! "Smoothing"). Frames that cannot be fitted without j (too few markers left) are skipped and
+//! counted.
 //!
 //! # The default λ (recorded numbers)
 //! From `fit::tests::quality::lambda_default_is_near_the_cv_optimum` (synthetic trial seed 7,

@@ -1,10 +1,10 @@
 //! Per-frame fitting of a wing template's Catmull–Clark surface to its 3D markers, and the
-//! rigid baselines (METHOD.md "Wing templates and surfaces"; geometry.md §2).
+//! rigid baselines (docs/method.md, "Fit").
 //!
 //! # Model
 //! Control points P (N × 3, mm, world). Marker j is the limit point of control vertex c(j):
-//! `x_j = a_jᵀ P` with a fixed limit-stencil row, so the fit is linear in P (geometry.md §2.1).
-//! Per frame, with visible markers V:
+//! `x_j = a_jᵀ P` with a fixed limit-stencil row, so the fit is linear in P (docs/method.md,
+//! "Subdivision surfaces"). Per frame, with visible markers V:
 //!
 //! ```text
 //! P̂ = R P̄ + t                       (weighted Kabsch of the template markers A P̄ onto m_V)
@@ -62,7 +62,7 @@
 //!
 //! # References
 //! - Koehler et al. (2012), J. Exp. Biol. 215:3018 (template-based subdivision surfaces).
-//! - geometry.md §2.3 (formulation), Halstead, Kass & DeRose (1993) (limit masks).
+//! - docs/method.md, "Fit" (formulation); Halstead, Kass & DeRose (1993) (limit masks).
 //! - Huber (1964), *Robust estimation of a location parameter*; Holland & Welsch (1977) (IRLS).
 
 pub mod baseline;
@@ -89,7 +89,7 @@ use crate::template::TemplateError;
 /// The default thin-plate weight λ (dimensionless; see the module docs and `cv`).
 pub const DEFAULT_LAMBDA: f64 = 0.1;
 /// Default Huber threshold k, mm: 2.5 σ for σ ≈ 0.1 mm, the per-coordinate triangulation
-/// error of 0.7 px clicks at 0.195 mm/px seen by 2–3 cameras (geometry.md §2.3: k ≈ 2.5σ).
+/// error of 0.7 px clicks at 0.195 mm/px seen by 2–3 cameras (docs/method.md, "Smoothing").
 /// k compares a 3D residual norm, so the pipeline raises it to 2.795 σ̂ of the trial's own
 /// noise where that is larger (`noise`); 0.25 mm is then its floor.
 pub const DEFAULT_HUBER_K_MM: f64 = 0.25;
@@ -99,7 +99,7 @@ pub const MAX_ALIGNMENT_GAIN: f64 = 2.0;
 /// Default minimum number of visible markers (module docs).
 pub const DEFAULT_MIN_MARKERS: usize = 4;
 /// Default convergence tolerance: largest control-vertex move between iterations, mm
-/// (METHOD.md).
+/// (docs/method.md, "Fit").
 pub const DEFAULT_TOLERANCE_MM: f64 = 1e-6;
 /// Default iteration cap. A clean frame converges in 2 iterations; IRLS for Huber converges
 /// linearly, and a gross outlier on a high-leverage marker (its weight sets most of its own
@@ -216,7 +216,7 @@ pub struct FrameFit {
     pub converged: bool,
 }
 
-/// Which rigid baseline (METHOD.md).
+/// Which rigid baseline (docs/method.md, "Fit").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Baseline {
     /// Plane through root, leading-edge 75 % and trailing-edge 50 % markers.

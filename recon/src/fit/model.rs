@@ -7,7 +7,7 @@
 //!   cage with triangles), so marker j's limit point is `a_jᵀ P`.
 //! - `Q` (N × N): the thin-plate matrix of `prior`, scaled to `G = λ S Q + ε I` with S the flat
 //!   limit-surface area (mm², so λ is dimensionless) and the ridge `ε = RIDGE · mean diag AᵀA`
-//!   (geometry.md §2.3: a ridge of ~1e-6 of the data term keeps the system positive definite
+//!   (docs/method.md, "Fit": a ridge of ~1e-6 of the data term keeps the system positive definite
 //!   in directions neither the markers nor Q constrain, and biases the fit by ~1e-6 relative).
 //!   ε is tied to the data term, not to λ: a ridge that grew with λ would shrink Q's affine null
 //!   space (uniform stretch, shear, tilt: everything the markers fix without bending) as λ grows,
@@ -17,7 +17,7 @@
 //! - The **rest cage** P̄ is the template's cage as given, and the Kabsch source is the
 //!   template's marker limit points `A P̄`. Templates made by `Template::into_interpolating`
 //!   (marker clicks, the synthetic planforms) already have `A P̄` = the clicked markers
-//!   (geometry.md §2.3 "rest template"); for any other template `A P̄` is what the template
+//!   (docs/method.md, "Templates"); for any other template `A P̄` is what the template
 //!   says, and the fit deforms from there.
 //! - The Cholesky factor of `AᵀA + G` (all markers visible, unit weights) and the gain
 //!   `(AᵀA + G)⁻¹ Aᵀ` (N × m), so a frame with all markers visible and no Huber down-weighting
@@ -35,7 +35,7 @@ use super::prior::{PRIOR_LEVEL, thin_plate};
 use crate::subdiv::{self, Level, Refiner, Tags, Tessellator};
 use crate::template::{self, Template};
 
-/// Relative ridge ε / mean diag AᵀA (module docs; geometry.md §2.3).
+/// Relative ridge ε / mean diag AᵀA (module docs; docs/method.md, "Fit").
 pub const RIDGE: f64 = 1e-6;
 
 /// Everything about a template that does not change between frames.

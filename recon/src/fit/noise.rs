@@ -58,7 +58,7 @@
 //! Residuals and σ̂_px in px; gains in mm/px; σ̂ and σ_ref in mm; λ dimensionless.
 //!
 //! # References
-//! - geometry.md §2.3 ("w_j = inverse triangulation variance"; the prior's weight).
+//! - docs/method.md, "Smoothing" (the marker noise and the prior's weight).
 //! - Hartley & Zisserman (2004), *Multiple View Geometry*, §5.2 (first-order covariance
 //!   propagation); Wilson & Hilferty (1931), PNAS 17:684 (χ² quantiles).
 

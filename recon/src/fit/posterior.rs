@@ -1,5 +1,5 @@
 //! The fit's posterior and prior as Gaussian distributions of the control points, and draws
-//! from them (issue 18 items 3–4; METHOD.md "Uncertainty").
+//! from them (issue 18 items 3–4; docs/method.md, "Uncertainty").
 //!
 //! # Model
 //! The penalized least squares of `solve` is the posterior mode of the linear Gaussian model

@@ -17,7 +17,7 @@
 //! `Q = Lim₂ᵀ (Σ_i A_i Hᵢᵀ W Hᵢ) Lim₂`, W = diag(1, 2, 1), built once per template.
 //!
 //! # Why this and not the control-mesh umbrella Laplacian
-//! geometry.md §2.3 suggests the umbrella Laplacian L of the control net, `‖L D‖²`. On the
+//! One common choice is the umbrella Laplacian L of the control net, `‖L D‖²`. On the
 //! wing templates (fans of triangles at the apex, columns of unequal length) the uniform
 //! umbrella does not vanish on affine fields, so it would penalize a plain shear or a tilt of
 //! the wing, and on boundary vertices it pulls toward the interior. The fitted quadratic
@@ -33,7 +33,7 @@
 //! area `S` (mm²) so that the penalty weight λ is dimensionless.
 //!
 //! # References
-//! - geometry.md §2.3 (thin-plate prior on the displacement from the aligned template).
+//! - docs/method.md, "Fit" (thin-plate prior on the displacement from the aligned template).
 //! - Friedel, Mullen & Schröder, *Data-dependent fairing of subdivision surfaces* (thin-plate
 //!   energies on Catmull–Clark limit surfaces; the exact version of this discretization).
 //! - Duchon (1977), *Splines minimizing rotation-invariant semi-norms* (the thin-plate

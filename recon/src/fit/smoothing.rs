@@ -1,8 +1,7 @@
 //! The thin-plate weight λ chosen per wing from the trial's own evidence: Mallows' C_p (SURE)
 //! with the marker noise of the trial's DLTdv residuals (the default), restricted maximum
 //! likelihood (REML) or generalized cross-validation (GCV), pooled over the wing's frames, with
-//! the closed-form leave-one-marker-out error as a diagnostic (METHOD.md "Wing templates and
-//! surfaces").
+//! the closed-form leave-one-marker-out error as a diagnostic (docs/method.md, "Smoothing").
 //!
 //! # The smoother
 //! Per frame f, with the visible markers V_f, their final Huber weights W_f and the aligned

@@ -1,7 +1,7 @@
 //! The per-frame deformable fit: rigid alignment, then Huber-weighted (IRLS) linear least
 //! squares with the thin-plate prior, repeated until the surface stops moving.
 //!
-//! # Formulation (geometry.md §2.3, METHOD.md "Wing templates and surfaces")
+//! # Formulation (docs/method.md, "Fit")
 //! With the visible markers V, marker limit rows a_j, the rest cage P̄ and its rigid alignment
 //! `P̂ = R P̄ + t` (weighted Kabsch of the template markers `A P̄` onto the markers), solve for
 //! the displacement D = P − P̂:

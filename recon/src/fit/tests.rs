@@ -627,9 +627,9 @@ mod quality {
     }
 
     /// What exact markers can pin down: each of the recipe's deformation fields alone
-    /// (science.md §4.3, at the baseline amplitudes), added as z to the flat template and
-    /// sampled only at the markers, then fitted at the noise-free λ. Measured on the level-3
-    /// limit tessellation as the RMS of z minus the field at the vertex's flat (x, y):
+    /// (docs/method.md, "Synthetic trials", at the baseline amplitudes), added as z to the flat
+    /// template and sampled only at the markers, then fitted at the noise-free λ. Measured on the
+    /// level-3 limit tessellation as the RMS of z minus the field at the vertex's flat (x, y):
     /// - affine fields are reproduced to the fit's 1e-6 mm tolerance (the prior's null space);
     /// - the linear twist gradient (0.5 °/mm about the leading edge) and the span-wise bending
     ///   δ = 0.03R are reproduced to < 0.03 mm (measured 0.009 and 0.002 mm on the forewing,

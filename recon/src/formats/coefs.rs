@@ -1,5 +1,5 @@
 //! DLT coefficient CSV: 11 rows (L1…L11) × one column per camera, no header, comma-separated,
-//! as DLTcal8, easyWand6, DLTdv8 and Argus write it (research/digitizing.md §2.2).
+//! as DLTcal8, easyWand6, DLTdv8 and Argus write it (docs/method.md, "File formats").
 //!
 //! Values are read exactly as written: MATLAB's `dlmwrite` keeps ~5 significant digits, and
 //! DLTdv computes with those same rounded values. Nodus writes the shortest decimal that reads

@@ -12,7 +12,7 @@
 //! [`crate::camera::ImageConvention`]); world coordinates in mm; offsets in frames.
 //!
 //! # References
-//! research/digitizing.md §2 (formats, read from DLTdv8a, DLTcal8, easyWand6 and argus_gui).
+//! docs/method.md, "File formats" (as read from DLTdv8a, DLTcal8, easyWand6 and argus_gui).
 //!
 //! # Layout
 //! - [`coefs`]: DLT coefficient CSV, 11 rows × cameras.

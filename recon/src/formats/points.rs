@@ -22,8 +22,8 @@
 //! counts as floats; both are read. Absent entries are missing (DLTdv's sparse 0).
 //!
 //! # References
-//! research/digitizing.md §2.1 and §2.3 (DLTdv8a `ExportMenuSelected`, argus-click
-//! `save_non_sparse`/`save_sparse`).
+//! docs/method.md, "File formats"; DLTdv8a `ExportMenuSelected`, argus-click
+//! `save_non_sparse`/`save_sparse`.
 
 use nalgebra::{Vector2, Vector3};
 

@@ -1,5 +1,5 @@
 //! Camera profiles: easyWand6 / Argus `*profile.txt`, one space-separated row per camera with
-//! 12 columns `camNum f width height cx cy AR k1 k2 p1 p2 k3` (research/digitizing.md §2.2).
+//! 12 columns `camNum f width height cx cy AR k1 k2 p1 p2 k3` (docs/method.md, "File formats").
 //! The pixel convention of (cx, cy) is the profile's own (Argus: 0-based, upper-left).
 
 use super::{FormatError, FormatErrorKind};

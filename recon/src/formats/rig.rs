@@ -5,7 +5,7 @@
 //!   rig point in the rig's order, px, `NaN` where a camera did not see the point.
 //!
 //! # References
-//! research/digitizing.md §2.2 (DLTcal8.m: `dlmread(specfile, ',', 1, 0)`, case 5 output).
+//! docs/method.md, "File formats"; DLTcal8.m (`dlmread(specfile, ',', 1, 0)`, case 5 output).
 
 use nalgebra::{Vector2, Vector3};
 

@@ -1,5 +1,5 @@
 //! Leading / trailing / root / tip tags on the boundary edges of a tessellation, carried from
-//! the template's control-mesh edge tags (`research/geometry.md` §5, step 6).
+//! the template's control-mesh edge tags (docs/method.md, "Twist and camber").
 //!
 //! # Model
 //! A tessellation at level k keeps control vertex v as vertex v (see `subdiv`'s numbering),

@@ -1,5 +1,5 @@
 //! Chord-wise and span-wise twist and camber of one wing surface relative to its
-//! least-squares plane Ω (Koehler et al. 2012, Fig. 5; METHOD.md "Deformation metrics").
+//! least-squares plane Ω (Koehler et al. 2012, Fig. 5; docs/method.md, "Twist and camber").
 //!
 //! # Cuts
 //! - Chord-wise: A, B = the root and tip markers projected onto Ω. χ_k is the plane normal to

@@ -1,5 +1,5 @@
 //! Deformation metrics of reconstructed wings (Koehler et al. 2012, "Wing deformation
-//! analysis", Figs 5–9; METHOD.md "Deformation metrics").
+//! analysis", Figs 5–9; docs/method.md, "Twist and camber" and "Stroke").
 //!
 //! # Layout
 //! - [`plane`]: the tessellation-invariant least-squares plane Ω (eqs 4–5 with A_l once).
@@ -29,7 +29,7 @@
 //! # References
 //! - Koehler, Liang, Gaston, Wan & Dong (2012), *3D reconstruction and analysis of wing
 //!   deformation in free-flying dragonflies*, J. Exp. Biol. 215:3018–3027.
-//! - `research/science.md` §5 and `research/geometry.md` §5.
+//! - docs/method.md, "Twist and camber" (the plane's weights, the sections, the signs).
 
 pub mod boundary;
 pub mod metrics;

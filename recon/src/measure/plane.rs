@@ -1,5 +1,5 @@
 //! The least-squares plane Ω of a triangulated wing surface Π (Koehler et al. 2012, eqs 4–5,
-//! in the tessellation-invariant reading of METHOD.md and `research/science.md` §5).
+//! in the tessellation-invariant reading of docs/method.md, "Twist and camber").
 //!
 //! # Model
 //! For triangles l with area A_l, centroid g_l and vertices v_lk (mm):
@@ -15,7 +15,7 @@
 //! the plane through X₀ with normal n = the eigenvector of M's smallest eigenvalue minimises
 //! it. The area appears once: splitting a triangle into pieces leaves its contribution
 //! unchanged, so the plane depends on the surface and not on how it was meshed (area² would
-//! give finely meshed regions less weight; science.md §5.3).
+//! give finely meshed regions less weight; docs/method.md, "Twist and camber").
 //!
 //! # Frames and orientation
 //! The normal is oriented dorsal: n · Σ_l A_l n̂_l > 0 (the mesh's vector area, i.e. the
@@ -26,7 +26,7 @@
 //!
 //! # Units
 //! Positions in mm; eigenvalues are of M/A, in mm² (area-weighted variances along the
-//! axes); the flatness λ₃/λ₂ is dimensionless (≈ 0.01 for a 21°-twisted strip, science.md §5.1).
+//! axes); the flatness λ₃/λ₂ is dimensionless (≈ 0.01 for a 21°-twisted strip, docs/method.md).
 //!
 //! # References
 //! - Koehler, Liang, Gaston, Wan & Dong (2012), J. Exp. Biol. 215:3018–3027, eqs 4–5.

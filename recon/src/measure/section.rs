@@ -1,6 +1,6 @@
 //! Plane–mesh sections: the curve χ ∩ Π of a cut plane χ and a triangulated surface Π, as
-//! ordered polylines whose open ends are identified by boundary tags (`research/geometry.md`
-//! §5, steps 1–6).
+//! ordered polylines whose open ends are identified by boundary tags (docs/method.md, "Twist
+//! and camber").
 //!
 //! # Algorithm
 //! 1. Signed distance once per vertex, s_i = n̂·(x_i − p₀) (mm), so neighbouring triangles

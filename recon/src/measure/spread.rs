@@ -1,5 +1,5 @@
 //! The spread of each cut's metrics over draws of the surface, and whether the markers see
-//! them (issue 18 items 3–4; METHOD.md "Uncertainty").
+//! them (issue 18 items 3–4; docs/method.md, "Uncertainty").
 //!
 //! # Standard deviations
 //! Given the metrics q₀ of the fitted surface and those of K surfaces drawn from the fit's

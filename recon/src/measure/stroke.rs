@@ -1,5 +1,5 @@
 //! Stroke timing: the flapping angle per frame, stroke reversals, half-stroke labels,
-//! wing-beat index and t/Γ (METHOD.md "Deformation metrics", Stroke; Koehler et al. 2012,
+//! wing-beat index and t/Γ (docs/method.md, "Stroke"; Koehler et al. 2012,
 //! Figs 6–8 use t/Γ from the start of the downstroke).
 //!
 //! # Frames and model

@@ -1,4 +1,4 @@
-//! The tidy tables of METHOD.md ("Metrics table"), written to `String`.
+//! The tidy tables (docs/method.md, "File formats"), written to `String`.
 //!
 //! # Metrics table
 //! One row per wing, frame, direction and cut, columns in this order:
@@ -21,7 +21,7 @@
 //! | `twist_identifiable` | the twist's posterior-to-prior s.d. ratio ρ ≤ 0.5 | |
 //! | `camber_identifiable` | the camber ratio's ρ ≤ 0.5 (its position shares the flag) | |
 //!
-//! METHOD.md fixes the first eight ("more may follow"); `camber_mm` and the uncertainty
+//! The first eight are the specified columns ("more may follow"); `camber_mm` and the uncertainty
 //! columns follow (issue 18 items 3–4); the last six are empty where no uncertainty was drawn. Units are in the
 //! column names (`_deg`, `_mm`; the rest are fractions) rather than in a second header line,
 //! which tidy-CSV readers would take for data. Missing values (a cut that misses the wing)

@@ -1,4 +1,4 @@
-//! Displacement mapping of a frame's limit surface (paper Fig. 10A–B; METHOD.md
+//! Displacement mapping of a frame's limit surface (paper Fig. 10A–B; docs/method.md,
 //! "Mesosurface"):
 //!
 //! ```text

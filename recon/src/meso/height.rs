@@ -6,8 +6,8 @@
 //!   convention), h = `offset_mm + mm_per_unit · value`, bilinear in UV.
 //! - [`HeightSource::Profiles`]: corrugation profiles z/c against x/c at span stations,
 //!   h = c(u) · Z(v; u) ([`super::profiles`]), c the local chord of the rest surface in mm.
-//! - [`HeightSource::Procedural`]: the Kesel-like anatomical profile of `research/science.md`
-//!   §2 ([`super::procedural`]), h = c(u) · Z(v; u) as well.
+//! - [`HeightSource::Procedural`]: the Kesel-like anatomical profile of docs/method.md,
+//!   "Mesosurface" ([`super::procedural`]), h = c(u) · Z(v; u) as well.
 //!
 //! The description is JSON such as `{"version": 1, "kind": "image", "offset_mm": -0.2,
 //! "mm_per_unit": 6.1e-6}`; an image's PNG bytes are kept beside it (a file), not inside.

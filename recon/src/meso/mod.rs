@@ -1,4 +1,4 @@
-//! The mesosurface (Koehler et al. 2012, "Mesosurface reconstruction", Fig. 10; METHOD.md
+//! The mesosurface (Koehler et al. 2012, "Mesosurface reconstruction", Fig. 10; docs/method.md,
 //! "Mesosurface"): corrugation and venation measured once on a static wing and carried onto
 //! every reconstructed frame, with nothing more tracked in the video.
 //!
@@ -10,7 +10,7 @@
 //!   [`profiles`] or the built-in Kesel-like profile [`procedural`]) displaces the limit
 //!   surface S of any frame along its unit limit normal: P′ = S + h·N̂ ([`displace`]). The
 //!   displaced mesh is a separate output: twist, camber and the least-squares plane stay on
-//!   the smooth surface (`research/science.md` §2).
+//!   the smooth surface (docs/method.md, "Mesosurface").
 //! - Veins are dark, minimum-intensity ridges of a top-down image; a multi-scale Hessian
 //!   ridge filter ([`ridge`], Sato's tubeness; Frangi's vesselness beside it) finds them and
 //!   [`venation`] resamples them into an RGBA texture in UV space whose alpha is the

@@ -1,4 +1,4 @@
-//! The built-in "Kesel-like" corrugation profile (`research/science.md` §2, an engineering
+//! The built-in "Kesel-like" corrugation profile (docs/method.md, "Mesosurface"; an engineering
 //! assumption [A], not Kesel's data): longitudinal veins alternating ridge (+) and valley (−)
 //! from the leading edge, strongest in the leading-edge complex and near the root.
 //!
@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 
 use super::MesoError;
 
-/// Parameters of the Kesel-like profile (defaults: `research/science.md` §2).
+/// Parameters of the Kesel-like profile (defaults: docs/method.md, "Mesosurface").
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ProceduralProfile {

@@ -18,7 +18,7 @@
 //! sharp ridge and valley corners, and an interpolating cubic through it overshoots beside
 //! every corner (inventing folds that are not in the data); along the span there are only
 //! three measured sections (proximal, nodal, distal), so anything above linear would be
-//! extrapolating shape from three samples (`research/science.md` §2 recommends linear in u).
+//! extrapolating shape from three samples (docs/method.md, "Mesosurface").
 //!
 //! # CSV form
 //! A header `span,x_c,z_c` and one row per profile point: span fraction u_k, x/c, z/c; rows of

@@ -378,7 +378,7 @@ fn corrugation_sections_at_30_50_70_percent_span() {
     let csv = sections_csv(&sections);
     let rows = sections.iter().map(|s| s.profile.len()).sum::<usize>();
     assert_eq!(csv.lines().count(), rows + 1);
-    // Corrugation fades toward the tip (research/science.md §2).
+    // Corrugation fades toward the tip (docs/method.md, "Mesosurface").
     let peak = |s: &CorrugationSection| s.profile.iter().map(|p| p[1].abs()).fold(0.0, f64::max);
     assert!(peak(&sections[0]) > peak(&sections[1]) && peak(&sections[1]) > peak(&sections[2]));
 }

@@ -1,4 +1,4 @@
-//! Template UV (METHOD.md "Mesosurface"): every tessellated point of every frame gets the
+//! Template UV (docs/method.md, "Mesosurface"): every tessellated point of every frame gets the
 //! (u, v) of the same point on the flat rest surface of the template.
 //!
 //! # Definition, on the rest limit surface

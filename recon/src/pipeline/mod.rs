@@ -1,5 +1,5 @@
-//! The whole reconstruction of one operator's digitization (issue 6 item 5; METHOD.md
-//! "Calibration and triangulation", "Wing templates and surfaces", "Deformation metrics").
+//! The whole reconstruction of one operator's digitization (issue 6 item 5; docs/method.md,
+//! "Triangulation", "Gap filling", "Fit", "Twist and camber", "Stroke").
 //!
 //! # Steps
 //! 1. [`markers`]: with `frame_offsets`, the clicks are first moved to the trial's times
@@ -142,7 +142,7 @@ impl FitSettings {
     }
 }
 
-/// Default tessellation level of the measured surface (METHOD.md).
+/// Default tessellation level of the measured surface (docs/method.md, "Subdivision surfaces").
 pub const DEFAULT_LEVEL: usize = 3;
 /// Default smallest flapping excursion between a top and a bottom reversal, degrees: well
 /// above the angle noise of 0.1 mm marker noise on a ≥ 30 mm span (≈ 0.3°), well below any

@@ -1,7 +1,7 @@
 //! The result of one run, [`Reconstruction`] (serde, JSON schema [`SCHEMA`]), and its tables.
 //!
 //! # Tables (CSV, numbers in Rust's shortest round-trip form, missing values empty)
-//! - [`Reconstruction::metrics_csv`]: METHOD.md's metrics table
+//! - [`Reconstruction::metrics_csv`]: the metrics table (docs/method.md, "File formats")
 //!   (`wing,frame,direction,cut,twist_deg,camber_ratio,camber_position,length_mm,camber_mm`,
 //!   [`crate::measure::METRICS_HEADER`]), one row per wing, measured frame, direction and cut.
 //! - [`Reconstruction::stroke_csv`]: `wing,frame,wingbeat,t_over_T,half_stroke,flap_deg`, one
@@ -186,7 +186,7 @@ impl Reconstruction {
         self.wings.iter().find(|w| w.name == name)
     }
 
-    /// METHOD.md's metrics table (module docs).
+    /// The metrics table (module docs; docs/method.md, "File formats").
     pub fn metrics_csv(&self) -> String {
         metrics_csv(self.wings.iter().flat_map(|w| {
             w.frames.iter().enumerate().filter_map(|(i, f)| {

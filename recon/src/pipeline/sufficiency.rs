@@ -1,6 +1,6 @@
 //! Whether a reconstruction fitted enough of its wing-frames to be reported and pooled
-//! (METHOD.md, "Wing templates and surfaces": "A reconstruction that fits too few wing-frames
-//! fails or is flagged `insufficient`; it is never pooled into an aggregate").
+//! (docs/method.md, "Fit": a reconstruction that fits too few wing-frames is flagged
+//! `insufficient` and never pooled into an aggregate).
 //!
 //! # Rule
 //! For each wing, the **eligible** frames are those where the wing has at least

@@ -3,9 +3,9 @@
 //!
 //! # Why
 //! Step 1 ([`super::markers`]) splines each point's world coordinates through time
-//! (METHOD.md). A flapping wing's markers move fast and on curved paths (the forewing tip
-//! ≈ 8 mm per frame at 1000 fps in mid-downstroke), so a world spline across a gap of a few
-//! frames cuts the corner. The wing's *shape* changes far more slowly than its pose. On the
+//! (docs/method.md, "Gap filling"). A flapping wing's markers move fast and on curved paths (the
+//! forewing tip ≈ 8 mm per frame at 1000 fps in mid-downstroke), so a world spline across a gap of
+//! a few frames cuts the corner. The wing's *shape* changes far more slowly than its pose. On the
 //! synthetic trial (`pipeline::tests::wing_frame_gap_filling_beats_the_world_spline`, op1's
 //! visibility pattern with exact clicks) the world spline misses the true marker by 1.54 mm
 //! RMS on the samples this step re-fills, and the wing-frame spline by 0.38 mm.

@@ -26,7 +26,7 @@
 //! - `calibration/rig_points.csv`: `X,Y,Z` (mm), one row per rig point (DLTcal8 spec form).
 //! - `calibration/rig_xypts.csv`: `cam1_X,cam1_Y,…` (px), one row per rig point.
 //! - `calibration/dlt_coefficients.csv`: 11 rows × one column per camera, no header.
-//! - `templates/<wing>.json`: METHOD.md template JSON ([`template_path`]).
+//! - `templates/<wing>.json`: template JSON (docs/method.md, "File formats"; [`template_path`]).
 //! - `frames/<cam>/frame<NNNNNN>.png`: 8-bit grayscale renders (frame numbers from 1).
 //! - `masks/<wing>/<cam>/frame<NNNNNN>.png`: expert masks, 255 = wing.
 //! - `digitizations/<op>_xypts.csv`: operator `<op>`'s DLTdv 8 point file over every marker
@@ -38,7 +38,7 @@
 //!   digitizations.
 //! - `truth/surfaces/<wing>.csv`: `frame,i,j,X,Y,Z`, the dense true surface (u = i/(NU−1) =
 //!   ξ/R, v = j/(NV−1) = η/c(ξ)).
-//! - `truth/metrics.csv`: the true twist and camber, METHOD.md's metrics table
+//! - `truth/metrics.csv`: the true twist and camber, in the metrics table
 //!   (`wing,frame,direction,cut,twist_deg,…`) measured on the dense true surface with the
 //!   default cut stations ([`super::truth`]).
 //! - `truth/kinematics.csv`, `truth/body.csv`, `truth/operator_bias.csv`,
@@ -74,7 +74,7 @@ pub const TRUTH_XYPTS: &str = "truth/markers/xypts.csv";
 /// Whether an operator can see each marker in each view.
 pub const TRUTH_VISIBLE: &str = "truth/markers/visible.csv";
 
-/// The true deformation metrics of every wing and frame, METHOD.md's metrics table measured
+/// The true deformation metrics of every wing and frame, the metrics table measured
 /// on the dense true surface ([`super::truth`]).
 pub const TRUTH_METRICS: &str = "truth/metrics.csv";
 

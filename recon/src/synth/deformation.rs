@@ -1,13 +1,13 @@
 //! Span-wise twist, chord-wise camber and span-wise bending with known values.
 //!
-//! # Model (science.md §4.3, template frame: x = ξ span, y chord-wise, z dorsal; mm)
+//! # Model (docs/method.md, "Synthetic trials"; template frame x = ξ span, y chord, z dorsal; mm)
 //! Stroke sign s(Θ) = tanh(K sin Θ)/tanh K, K = 2 (+1 mid-downstroke, −1 mid-upstroke).
 //!
 //! 1. **Twist.** Each section ξ is rotated about the leading-edge point of that section, about
 //!    the span axis, by Δψ(ξ) = g·ξ with g = ½(g_DS + g_US) + ½(g_DS − g_US)·s. Positive Δψ
-//!    raises the leading edge toward +z relative to the trailing edge, which is METHOD.md's
-//!    positive twist; g_DS = −0.5 °/mm and g_US = +0.4 °/mm are both a wash-out (nose toward
-//!    the flow distally).
+//!    raises the leading edge toward +z relative to the trailing edge, which is positive
+//!    twist (docs/method.md, "Twist and camber"); g_DS = −0.5 °/mm and g_US = +0.4 °/mm are both a
+//!    wash-out (nose toward the flow distally).
 //! 2. **Camber.** Before twisting, a section point at η (from the leading edge, chord c(ξ),
 //!    η′ = η/c) is lifted by z_c = κ·c·(27/4)·η′(1 − η′)², whose maximum is κ·c at η′ = 1/3;
 //!    leading and trailing edges stay on the chord line, so the section's camber ratio is κ
@@ -18,7 +18,7 @@
 //!    δ = δ₁·cos(Θ − π/2 − λ), δ₁ = 0.03R, λ = 20°; the leading-edge line's span-wise camber
 //!    ratio is then δ/(4R).
 //!
-//! Corrugation (science.md §2) is not part of the truth.
+//! Corrugation (docs/method.md, "Mesosurface") is not part of the truth.
 
 use std::f64::consts::PI;
 
@@ -46,7 +46,7 @@ pub struct DeformParams {
 }
 
 impl DeformParams {
-    /// Forewing baseline (science.md §4.3): κ₁ = 0.04, w ≡ 1.
+    /// Forewing baseline (docs/method.md, "Synthetic trials"): κ₁ = 0.04, w ≡ 1.
     pub fn forewing() -> Self {
         Self {
             twist_downstroke_deg_per_mm: -0.5,

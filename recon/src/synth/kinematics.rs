@@ -1,6 +1,6 @@
 //! Flapping, deviation and pitch of each wing, and the body's motion.
 //!
-//! # Time warp (science.md §4.2, [D])
+//! # Time warp (docs/method.md, "Synthetic trials")
 //! The stroke phase Θ(t) = ωτ + ε·(1 − cos ωτ), τ = t − t_w, ω = 2πf, with
 //! ε = (π − 2πD)/(1 − cos 2πD), reaches Θ = π (bottom of the stroke) at τ = D/f exactly, so
 //! the downstroke (Θ from 0 to π) lasts the fraction D of the period. Monotone for ε < 1.
@@ -37,8 +37,9 @@
 //!
 //! # References
 //! - Azuma, Azuma, Watanabe & Furuta (1985), JEB 116:79: Φ 86° / 94°, φ₀ +3° / −2°, γ 37° / 40°,
-//!   coning +8° / −2°, hindwing leads by 77°, pitch first harmonics 77° / 65° [V, science.md §1.5].
-//! - Berman & Wang (2007), JFM 582:153 (tanh pitch waveform) [V, science.md §4.2].
+//!   coning +8° / −2°, hindwing leads by 77°, pitch first harmonics 77° / 65° (docs/method.md,
+//!   "Synthetic trials").
+//! - Berman & Wang (2007), JFM 582:153 (tanh pitch waveform).
 
 use std::f64::consts::PI;
 
@@ -189,7 +190,7 @@ pub fn body_rotation(chi: f64) -> Rotation3<f64> {
 }
 
 /// The body's straight climbing flight with a small pitch oscillation at the flapping
-/// frequency [A] (science.md §4.2 "Body motion").
+/// frequency, an assumption (docs/method.md, "Synthetic trials").
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct BodyMotion {
     /// Flight speed, mm/s (0.5 m/s ≈ Azuma's 0.54 m/s climb).

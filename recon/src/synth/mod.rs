@@ -28,7 +28,7 @@
 //! Files use sorted maps and fixed float formatting.
 //!
 //! # References
-//! `research/science.md` §3–§4 (the recipe), Koehler et al. (2012) for the setup.
+//! docs/method.md, "Synthetic trials" (the recipe), Koehler et al. (2012) for the setup.
 
 pub mod bundle;
 pub mod deformation;
@@ -122,7 +122,8 @@ pub struct SynthOptions {
 
 impl Default for SynthOptions {
     /// The baseline trial: 2 wing-beats at 42 Hz filmed at 1000 fps (48 frames), 8 operators,
-    /// σ = 0.7 px, bias 0.3 px, 1.5 % gross errors, orthogonal cameras (science.md §4).
+    /// σ = 0.7 px, bias 0.3 px, 1.5 % gross errors, orthogonal cameras (docs/method.md, "Synthetic
+    /// trials").
     fn default() -> Self {
         Self {
             seed: 0,

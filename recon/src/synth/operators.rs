@@ -1,6 +1,6 @@
 //! Simulated human digitization: click noise, per-operator bias and gross errors.
 //!
-//! # Model (science.md §4.5, [A])
+//! # Model (docs/method.md, "Synthetic trials"; an assumption)
 //! For operator k, camera c and a marker visible in that view:
 //!
 //! ```text

@@ -1,7 +1,7 @@
 //! Wing planforms from a beta chord distribution, the marker layouts on them and their
 //! templates.
 //!
-//! # Model (science.md §3.2, §4.3 item 5 as revised by issue 18)
+//! # Model (docs/method.md, "Synthetic trials"; the marker layouts as revised by issue 18)
 //! With r̂ = ξ/R (ξ along the span from the hinge, mm), the chord is a beta density matched to
 //! the first two span-wise moments r̂₁, r̂₂ of the wing area (Ellington 1984):
 //!
@@ -40,8 +40,8 @@
 //! allows, chosen because it gives the fewest markers. The paper's 15–16 cannot be reached
 //! with edge markers on every station: the forewing's stations from ξ₀ = 2 mm to R − 0.5 =
 //! 34.5 mm need ⌈32.5/5.9⌉ + 1 = 6 stations, each on a chord of 4.5–7.4 mm (≥ 4 mm, so ≥ 3
-//! markers), hence ≥ 18 markers (science.md §4.3 item 5, revised, estimated 14–17 for this
-//! rule; 14 is below that floor). Markers per wing (fore / hind) at the default spacings:
+//! markers), hence ≥ 18 markers (the recipe's earlier estimate, 14–17 for this rule, is below
+//! that floor). Markers per wing (fore / hind) at the default spacings:
 //! `default` 18 / 22 (3 on every forewing chord; 4, 4, 4, 4, 3, 3 on the hindwing's),
 //! `sparse` 16 / 16, `dense` 30 / 30. At s = 5.3 mm `default` has 21 / 23.
 //!
@@ -60,7 +60,7 @@
 //! - Koehler et al. (2012): R_fore 35.03 mm, R_hind 33.21 mm, mid-span chords 7.39 / 9.21 mm,
 //!   5.3 × 3.6 mm marker grid [P].
 //! - Wakeling (1997), Odonatologica 26:35, *L. quadrimaculata* r̂₁, r̂₂ (fore 0.508, 0.572;
-//!   hind 0.452, 0.525) [V, science.md §3.1].
+//!   hind 0.452, 0.525).
 //! - Ellington (1984), Phil. Trans. R. Soc. B 305:17 (beta-function planforms) [R].
 
 use crate::template::{CageVertex, Template, TemplateError};
@@ -76,10 +76,10 @@ pub const MARKER_CHORD_STEP_MM: f64 = 3.6;
 /// which gives the fewest markers (18 fore, 22 hind; module docs, "Markers").
 pub const EDGE_LAYOUT_SPAN_STEP_MM: f64 = 5.9;
 /// The trailing-edge marker of the [`MarkerLayout::Default`] and [`MarkerLayout::Dense`]
-/// layouts sits this far inside the trailing edge, mm (science.md §4.3 item 5, revised).
+/// layouts sits this far inside the trailing edge, mm (docs/method.md, "Synthetic trials").
 pub const TRAILING_EDGE_INSET_MM: f64 = 0.3;
 /// A chord at least this long carries at least one interior marker in the
-/// [`MarkerLayout::Default`] layout (so ≥ 3 markers), mm (science.md §4.3 item 5, revised).
+/// [`MarkerLayout::Default`] layout (so ≥ 3 markers), mm (docs/method.md, "Synthetic trials").
 pub const INTERIOR_MARKER_MIN_CHORD_MM: f64 = 4.0;
 /// Markers per chord in the [`MarkerLayout::Dense`] layout.
 pub const DENSE_MARKERS_PER_CHORD: usize = 5;
@@ -104,7 +104,7 @@ pub const EDGE_EPS_MM: f64 = 0.05;
 /// The largest ratio of two neighbouring chord-wise gaps in a template column, so that no
 /// control vertex near an edge is solved outside the wing (`Planform::station_column`).
 pub const GRADE_RATIO: f64 = 3.0;
-/// Ink marker diameter, mm (Dong, Tecplot article; science.md §1.1).
+/// Ink marker diameter, mm (Dong, Tecplot article; docs/method.md, "Synthetic trials").
 pub const MARKER_DIAMETER_MM: f64 = 0.5;
 
 /// Which markers a synthetic wing carries (module docs, "Markers").
@@ -447,7 +447,7 @@ impl Planform {
     /// [`Template::from_columns`] and solved by [`Template::into_interpolating`] so that each
     /// marker is the **limit point** of its control vertex on the flat wing and each other
     /// vertex's limit point is its given point. The cage's boundary is the wing's outline
-    /// (geometry.md §2.3: "extra control vertices only where the outline needs them"):
+    /// (extra control vertices only where the outline needs them; docs/method.md, "Templates"):
     /// - one column per marker station ([`Planform::station_column`]): its markers between
     ///   the leading-edge point (η = 0) and the trailing-edge point (η = c), with helper
     ///   points that grade the gaps beside a marker close to an edge; every station column
@@ -551,10 +551,10 @@ impl Planform {
     /// no gap is more than [`GRADE_RATIO`] times a neighbouring one.
     ///
     /// Why the helpers: along a column the limit stencil is the cubic B-spline's
-    /// (P_{k−1} + 4P_k + P_{k+1})/6 (geometry.md §1.5, the chord-wise factor of a regular
-    /// vertex's (16v + 4Σ edge neighbours + Σ face neighbours)/36; the same along a boundary
-    /// column). For a point at distance d from an edge whose next gap is r·d, making its limit
-    /// point the point puts its control vertex d(5 − r)/4 inside the edge (the neighbours'
+    /// (P_{k−1} + 4P_k + P_{k+1})/6 (docs/method.md, "Subdivision surfaces": the chord-wise factor
+    /// of a regular vertex's (16v + 4Σ edge neighbours + Σ face neighbours)/36; the same along a
+    /// boundary column). For a point at distance d from an edge whose next gap is r·d, making its
+    /// limit point the point puts its control vertex d(5 − r)/4 inside the edge (the neighbours'
     /// control vertices near their points): on the edge at r = 5, outside it, and a face
     /// folded, beyond. The 0.2 mm leading-edge and 0.3 mm trailing-edge markers have gaps of
     /// 1–5 mm beside them, so the gaps are graded: helper points make every ratio of

@@ -14,8 +14,9 @@
 //! 8 × 8 supersampling of each pixel, so a dot's coverage-weighted centroid is its projected
 //! centre to a few hundredths of a pixel.
 //!
-//! Masks (METHOD.md "Accuracy"): per wing, camera and frame, the pixel-centre rasterization
-//! (`raster::rasterize_triangles`, no culling) of the projected dense true surface.
+//! Masks (docs/method.md, "Scoring against expert masks"): per wing, camera and frame, the
+//! pixel-centre rasterization (`raster::rasterize_triangles`, no culling) of the projected dense
+//! true surface.
 
 use nalgebra::{Matrix2, Matrix2x3, Vector2, Vector3};
 

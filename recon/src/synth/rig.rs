@@ -1,6 +1,6 @@
 //! The synthetic cameras and the calibration rig.
 //!
-//! # Cameras (science.md §4.4)
+//! # Cameras (docs/method.md, "Synthetic trials")
 //! Three pinhole cameras 1.5 m from the volume centre (the world origin), 1024 × 1024 px,
 //! principal distance f_px = 1024·1500/200 = 7680 px (a 200 mm field of view, 5.1 px/mm), so
 //! a 0.5 mm marker is ≈2.6 px wide. `Orthogonal` layout: cameras on +Z (top), +Y (side) and +X
@@ -15,10 +15,10 @@
 //! shifted by +1 px: [`Camera::dlt_dltdv`].
 //!
 //! # Calibration rig
-//! A 5 × 4 × 3 lattice of points spanning 150 × 150 × 100 mm (60 points, science.md §4.4:
-//! "30–60 points of a 150³ mm 3-D frame"), lifted off the lattice by up to ±2 mm so it is not
-//! a perfect grid, projected into every camera with N(0, σ²) click noise per axis
-//! (σ = 0.3 px, inside the 0.2–0.5 px of science.md §4.4).
+//! A 5 × 4 × 3 lattice of points spanning 150 × 150 × 100 mm (60 points, the recipe's
+//! 30–60 points of a 150 mm 3-D frame; docs/method.md, "Synthetic trials"), lifted off the lattice
+//! by up to ±2 mm so it is not a perfect grid, projected into every camera with N(0, σ²) click
+//! noise per axis (σ = 0.3 px, inside the recipe's 0.2–0.5 px).
 
 use nalgebra::{Matrix3, Rotation3, Unit, Vector2, Vector3};
 use rand::Rng;
@@ -30,7 +30,8 @@ use crate::camera::Dlt;
 pub const IMAGE_SIZE_PX: usize = 1024;
 /// Camera distance from the volume centre, mm (Koehler et al. 2012).
 pub const CAMERA_DISTANCE_MM: f64 = 1500.0;
-/// Field of view at the volume centre, mm (science.md §4.4 baseline).
+/// Field of view at the volume centre, mm (the recipe's baseline; docs/method.md, "Synthetic
+/// trials").
 pub const FIELD_OF_VIEW_MM: f64 = 200.0;
 /// Click noise on calibration points, px.
 pub const RIG_CLICK_SIGMA_PX: f64 = 0.3;

@@ -226,7 +226,7 @@ mod planform {
         }
     }
 
-    /// Beta exponents of science.md §3.2 (fore p = 1.337, q = 1.294 there, with rounded
+    /// Beta exponents of the synthetic recipe (fore p = 1.337, q = 1.294 there, with rounded
     /// moments; here with r̂₁, r̂₂ as given) and areas near Azuma's 221 / 272 mm² (the root
     /// chord and anal lobe add a few mm²).
     #[test]
@@ -430,7 +430,7 @@ mod kinematics {
     use super::*;
     use std::f64::consts::PI;
 
-    /// science.md §4.2: D = 0.45 gives ε = 0.1610.
+    /// docs/method.md, "Synthetic trials": D = 0.45 gives ε = 0.1610.
     #[test]
     fn warp_epsilon_for_45_percent() {
         assert_relative_eq!(warp_epsilon(0.45), 0.1610, epsilon = 5e-5);

@@ -82,8 +82,9 @@ pub fn true_metrics(
         .collect()
 }
 
-/// The true metrics as METHOD.md's metrics table (wing names as in the templates' files,
-/// frames from 1), the default stations. Wing-frames that cannot be measured have no rows.
+/// The true metrics as the metrics table (docs/method.md, "File formats"; wing names as in the
+/// templates' files, frames from 1), the default stations. Wing-frames that cannot be measured
+/// have no rows.
 pub fn true_metrics_csv(trial: &Trial) -> String {
     let all = true_metrics(trial, &Stations::default());
     crate::measure::metrics_csv(trial.wings.iter().zip(&all).flat_map(|(w, frames)| {

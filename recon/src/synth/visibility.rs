@@ -1,6 +1,6 @@
 //! Whether an operator can see a marker in a view.
 //!
-//! # Model (science.md §4.5, [A])
+//! # Model (docs/method.md, "Synthetic trials"; an assumption)
 //! A marker at X with unit surface normal n is hidden from a camera with centre C when
 //! 1. the wing is within 15° of edge-on: |n · (X − C)/|X − C|| < sin 15°;
 //! 2. the segment C → X passes through another wing (a triangle of its dense true surface,

@@ -74,7 +74,7 @@ mod from_columns {
 mod serde_form {
     use super::*;
 
-    /// The JSON form has METHOD.md's keys and round-trips.
+    /// The JSON form has the keys of docs/method.md, "File formats", and round-trips.
     #[test]
     fn round_trips_method_json() {
         let t = Template::from_columns("fw", &columns(), "pt1", "pt3").unwrap();
@@ -93,7 +93,7 @@ mod serde_form {
         assert_eq!(back, t);
     }
 
-    /// METHOD.md's example parses (without `boundary` it defaults to edge-and-corner).
+    /// The specified example parses (without `boundary` it defaults to edge-and-corner).
     #[test]
     fn parses_method_example() {
         let json = r#"{ "name": "hindwing-left", "units": "mm",

@@ -9,7 +9,7 @@
 //! ```
 //!
 //! # Inputs
-//! - `--height`: `procedural` (the Kesel-like profile of `research/science.md` §2), a
+//! - `--height`: `procedural` (the Kesel-like profile of docs/method.md, "Mesosurface"), a
 //!   grayscale PNG (`*.png`, 16-bit; h = offset + scale · value mm, `--scale-mm` is mm per
 //!   unit of sample value) or corrugation profiles (`*.csv`, header `span,x_c,z_c`).
 //! - `--venation`: a top-down image of the wing (any PNG; veins dark), placed in the wing
@@ -49,7 +49,7 @@ pub enum Command {
 /// Arguments of `nodus mesh displace` (see the module docs).
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Template JSON (METHOD.md template file).
+    /// Template JSON (docs/method.md, "File formats").
     #[arg(long)]
     pub template: PathBuf,
     /// `procedural`, a 16-bit grayscale PNG (needs --scale-mm) or a profiles CSV.

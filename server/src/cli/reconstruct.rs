@@ -3,10 +3,10 @@
 //!
 //! Runs [`nodus_recon::pipeline::reconstruct`], the same code as the server's reconstruct
 //! job, on a coefficient CSV, an `xypts` file (any DLTdv/Argus dialect) and one template JSON
-//! per wing (METHOD.md; the wing is named after the template's `name`). Everything is read,
-//! validated and computed before anything is written; the outputs are then written all or
-//! nothing into `--out DIR` (created if needed):
-//! - `metrics.csv`: METHOD.md's metrics table, one row per wing, fitted frame, direction, cut;
+//! per wing (docs/method.md, "File formats"; the wing is named after the template's `name`).
+//! Everything is read, validated and computed before anything is written; the outputs are then
+//! written all or nothing into `--out DIR` (created if needed):
+//! - `metrics.csv`: the metrics table, one row per wing, fitted frame, direction, cut;
 //! - `stroke.csv`: `wing,frame,wingbeat,t_over_T,half_stroke,flap_deg`;
 //! - `planes.csv`: the least-squares plane Ω per wing and fitted frame;
 //! - `reconstruction.json`: the whole [`Reconstruction`] (schema `nodus-reconstruction/1`);
@@ -43,7 +43,7 @@ pub struct Args {
     /// One operator's clicks: a DLTdv or Argus xypts file (NaN = not clicked).
     #[arg(long, value_name = "XYPTS.csv")]
     pub xypts: PathBuf,
-    /// A wing template (METHOD.md JSON; marker names = point names). Repeat per wing.
+    /// A wing template (JSON, docs/method.md; marker names = point names). Repeat per wing.
     #[arg(long = "template", value_name = "T.json", required = true)]
     pub templates: Vec<PathBuf>,
     /// Image convention of the coefficients and clicks (matters only with --profiles).

@@ -1,8 +1,8 @@
 // The digitizer: one operator's clicks on one trial, every camera view side by side.
 //
-// Coordinates. Clicks are stored in the trial's image convention (METHOD.md "Units and
-// frames"): upper-left-0/1 or lower-left-0/1. On screen each view works in "pixel space" p,
-// where image pixel (i, j) covers [i, i+1) × [j, j+1) from the upper-left corner, so the first
+// Coordinates. Clicks are stored in the trial's image convention (docs/method.md, "Cameras
+// and calibration"): upper-left-0/1 or lower-left-0/1. On screen each view works in "pixel space"
+// p, where image pixel (i, j) covers [i, i+1) × [j, j+1) from the upper-left corner, so the first
 // pixel's centre is p = (0.5, 0.5). A view maps p to canvas px by s = (p − centre)·zoom + size/2.
 //
 // Saving. Every edit goes into a queue of pending operations keyed by (frame, marker, camera),

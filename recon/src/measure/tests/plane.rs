@@ -4,7 +4,8 @@ use nalgebra::{Rotation3, Vector3};
 use super::super::{PlaneError, least_squares_plane};
 use super::{angle_deg, grid};
 
-/// A twisted, cambered strip (35 × 7.4 mm, 0.6 °/mm, 4 % camber; science.md §5.3).
+/// A twisted, cambered strip (35 × 7.4 mm, 0.6 °/mm, 4 % camber; docs/method.md, "Twist and
+/// camber").
 fn strip(u: f64, v: f64) -> [f64; 3] {
     let (r, c) = (35.0, 7.4);
     let x = u * r;
@@ -41,7 +42,7 @@ fn planar_mesh_is_its_own_plane() {
 
 /// Splitting some triangles (here the root 40 % into four by edge midpoints, a non-uniform
 /// refinement of the same piecewise-flat surface) leaves Ω unchanged to rounding; with A_l²
-/// weights it would tilt (science.md §5.3).
+/// weights it would tilt (docs/method.md, "Twist and camber").
 #[test]
 fn invariant_under_non_uniform_refinement() {
     let m = grid(15, 5, false, strip);
@@ -111,7 +112,7 @@ fn curved_surface_two_resolutions_close() {
     let b = least_squares_plane(&fine.positions, &fine.triangles).unwrap();
     let d = angle_deg(a.normal, b.normal);
     assert!(d < 0.05, "normals differ by {d}°");
-    // The strip's flatness is in science.md §5.1's range (≈ 0.011–0.013 at 21° twist).
+    // The strip's flatness is in the expected range (≈ 0.011–0.013 at 21° twist).
     assert!((0.005..0.02).contains(&b.flatness()), "{}", b.flatness());
 }
 

@@ -4,7 +4,8 @@ use super::super::{
 };
 use super::grid;
 
-/// 18 rows per wing-frame in METHOD.md's column order, missing values empty, cut in percent.
+/// 18 rows per wing-frame in the column order of docs/method.md, "File formats", missing values
+/// empty, cut in percent.
 #[test]
 fn metrics_table() {
     let m = grid(11, 5, false, |u, v| [30.0 * u, 8.0 * (0.5 - v), 0.0]);

@@ -1,5 +1,6 @@
-//! Tests of the Catmull-Clark core: the numeric checks of `research/geometry.md` §7 (exact
-//! values to 1e-12), invariants, validation errors and OBJ text.
+//! Tests of the Catmull-Clark core: numeric checks of OpenSubdiv's rules (exact rational
+//! values to 1e-12; docs/method.md, "Subdivision surfaces"), invariants, validation errors and OBJ
+//! text.
 
 mod invariants;
 mod obj;

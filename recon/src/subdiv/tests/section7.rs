@@ -1,4 +1,5 @@
-//! The numeric checks of `research/geometry.md` §7, each to 1e-12.
+//! Numeric checks of OpenSubdiv's Catmull-Clark rules (docs/method.md, "Subdivision
+//! surfaces"), exact rational values, each to 1e-12.
 
 use approx::assert_relative_eq;
 
