@@ -187,3 +187,35 @@ fn errors_by_observed_markers() {
         }
     }
 }
+
+/// With the prior on, every wing records its choice (μ on its own C_p curve, the coupled
+/// frames), the fitted frames keep their metrics and s.d.s, and the record survives JSON.
+#[test]
+fn the_temporal_choice_is_recorded_with_the_reconstruction() {
+    let (b, xy) = trial(MarkerLayout::Default, 0.7, 3, 1.0);
+    let mut options = PipelineOptions::default();
+    options.fit.temporal = true;
+    options.uncertainty.draws = 4;
+    let rec = run_points(&inputs(&b), &xy, &options).unwrap();
+    for w in &rec.wings {
+        let t = w.temporal.as_ref().expect("a run of fitted frames");
+        assert!(t.coupled_frames >= 3 && t.coupled_frames <= w.fitted_count());
+        assert!(t.mu >= 0.0 && t.noise_mm > 0.0);
+        let best = t
+            .curve
+            .iter()
+            .map(|s| s.cp_mm2)
+            .fold(f64::INFINITY, f64::min);
+        assert!(t.curve.iter().any(|s| s.mu == t.mu && s.cp_mm2 == best));
+        let measured = w.frames.iter().filter(|f| f.metrics.is_some()).count();
+        let with_spread = w.frames.iter().filter(|f| f.spread.is_some()).count();
+        assert!(
+            measured * 10 >= w.fitted_count() * 9,
+            "{measured} of {}",
+            w.fitted_count()
+        );
+        assert_eq!(with_spread, measured);
+    }
+    let back: Reconstruction = serde_json::from_str(&serde_json::to_string(&rec).unwrap()).unwrap();
+    assert_eq!(back.wings[0].temporal, rec.wings[0].temporal);
+}
