@@ -1303,7 +1303,7 @@ mod smoothing {
     /// default in `fit::smoothing`'s docs); ignored in the suite for its time (≈ 8 min in a
     /// debug build).
     #[test]
-    #[ignore = "target not met in 1 of 9 cases: dense layout at 0.35 px, C_p 0.1726 vs the grid's best 0.1527 mm (13 %; REML 0.1835, GCV 0.1811); the other 8 within 7.2 %. There one hindwing's surface error is 0.29 mm at every λ of the grid (its noise-free error 0.066 mm), so the shortfall is not the choice of λ; why that wing amplifies click noise so much is not yet known"]
+    #[ignore = "target not met in 1 of 9 cases: dense layout at 0.35 px, C_p 0.1726 vs the grid's best 0.1527 mm (13 %; REML 0.1835, GCV 0.1811); the other 8 within 7.2 %. There one hindwing's surface error is 0.29 mm at every λ of the grid (its noise-free error 0.066 mm), so the shortfall is not the choice of λ: test which_wing_amplifies_click_noise shows it is the hindwings' frames with 9–10 of 30 markers visible (surface 0.30–0.54 mm against 0.05–0.12 mm with ≥ 20 visible), where the fit extrapolates over the hidden part of the wing; their alignment gain is below the refusal threshold of 2, but their bending is not pinned"]
     fn chosen_lambda_is_near_the_best_on_every_layout() {
         let all = [Criterion::Cp, Criterion::Reml, Criterion::Gcv];
         let mut failures = Vec::new();
@@ -1319,6 +1319,79 @@ mod smoothing {
             }
         }
         assert!(failures.is_empty(), "{failures:?}");
+    }
+
+    /// Diagnostic for the ignore above: per wing and frame of the dense layout at 0.35 px,
+    /// the surface error at λ = 0.01 and the worst marker's triangulation error. Measured: the
+    /// frames with ≥ 20 of 30 markers visible have 0.05–0.12 mm (no marker down-weighted, the
+    /// worst triangulation error 0.13–0.25 mm); the hindwings' frames with 9–10 visible have
+    /// 0.30–0.54 mm. The error is extrapolation over the hidden part, not an outlier.
+    #[test]
+    #[ignore = "diagnostic"]
+    fn which_wing_amplifies_click_noise() {
+        let t = &layout_trial(synth::MarkerLayout::Dense, 23);
+        let (sets, sigma_mm) = noisy_sets(t, 0.35, 12);
+        eprintln!("σ̂ {sigma_mm:.4} mm");
+        let k = noise::scaled_huber_k(DEFAULT_HUBER_K_MM, sigma_mm);
+        for wi in 0..t.wings.len() {
+            let m = FitModel::new(
+                &t.wings[wi].template,
+                FitOptions {
+                    lambda: 0.01,
+                    huber_k_mm: k,
+                    ..FitOptions::default()
+                },
+            )
+            .unwrap();
+            let tess = m.tessellator(3).unwrap();
+            let chord = t.wings[wi].planform.mean_chord_mm();
+            for f in 0..t.frames.len() {
+                let errs: Vec<f64> = sets[wi][f]
+                    .iter()
+                    .zip(&t.frames[f].wings[wi].markers)
+                    .map(|(x, tr)| x.map_or(f64::NAN, |x| (x - tr).norm()))
+                    .collect();
+                let worst = errs
+                    .iter()
+                    .copied()
+                    .filter(|e| e.is_finite())
+                    .fold(0.0, f64::max);
+                let worst_j = errs.iter().position(|&e| e == worst).unwrap_or(0);
+                let exact = m.fit(
+                    &t.frames[f].wings[wi]
+                        .markers
+                        .iter()
+                        .map(|&x| Some(x))
+                        .collect::<Vec<_>>(),
+                );
+                let s = |fit: &crate::fit::FrameFit| {
+                    let pts: Vec<[f64; 3]> = fit.control.iter().map(|p| [p.x, p.y, p.z]).collect();
+                    let pos = tess.stencils().positions(&pts);
+                    let s2: f64 = pos
+                        .iter()
+                        .map(|q| distance_to_truth_in(t, chord, wi, f, &Vector3::from(*q)).powi(2))
+                        .sum();
+                    (s2 / pos.len() as f64).sqrt()
+                };
+                match m.fit(&sets[wi][f]) {
+                    Ok(fit) => eprintln!(
+                        "wing {wi} frame {f}: surface {:.3} mm (exact markers {:.3}), marker error RMS {:.3} worst {:.3} (marker {worst_j}, weight {:?}), visible {}, rms residual {:.3}",
+                        s(&fit),
+                        exact.as_ref().map_or(f64::NAN, s),
+                        rms(&errs
+                            .iter()
+                            .copied()
+                            .filter(|e| e.is_finite())
+                            .collect::<Vec<_>>()),
+                        worst,
+                        fit.weights[worst_j],
+                        fit.visible,
+                        fit.rms_residual_mm
+                    ),
+                    Err(e) => eprintln!("wing {wi} frame {f}: {e}"),
+                }
+            }
+        }
     }
 
     /// The criterion of the default λ rule.
