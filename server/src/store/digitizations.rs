@@ -79,9 +79,17 @@ pub async fn upsert_point(
     Ok(())
 }
 
+/// Clicks per multi-row INSERT: 6 bound values each, well under SQLite's 32 766 variables per
+/// statement.
+const INSERT_BATCH: usize = 1000;
+
 /// Writes every click of a DLTdv point file into a digitization: the file's point `p` becomes
 /// the trial's marker of the same name (created if new), its camera `k` the trial's camera
 /// `camera_ids[k]`, and each click goes through `convert(k, uv)` (an image-convention change).
+/// Clicks go in multi-row statements of [`INSERT_BATCH`]: one statement per
+/// click kept the writer for minutes on a 2-million-click file (issue 19, defect 4). The
+/// statement text is built at run time (`QueryBuilder`), since its row count varies; the
+/// columns and conflict rule are those of [`upsert_point`].
 pub async fn insert_xypoints(
     tx: &mut SqliteConnection,
     trial_id: i64,
@@ -90,26 +98,50 @@ pub async fn insert_xypoints(
     camera_ids: &[i64],
     convert: impl Fn(usize, nalgebra::Vector2<f64>) -> nalgebra::Vector2<f64>,
 ) -> Result<(), sqlx::Error> {
+    let mut rows: Vec<(i64, i64, i64, f64, f64)> = Vec::with_capacity(INSERT_BATCH);
     for (p, name) in points.names.iter().enumerate() {
         let marker_id = super::markers::ensure(&mut *tx, trial_id, name).await?;
         for frame in 0..points.frames() {
             for (k, camera_id) in camera_ids.iter().enumerate() {
                 if let Some(uv) = points.get(frame, p, k) {
                     let uv = convert(k, uv);
-                    upsert_point(
-                        &mut *tx,
-                        digitization_id,
-                        marker_id,
-                        *camera_id,
-                        frame as i64,
-                        uv.x,
-                        uv.y,
-                    )
-                    .await?;
+                    rows.push((marker_id, *camera_id, frame as i64, uv.x, uv.y));
+                    if rows.len() == INSERT_BATCH {
+                        insert_batch(&mut *tx, digitization_id, &rows).await?;
+                        rows.clear();
+                    }
                 }
             }
         }
     }
+    if !rows.is_empty() {
+        insert_batch(&mut *tx, digitization_id, &rows).await?;
+    }
+    Ok(())
+}
+
+/// One multi-row upsert of clicks (marker, camera, frame, u, v) of a digitization.
+async fn insert_batch(
+    tx: &mut SqliteConnection,
+    digitization_id: i64,
+    rows: &[(i64, i64, i64, f64, f64)],
+) -> Result<(), sqlx::Error> {
+    let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+        "INSERT INTO point2d (digitization_id, marker_id, camera_id, frame, u, v) ",
+    );
+    q.push_values(rows, |mut b, &(marker_id, camera_id, frame, u, v)| {
+        b.push_bind(digitization_id)
+            .push_bind(marker_id)
+            .push_bind(camera_id)
+            .push_bind(frame)
+            .push_bind(u)
+            .push_bind(v);
+    });
+    q.push(
+        " ON CONFLICT (digitization_id, frame, marker_id, camera_id) \
+         DO UPDATE SET u = excluded.u, v = excluded.v",
+    );
+    q.build().execute(tx).await?;
     Ok(())
 }
 

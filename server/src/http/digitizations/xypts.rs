@@ -37,23 +37,29 @@ pub(super) fn check_imported(
                 (col / 2) % points.n_cameras,
                 col % 2,
             );
-            let at = format!(
-                "data row {} (frame {row}), marker {}, camera {}, {}",
-                row + 1,
-                points.names.get(p).map_or("?", String::as_str),
-                k + 1,
-                ["u", "v"][axis]
-            );
+            // Where, in words: formatted only for a refusal (millions of cells are checked).
+            let at = || {
+                format!(
+                    "data row {} (frame {row}), marker {}, camera {}, {}",
+                    row + 1,
+                    points.names.get(p).map_or("?", String::as_str),
+                    k + 1,
+                    ["u", "v"][axis]
+                )
+            };
             if !x.is_finite() {
                 return Err(ApiError::invalid(
                     "body",
-                    format!("{at}: {x} is not a finite number (write NaN where not clicked)"),
+                    format!(
+                        "{}: {x} is not a finite number (write NaN where not clicked)",
+                        at()
+                    ),
                 ));
             }
             if row >= limit {
                 return Err(ApiError::invalid(
                     "body",
-                    format!("{at}: the trial has {limit} frames (frame_count)"),
+                    format!("{}: the trial has {limit} frames (frame_count)", at()),
                 ));
             }
         }
