@@ -142,7 +142,7 @@ impl Source for MemorySource {
             .0
             .image(file)
             .with_context(|| format!("{path} is not an image"))?;
-        crate::cli::synth::encode_png(&img)
+        crate::domain::png::encode_grey(&img)
     }
 }
 

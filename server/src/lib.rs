@@ -7,6 +7,8 @@
 //! - `config`: flags and `NODUS_*` environment variables of `nodus serve`.
 //! - `http`: the axum application: routers (one module per resource), extractors, DTOs,
 //!   problem details, the OpenAPI description.
+//! - `domain`: the domain layer: what the service does with its data (calibrations,
+//!   scoring, derived files), called by `http` and `jobs` alike; its own error type.
 //! - `store`: the SQLite database; all SQL, one module per table.
 //! - `jobs`: the persistent job queue and its workers (reconstructions).
 //! - `accounts`: user and token operations shared by the API and the CLI.
@@ -29,11 +31,14 @@ pub mod bounds;
 pub mod bundle;
 pub mod cli;
 pub mod config;
+pub mod domain;
 pub mod exports;
 pub mod figures;
 pub mod http;
 pub mod imaging;
 pub mod jobs;
+#[cfg(test)]
+mod layering;
 pub mod report;
 pub mod store;
 pub mod unzip;

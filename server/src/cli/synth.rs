@@ -180,28 +180,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// Writes an 8-bit grayscale PNG with pinned encoder settings (deterministic bytes).
 pub fn write_png(path: &Path, img: &GrayImage) -> anyhow::Result<()> {
     let file = fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let bytes = encode_png(img)?;
+    let bytes = crate::domain::png::encode_grey(img)?;
     use std::io::Write as _;
     let mut w = BufWriter::new(file);
     w.write_all(&bytes)?;
     w.flush()?;
     Ok(())
-}
-
-/// Encodes an 8-bit grayscale PNG in memory with pinned settings.
-pub fn encode_png(img: &GrayImage) -> anyhow::Result<Vec<u8>> {
-    let mut out = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut out, img.width as u32, img.height as u32);
-        enc.set_color(png::ColorType::Grayscale);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Fast);
-        enc.set_filter(png::Filter::Up);
-        let mut w = enc.write_header()?;
-        w.write_image_data(&img.pixels)?;
-        w.finish()?;
-    }
-    Ok(out)
 }
 
 #[cfg(test)]

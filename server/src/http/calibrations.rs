@@ -7,22 +7,20 @@ use axum::Json;
 use axum::extract::{OriginalUri, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector2;
 use nodus_recon as recon;
-use recon::calibrate::Solver;
-use recon::camera::Dlt;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::dto::{
-    CalibrationCameraDto, CalibrationCreate, CalibrationDto, CalibrationReportDto, CameraDlt,
-    Checks, EpipolarLineDto, EpipolarRequest, EpipolarResponse, ImageConvention, PageQuery,
-    Paginated, ReprojectionDto, TriangulateRequest, TriangulateResponse, TriangulatedPoint,
-    timestamp,
+    CalibrationCameraDto, CalibrationCreate, CalibrationDto, CalibrationReportDto, Checks,
+    EpipolarLineDto, EpipolarRequest, EpipolarResponse, ImageConvention, PageQuery, Paginated,
+    ReprojectionDto, TriangulateRequest, TriangulateResponse, TriangulatedPoint, timestamp,
 };
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth, IfMatch};
 use super::{AppState, created, with_etag};
+use crate::domain::calibration::{self, Calibration, Input, NewCalibration};
 use crate::store;
 
 /// The routes of this module.
@@ -38,161 +36,12 @@ pub fn router() -> OpenApiRouter<AppState> {
 /// Most points one triangulate request may carry.
 const MAX_TRIANGULATE_POINTS: usize = 1000;
 
-/// A trial's camera as calibration needs it.
-pub(crate) struct Cam {
-    pub(crate) camera_id: i64,
-    height_px: f64,
-    width_px: f64,
-}
-
-/// A calibration loaded for computing: cameras in id order with their coefficients.
-pub(crate) struct Loaded {
-    pub(crate) row: store::calibrations::Calibration,
-    pub(crate) cams: Vec<Cam>,
-    pub(crate) dlts: Vec<Dlt>,
-    /// Lens profiles (upper-left-0 px), for coefficients that expect undistorted clicks.
-    profiles: Vec<Option<recon::distortion::CameraProfile>>,
-    convention: ImageConvention,
-}
-
-impl Loaded {
-    /// Camera `k`'s DLT in the upper-left, 0-based convention of `recon::raster` (a mask's
-    /// pixel (i, j) centred at (i, j)).
-    pub(crate) fn dlt_upper_left0(&self, k: usize) -> Dlt {
-        let from = recon::camera::ImageConvention::from(self.convention);
-        self.dlts[k].converted(
-            from,
-            recon::camera::ImageConvention::UpperLeft0,
-            self.cams[k].height_px,
-        )
-    }
-
-    /// Camera `k` as accuracy scoring projects through it: the DLT of
-    /// [`Loaded::dlt_upper_left0`] and, if the camera has one, its lens profile (stored in
-    /// upper-left, 0-based px), which maps the DLT's ideal pixels to the observed image.
-    pub(crate) fn view_camera(&self, k: usize) -> recon::accuracy::ViewCamera {
-        recon::accuracy::ViewCamera {
-            dlt: self.dlt_upper_left0(k),
-            profile: self.profiles[k],
-        }
-    }
-
-    /// A click (trial convention) with the camera's lens distortion removed, if it has a
-    /// profile. Where undistortion does not converge the click becomes non-finite, which
-    /// triangulation reports for that point instead of using a wrong position.
-    pub(crate) fn undistorted(&self, k: usize, uv: Vector2<f64>) -> Vector2<f64> {
-        let Some(p) = &self.profiles[k] else {
-            return uv;
-        };
-        let to_profile = recon::camera::ImageConvention::from(self.convention);
-        let ul0 = recon::camera::ImageConvention::UpperLeft0;
-        let h = self.cams[k].height_px;
-        match p.undistort(&to_profile.convert_point(ul0, h, &uv)) {
-            Ok(x) => ul0.convert_point(to_profile, h, &x),
-            Err(_) => Vector2::repeat(f64::INFINITY),
-        }
-    }
-
-    fn index_of(&self, camera_id: i64, field: &str) -> ApiResult<usize> {
-        self.cams
-            .iter()
-            .position(|c| c.camera_id == camera_id)
-            .ok_or_else(|| {
-                ApiError::invalid(
-                    field,
-                    format!(
-                        "camera {camera_id} is not part of calibration {}",
-                        self.row.calibration_id
-                    ),
-                )
-            })
-    }
-}
-
-/// Largest magnitude a DLT coefficient may have. Coefficients are px per mm (L1–L3, L5–L7),
-/// px (L4, L8) and 1/mm (L9–L11): in any unit a lab uses they stay far below 10¹²; larger
-/// values overflow the products of triangulation (issue 19: 1e308 was accepted).
-const MAX_DLT_COEFFICIENT: f64 = 1e12;
-
-/// Smallest |det M| / (‖m₁‖·‖m₂‖·‖m₃‖) of the DLT's 3×3 part M (rows m₁ = L1–L3, m₂ = L5–L7,
-/// m₃ = L9–L11): the volume of its rows against that of orthogonal rows of the same lengths,
-/// scale-free. 0 means no camera centre exists (all-zero or rank-deficient coefficients);
-/// real cameras are near 1e-3 and more (m₃ is the viewing direction, m₁ and m₂ the image axes).
-const MIN_DLT_VOLUME: f64 = 1e-12;
-
-/// Checks 11 DLT coefficients describe a camera: each within [`MAX_DLT_COEFFICIENT`], and the
-/// 3×3 part invertible (H&Z §6.2.4: the centre is −M⁻¹·p₄, so a singular M has none).
-///
-/// # Errors
-/// Why not, as a sentence for a 422.
-fn check_dlt(l: &[f64; 11]) -> Result<(), String> {
-    if let Some((i, x)) = l
-        .iter()
-        .enumerate()
-        .find(|(_, x)| !(x.is_finite() && x.abs() <= MAX_DLT_COEFFICIENT))
-    {
-        return Err(format!(
-            "coefficient L{} = {x} is beyond ±{MAX_DLT_COEFFICIENT:e}",
-            i + 1
-        ));
-    }
-    let m = nalgebra::Matrix3::new(l[0], l[1], l[2], l[4], l[5], l[6], l[8], l[9], l[10]);
-    let scale: f64 = m.row_iter().map(|r| r.norm()).product();
-    let volume = m.determinant().abs() / scale;
-    if !(scale > 0.0 && volume.is_finite() && volume >= MIN_DLT_VOLUME) {
-        return Err(
-            "the coefficients are degenerate: their 3×3 part (L1–L3, L5–L7, L9–L11) is not \
-             invertible, so they describe no camera"
-                .into(),
-        );
-    }
-    Ok(())
-}
-
 /// Loads a calibration with its cameras' coefficients and lens profiles (404 if absent).
-pub(super) async fn load(state: &AppState, calibration_id: i64) -> ApiResult<Loaded> {
-    load_from(&state.db, calibration_id).await
+pub(super) async fn load(state: &AppState, calibration_id: i64) -> ApiResult<Calibration> {
+    Ok(calibration::load(&state.db, calibration_id).await?)
 }
 
-/// [`load`] outside a request (background jobs).
-pub(crate) async fn load_from(db: &store::Db, calibration_id: i64) -> ApiResult<Loaded> {
-    let db = db.read();
-    let row = store::calibrations::get(db, calibration_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("calibration", calibration_id))?;
-    let trial = store::trials::get(db, row.trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", row.trial_id))?;
-    let convention = ImageConvention::of_trial(&trial)?;
-    let mut cams = Vec::new();
-    let mut dlts = Vec::new();
-    let mut profiles = Vec::new();
-    for c in store::calibrations::cameras(db, calibration_id).await? {
-        let camera = store::cameras::get(db, c.camera_id)
-            .await?
-            .ok_or_else(|| ApiError::not_found("camera", c.camera_id))?;
-        let l: [f64; 11] = serde_json::from_str(&c.dlt_json).map_err(anyhow::Error::from)?;
-        cams.push(Cam {
-            camera_id: c.camera_id,
-            height_px: camera.height_px as f64,
-            width_px: camera.width_px as f64,
-        });
-        dlts.push(Dlt::from_coefficients(l));
-        profiles.push(match &c.profile_json {
-            Some(j) => Some(serde_json::from_str(j).map_err(anyhow::Error::from)?),
-            None => None,
-        });
-    }
-    Ok(Loaded {
-        row,
-        cams,
-        dlts,
-        profiles,
-        convention,
-    })
-}
-
-fn to_dto(l: &Loaded) -> ApiResult<CalibrationDto> {
+fn to_dto(l: &Calibration) -> ApiResult<CalibrationDto> {
     let report = match &l.row.report_json {
         Some(json) => {
             Some(serde_json::from_str::<CalibrationReportDto>(json).map_err(anyhow::Error::from)?)
@@ -273,49 +122,8 @@ async fn calibrations_create(
     AppJson(req): AppJson<CalibrationCreate>,
 ) -> ApiResult<Response> {
     Checks::default().name("name", &req.name, 200).finish()?;
-    let trial = store::trials::get(state.db.read(), trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
-    let cameras = store::cameras::list(state.db.read(), trial_id, store::Window::all())
-        .await?
-        .0;
-    let trial_convention = ImageConvention::of_trial(&trial)?;
-    let made = make(&req, &cameras, trial_convention)?;
-    let report_json = match &made.report {
-        Some(r) => Some(serde_json::to_string(r).map_err(anyhow::Error::from)?),
-        None => None,
-    };
-    let rows: Vec<store::calibrations::CalibrationCamera> = made
-        .cameras
-        .iter()
-        .zip(&made.profiles)
-        .map(|(c, p)| {
-            let profile_json = match p {
-                Some(p) => Some(serde_json::to_string(p).map_err(anyhow::Error::from)?),
-                None => None,
-            };
-            Ok(store::calibrations::CalibrationCamera {
-                camera_id: c.camera_id,
-                dlt_json: serde_json::to_string(&c.dlt).map_err(anyhow::Error::from)?,
-                profile_json,
-            })
-        })
-        .collect::<ApiResult<_>>()?;
-    let mut tx = state.db.begin_write().await?;
-    let id = store::calibrations::insert(
-        &mut tx,
-        &store::calibrations::NewCalibration {
-            trial_id,
-            name: &req.name,
-            source: made.source,
-            solver: made.report.as_ref().map(|r| r.solver.as_str()),
-            report_json: report_json.as_deref(),
-            created_by: auth.user.user_id,
-        },
-        &rows,
-    )
-    .await?;
-    tx.commit().await?;
+    let id =
+        calibration::create(&state.db, trial_id, new_calibration(req), auth.user.user_id).await?;
     let loaded = load(&state, id).await?;
     let version = loaded.row.version;
     Ok(created(
@@ -323,6 +131,47 @@ async fn calibrations_create(
         Some(version),
         to_dto(&loaded)?,
     ))
+}
+
+/// The domain's form of a create request: each input form given, in the order of the fields.
+fn new_calibration(req: CalibrationCreate) -> NewCalibration {
+    let mut inputs = Vec::new();
+    if let Some(rig) = req.rig {
+        inputs.push(Input::Rig {
+            points_mm: rig.points_mm,
+            views: rig
+                .views
+                .into_iter()
+                .map(|v| (v.camera_id, v.points_px))
+                .collect(),
+            solver: rig.solver.unwrap_or_default().into(),
+        });
+    }
+    if let Some(csv) = req.rig_csv {
+        inputs.push(Input::RigCsv {
+            rig_csv: csv.rig_csv,
+            points_csv: csv.points_csv,
+            camera_ids: csv.camera_ids,
+            solver: csv.solver.unwrap_or_default().into(),
+        });
+    }
+    if let Some(list) = req.coefficients {
+        inputs.push(Input::Coefficients(
+            list.into_iter().map(|c| (c.camera_id, c.dlt)).collect(),
+        ));
+    }
+    if let Some(csv) = req.coefficients_csv {
+        inputs.push(Input::CoefficientsCsv {
+            csv: csv.csv,
+            camera_ids: csv.camera_ids,
+        });
+    }
+    NewCalibration {
+        name: req.name,
+        convention: req.convention,
+        inputs,
+        profiles_txt: req.profiles_txt,
+    }
 }
 
 /// One calibration with its coefficients and report.
@@ -504,231 +353,6 @@ async fn calibrations_epipolar(
         })
         .collect();
     Ok(Json(EpipolarResponse { lines }))
-}
-
-/// A rig's points (mm), each camera's id and clicks (px), the solver, and the field to blame.
-type RigParts<'a> = (
-    Vec<Vector3<f64>>,
-    Vec<(i64, Vec<Option<Vector2<f64>>>)>,
-    Solver,
-    &'a str,
-);
-
-/// What a create request computes: coefficients per camera (trial convention) and a report.
-struct Made {
-    source: &'static str,
-    cameras: Vec<CameraDlt>,
-    /// Per camera, its lens profile (imports with `profiles_txt` only).
-    profiles: Vec<Option<recon::distortion::CameraProfile>>,
-    report: Option<CalibrationReportDto>,
-}
-
-/// Turns one of the four input forms into coefficients in the trial's convention, running the
-/// calibration for rigs.
-fn make(
-    req: &CalibrationCreate,
-    cameras: &[store::cameras::Camera],
-    trial_convention: ImageConvention,
-) -> ApiResult<Made> {
-    let given = [
-        req.rig.is_some(),
-        req.rig_csv.is_some(),
-        req.coefficients.is_some(),
-        req.coefficients_csv.is_some(),
-    ];
-    if given.iter().filter(|g| **g).count() != 1 {
-        return Err(ApiError::invalid(
-            "body",
-            "give exactly one of rig, rig_csv, coefficients and coefficients_csv",
-        ));
-    }
-    let from: recon::camera::ImageConvention = req.convention.unwrap_or(trial_convention).into();
-    let to: recon::camera::ImageConvention = trial_convention.into();
-    let height = |field: &str, camera_id: i64| -> ApiResult<f64> {
-        cameras
-            .iter()
-            .find(|c| c.camera_id == camera_id)
-            .map(|c| c.height_px as f64)
-            .ok_or_else(|| {
-                ApiError::invalid(
-                    field,
-                    format!("camera {camera_id} is not a camera of this trial"),
-                )
-            })
-    };
-    let check_unique = |field: &str, ids: &[i64]| -> ApiResult<()> {
-        for (i, id) in ids.iter().enumerate() {
-            if ids[..i].contains(id) {
-                return Err(ApiError::invalid(
-                    field,
-                    format!("camera {id} is listed twice"),
-                ));
-            }
-        }
-        if ids.is_empty() {
-            return Err(ApiError::invalid(field, "at least one camera is needed"));
-        }
-        Ok(())
-    };
-    let format_error =
-        |field: &str, e: recon::formats::FormatError| ApiError::invalid(field, e.to_string());
-
-    // Coefficients: convert each camera's DLT (P' = T·P, rescaled) and done.
-    let imported = match (&req.coefficients, &req.coefficients_csv) {
-        (Some(list), _) => Some(
-            list.iter()
-                .map(|c| (c.camera_id, Dlt::from_coefficients(c.dlt)))
-                .collect::<Vec<_>>(),
-        ),
-        (_, Some(csv)) => {
-            let dlts = recon::formats::coefs::parse_coefs(&csv.csv)
-                .map_err(|e| format_error("coefficients_csv.csv", e))?;
-            if dlts.len() != csv.camera_ids.len() {
-                return Err(ApiError::invalid(
-                    "coefficients_csv.camera_ids",
-                    format!(
-                        "the CSV has {} camera columns but {} camera ids were given",
-                        dlts.len(),
-                        csv.camera_ids.len()
-                    ),
-                ));
-            }
-            Some(csv.camera_ids.iter().copied().zip(dlts).collect())
-        }
-        _ => None,
-    };
-    if let Some(pairs) = imported {
-        let field = if req.coefficients.is_some() {
-            "coefficients"
-        } else {
-            "coefficients_csv.camera_ids"
-        };
-        let ids: Vec<i64> = pairs.iter().map(|p| p.0).collect();
-        check_unique(field, &ids)?;
-        let mut out = Vec::with_capacity(pairs.len());
-        for (camera_id, dlt) in pairs {
-            if let Some(bad) = dlt.l.iter().find(|v| !v.is_finite()) {
-                return Err(ApiError::invalid(
-                    field,
-                    format!("camera {camera_id}: coefficient {bad} is not finite"),
-                ));
-            }
-            check_dlt(&dlt.l)
-                .map_err(|why| ApiError::invalid(field, format!("camera {camera_id}: {why}")))?;
-            let h = height(field, camera_id)?;
-            out.push(CameraDlt {
-                camera_id,
-                dlt: dlt.converted(from, to, h).l,
-            });
-        }
-        let profiles = match &req.profiles_txt {
-            None => vec![None; out.len()],
-            Some(text) => {
-                let p = recon::formats::profile::parse_profiles(text)
-                    .map_err(|e| format_error("profiles_txt", e))?;
-                if p.len() != out.len() {
-                    return Err(ApiError::invalid(
-                        "profiles_txt",
-                        format!("{} profiles for {} cameras", p.len(), out.len()),
-                    ));
-                }
-                p.into_iter().map(Some).collect()
-            }
-        };
-        return Ok(Made {
-            source: "import",
-            cameras: out,
-            profiles,
-            report: None,
-        });
-    }
-
-    // A rig: gather the 3D points and each camera's clicks, convert the clicks, calibrate.
-    let (points_mm, views, solver, field): RigParts = match (&req.rig, &req.rig_csv) {
-        (Some(rig), _) => (
-            rig.points_mm.iter().map(|p| Vector3::from(*p)).collect(),
-            rig.views
-                .iter()
-                .map(|v| {
-                    (
-                        v.camera_id,
-                        v.points_px.iter().map(|p| p.map(Vector2::from)).collect(),
-                    )
-                })
-                .collect(),
-            rig.solver.unwrap_or_default().into(),
-            "rig.views",
-        ),
-        (_, Some(csv)) => {
-            let points = recon::formats::rig::parse_rig(&csv.rig_csv)
-                .map_err(|e| format_error("rig_csv.rig_csv", e))?;
-            let clicks = recon::formats::rig::parse_calibration_points(&csv.points_csv)
-                .map_err(|e| format_error("rig_csv.points_csv", e))?;
-            if clicks.len() != csv.camera_ids.len() {
-                return Err(ApiError::invalid(
-                    "rig_csv.camera_ids",
-                    format!(
-                        "the clicks have {} cameras but {} camera ids were given",
-                        clicks.len(),
-                        csv.camera_ids.len()
-                    ),
-                ));
-            }
-            (
-                points,
-                csv.camera_ids.iter().copied().zip(clicks).collect(),
-                csv.solver.unwrap_or_default().into(),
-                "rig_csv.camera_ids",
-            )
-        }
-        _ => unreachable!("exactly one input form was checked above"),
-    };
-    let ids: Vec<i64> = views.iter().map(|v| v.0).collect();
-    check_unique(field, &ids)?;
-    let mut clicks = Vec::with_capacity(views.len());
-    for (camera_id, pts) in &views {
-        let h = height(field, *camera_id)?;
-        clicks.push(
-            pts.iter()
-                .map(|p| p.map(|uv| from.convert_point(to, h, &uv)))
-                .collect::<Vec<_>>(),
-        );
-    }
-    let calibration = recon::calibrate::calibrate(&points_mm, &clicks, solver).map_err(|e| {
-        // recon names cameras by 1-based position; say which of the trial's cameras that is.
-        let camera = match &e {
-            recon::calibrate::CalibrateError::MismatchedCounts { camera, .. }
-            | recon::calibrate::CalibrateError::NonFiniteClick { camera, .. }
-            | recon::calibrate::CalibrateError::TooFewPoints { camera, .. }
-            | recon::calibrate::CalibrateError::Collinear { camera, .. }
-            | recon::calibrate::CalibrateError::Coplanar { camera, .. }
-            | recon::calibrate::CalibrateError::IllConditioned { camera, .. } => Some(ids[*camera]),
-            _ => None,
-        };
-        match camera {
-            Some(id) => ApiError::invalid(field, format!("camera {id}: {e}")),
-            None => ApiError::invalid(field, e.to_string()),
-        }
-    })?;
-    if req.profiles_txt.is_some() {
-        return Err(ApiError::invalid(
-            "profiles_txt",
-            "lens profiles go with imported coefficients, not with a rig calibration",
-        ));
-    }
-    Ok(Made {
-        source: "rig",
-        profiles: vec![None; ids.len()],
-        cameras: ids
-            .iter()
-            .zip(&calibration.cameras)
-            .map(|(id, d)| CameraDlt {
-                camera_id: *id,
-                dlt: d.l,
-            })
-            .collect(),
-        report: Some(CalibrationReportDto::new(&calibration.report, &ids)),
-    })
 }
 
 /// The part of the line a·u + b·v + c = 0 inside the rectangle `u ∈ [u0, u1]`, `v ∈ [v0, v1]`,

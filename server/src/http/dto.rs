@@ -14,6 +14,7 @@ use crate::auth::Role;
 use crate::store;
 use nodus_recon as recon;
 
+pub use crate::domain::convention::ImageConvention;
 pub use crate::report::{
     CalibrationReportDto, CameraReportDto, DecompositionDto, PointResidualDto, RigReportDto,
     SolverDto,
@@ -377,53 +378,6 @@ pub struct StudyPatch {
     pub description: Option<String>,
 }
 
-/// How a trial's image coordinates are written (METHOD.md, "Units and frames"): the corner of
-/// the origin, and the coordinate of the first pixel's centre. DLTdv 8 is `upper-left-1`;
-/// DLTdv 7 and earlier and Argus are `lower-left-1`; OpenCV is `upper-left-0`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-pub enum ImageConvention {
-    #[serde(rename = "upper-left-0")]
-    UpperLeft0,
-    #[serde(rename = "upper-left-1")]
-    UpperLeft1,
-    #[serde(rename = "lower-left-0")]
-    LowerLeft0,
-    #[serde(rename = "lower-left-1")]
-    LowerLeft1,
-}
-
-impl ImageConvention {
-    /// The stored `(image_origin, first_pixel)` pair.
-    pub fn columns(self) -> (&'static str, i64) {
-        match self {
-            Self::UpperLeft0 => ("upper-left", 0),
-            Self::UpperLeft1 => ("upper-left", 1),
-            Self::LowerLeft0 => ("lower-left", 0),
-            Self::LowerLeft1 => ("lower-left", 1),
-        }
-    }
-
-    /// The convention of a stored pair.
-    pub fn from_columns(origin: &str, first_pixel: i64) -> Option<Self> {
-        match (origin, first_pixel) {
-            ("upper-left", 0) => Some(Self::UpperLeft0),
-            ("upper-left", 1) => Some(Self::UpperLeft1),
-            ("lower-left", 0) => Some(Self::LowerLeft0),
-            ("lower-left", 1) => Some(Self::LowerLeft1),
-            _ => None,
-        }
-    }
-}
-
-impl ImageConvention {
-    /// The convention a stored trial holds its points and coefficients in.
-    pub fn of_trial(t: &store::trials::Trial) -> Result<Self, ApiError> {
-        Self::from_columns(&t.image_origin, t.first_pixel).ok_or_else(|| {
-            anyhow::anyhow!("trial {} has a bad stored image convention", t.trial_id).into()
-        })
-    }
-}
-
 /// The world axis pointing up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 pub enum UpAxis {
@@ -665,17 +619,6 @@ impl Checks {
 
 // ---------------------------------------------------------------------------------------------
 // Calibrations
-
-impl From<ImageConvention> for recon::camera::ImageConvention {
-    fn from(c: ImageConvention) -> Self {
-        match c {
-            ImageConvention::UpperLeft0 => Self::UpperLeft0,
-            ImageConvention::UpperLeft1 => Self::UpperLeft1,
-            ImageConvention::LowerLeft0 => Self::LowerLeft0,
-            ImageConvention::LowerLeft1 => Self::LowerLeft1,
-        }
-    }
-}
 
 /// A calibration rig: known 3D points and each camera's clicks of them.
 #[derive(Debug, Deserialize, ToSchema)]

@@ -20,8 +20,8 @@ use sha2::{Digest, Sha256};
 
 use super::reconstruct::Inputs;
 use super::{Context, Control, JobError};
+use crate::domain::{self, reconstruction, scoring};
 use crate::exports::{AccuracyFiles, ExportError, ExportInput, ExportOptions, write_zip};
-use crate::http::error::ApiError;
 use crate::store::{self, Db};
 
 /// The job's payload.
@@ -69,11 +69,11 @@ pub async fn plan(
     })
 }
 
-/// Maps a handler-style error of the shared loaders: conflicts are reasons to leave a part
-/// out, the rest are failures worth a retry.
-fn reason_or_transient(e: ApiError) -> Result<String, JobError> {
+/// Maps an error of the domain's loaders: conflicts are reasons to leave a part out, the
+/// rest are failures worth a retry.
+fn reason_or_transient(e: domain::Error) -> Result<String, JobError> {
     match e {
-        ApiError::Conflict(m) | ApiError::NotFound(m) => Ok(m),
+        domain::Error::Conflict(m) | domain::Error::NotFound(m) => Ok(m),
         other => Err(JobError::Transient(other.to_string())),
     }
 }
@@ -107,7 +107,7 @@ pub async fn run(
                 .into(),
         ));
     }
-    let wings = match crate::http::results::templates_of(&ctx.db, &row).await {
+    let wings = match reconstruction::templates_of(&ctx.db, &row).await {
         Ok(w) => Ok(w),
         Err(e) => Err(reason_or_transient(e)?),
     };
@@ -129,9 +129,9 @@ pub async fn run(
     let accuracy = if mask_count == 0 {
         Ok(None)
     } else {
-        match crate::http::results::score(&ctx.db, &ctx.blobs, id).await {
+        match scoring::score(&ctx.db, &ctx.blobs, id).await {
             Ok(a) => Ok(Some(AccuracyFiles {
-                csv: crate::http::results::accuracy_csv_text(&a),
+                csv: scoring::accuracy_csv_text(&a),
                 json: serde_json::to_vec(&a).map_err(|e| JobError::Transient(e.to_string()))?,
             })),
             Err(e) => Err(reason_or_transient(e)?),

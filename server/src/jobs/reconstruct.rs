@@ -354,9 +354,10 @@ fn default_options(
         uncertainty: settings.uncertainty,
         ..PipelineOptions::default()
     };
-    if let Some(c) =
-        crate::http::dto::ImageConvention::from_columns(&trial.image_origin, trial.first_pixel)
-    {
+    if let Some(c) = crate::domain::convention::ImageConvention::from_columns(
+        &trial.image_origin,
+        trial.first_pixel,
+    ) {
         o.convention = c.into();
     }
     // "+Z", "-Y", …: the sign, then the axis.
@@ -414,7 +415,7 @@ async fn load(ctx: &Context, want: &Inputs) -> Result<Loaded, JobError> {
     rx.commit().await?;
     // Calibrations are never updated in place (only created and deleted), so reading the
     // coefficients outside the snapshot cannot mix versions; the version is checked again.
-    let cal = crate::http::calibrations::load_from(&ctx.db, want.calibration_id)
+    let cal = crate::domain::calibration::load(&ctx.db, want.calibration_id)
         .await
         .map_err(|e| JobError::Invalid(format!("calibration {}: {e}", want.calibration_id)))?;
     if cal.row.version != want.calibration_version {

@@ -1,0 +1,85 @@
+//! The domain layer: what the service does with its data, between the HTTP edge (`http/`),
+//! the background jobs (`jobs/`) and the database (`store/`).
+//!
+//! Each module holds one idea, callable from a handler and from a job alike:
+//! - [`convention`]: the image conventions a trial's points and coefficients are written in;
+//! - [`calibration`]: loading a calibration for computing, and computing or importing one;
+//! - [`reconstruction`]: a stored reconstruction's result and the templates it was made with;
+//! - [`scoring`]: a reconstruction's accuracy against the trial's expert masks (Table 2,
+//!   Fig 4) and its CSV;
+//! - [`png`]: encoding and decoding the PNGs the service makes and reads.
+//!
+//! Functions here return [`Error`], which says what went wrong in the domain's terms (an
+//! invalid input field, something missing, a conflict with stored data, a failure); the HTTP
+//! edge turns it into a problem response (`impl From<domain::Error> for http::error::ApiError`)
+//! and a job into a job error. Nothing here imports `http` or `cli`.
+
+pub mod calibration;
+pub mod convention;
+pub mod png;
+pub mod reconstruction;
+pub mod scoring;
+
+/// What can go wrong in the domain layer.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An input field's value is refused: the field (a path into the request, such as
+    /// `rig.views` or `coefficients_csv.csv`) and why.
+    #[error("{field}: {reason}")]
+    Invalid { field: String, reason: String },
+    /// Something named does not exist (or the request names something it lacks).
+    #[error("{0}")]
+    NotFound(String),
+    /// The request clashes with stored data (a template changed since a reconstruction, a
+    /// wing without the analysis asked for).
+    #[error("{0}")]
+    Conflict(String),
+    /// A database error, kept as it is so that the HTTP edge can tell constraint violations
+    /// (409) from failures.
+    #[error(transparent)]
+    Database(#[from] sqlx::Error),
+    /// Anything else: a failure, not the request's fault.
+    #[error(transparent)]
+    Internal(#[from] anyhow::Error),
+}
+
+/// `Result` with [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An [`Error::Invalid`] for one field.
+    pub fn invalid(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::Invalid {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    /// An [`Error::NotFound`] for a resource kind and id: "trial 7 does not exist".
+    pub fn not_found(kind: &str, id: impl std::fmt::Display) -> Self {
+        Error::NotFound(format!("{kind} {id} does not exist"))
+    }
+
+    /// An [`Error::Internal`] from any error.
+    pub fn internal(e: impl std::fmt::Display) -> Self {
+        Error::Internal(anyhow::anyhow!("{e}"))
+    }
+}
+
+impl From<serde_json::Error> for Error {
+    fn from(e: serde_json::Error) -> Self {
+        Error::Internal(e.into())
+    }
+}
+
+impl From<tokio::task::JoinError> for Error {
+    fn from(e: tokio::task::JoinError) -> Self {
+        Error::Internal(e.into())
+    }
+}
+
+impl From<std::io::Error> for Error {
+    fn from(e: std::io::Error) -> Self {
+        Error::Internal(e.into())
+    }
+}

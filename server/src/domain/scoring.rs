@@ -1,0 +1,425 @@
+//! A reconstruction's accuracy against the trial's expert masks (the paper's Table 2 and
+//! Fig 4, [`nodus_recon::accuracy`]; docs/method.md, "Scoring against expert masks"): per view
+//! TP, FP, FN and a_t = TP/(TP+FP+FN) of the deformable fit and both rigid baselines, each
+//! surface at the time its mask shows; Table 2 per wing; the per-view CSV; a Fig 4-style
+//! classification image of one view.
+
+use nodus_recon::accuracy::{self, FrameScore, FrameSurface, Method, SegmentedView, SummaryRow};
+use nodus_recon::fit::FitModel;
+use nodus_recon::pipeline::{Reconstruction, RigidOutcome, WingInput};
+use nodus_recon::raster::Mask;
+use utoipa::ToSchema;
+
+use super::{Error, Result, calibration, png, reconstruction};
+use crate::store;
+
+/// One scored view: a wing's surface by one method against the expert mask of one camera
+/// and frame.
+#[derive(Debug, serde::Serialize, ToSchema)]
+pub struct ViewScoreDto {
+    pub wing: String,
+    pub camera_id: i64,
+    /// The trial frame (0-based): the mask's camera frame minus the camera's whole-frame
+    /// offset (as the reconstruction recorded it), the frame whose clicks were made on the
+    /// image the expert traced.
+    pub frame: i64,
+    /// The camera frame the mask was traced on.
+    pub camera_frame: i64,
+    /// The trial time the mask shows, frames: camera frame − offset. Off `frame` by up to ½
+    /// with a sub-frame offset, when the surface is interpolated between `frame` and its
+    /// neighbour on that side.
+    pub time_frames: f64,
+    /// `deformable`, `rigid-paper` or `rigid-best-fit`.
+    pub method: String,
+    pub true_positive: u64,
+    pub false_positive: u64,
+    pub false_negative: u64,
+    /// a_t = TP / (TP + FP + FN); null when neither mask has a pixel.
+    pub accuracy: Option<f64>,
+    /// Projected area / face-on area of the surface in this camera.
+    pub area_ratio: f64,
+    /// Below 30 % of face-on: reported, not counted in Table 2.
+    pub edge_on: bool,
+}
+
+/// One row of Table 2: a wing and method, over the segmented frames.
+#[derive(Debug, serde::Serialize, ToSchema)]
+pub struct Table2RowDto {
+    pub wing: String,
+    pub method: String,
+    /// Segmented frames with at least one counted view.
+    pub frames: usize,
+    /// Mean and sample s.d. of the per-frame a_t (eq. 3 summed over the frame's counted views).
+    pub mean: Option<f64>,
+    pub sd: Option<f64>,
+    /// Mean a_t over the counted views.
+    pub view_mean: Option<f64>,
+    pub views_counted: usize,
+    pub views_flagged: usize,
+    pub frames_flagged: usize,
+}
+
+/// A reconstruction's accuracy against the trial's expert masks.
+#[derive(Debug, serde::Serialize, ToSchema)]
+pub struct AccuracyDto {
+    pub reconstruction_id: i64,
+    /// Masks the trial has (each scored for every method that has a surface in its frame).
+    pub masks: usize,
+    pub table2: Vec<Table2RowDto>,
+    pub views: Vec<ViewScoreDto>,
+}
+
+/// What scoring needs: the reconstruction, its templates, the calibration's cameras (DLTs in
+/// the upper-left, 0-based convention) and the trial's masks.
+pub struct Inputs {
+    rec: Reconstruction,
+    wings: Vec<WingInput>,
+    cameras: Vec<i64>,
+    /// Per camera: its DLT and lens profile, upper-left 0-based px.
+    views: Vec<accuracy::ViewCamera>,
+    /// (wing, view, pixels) of the masks that fall on a reconstructed frame.
+    masks: Vec<(String, SegmentedViewOwned, Mask)>,
+    /// Every mask of the trial.
+    masks_total: usize,
+}
+
+/// A mask's place: camera index into [`Inputs::cameras`], the trial frame it belongs
+/// to (its camera frame minus the camera's whole-frame offset), the camera frame it was traced
+/// on, and the trial time it shows (camera frame − offset; `recon::sync`).
+#[derive(Clone, Copy)]
+struct SegmentedViewOwned {
+    camera: usize,
+    frame: usize,
+    camera_frame: i64,
+    time: f64,
+}
+
+impl Inputs {
+    /// The control points of `wing`'s surface by `method` at trial frame `frame`.
+    fn control_at(
+        &self,
+        wing: &str,
+        frame: usize,
+        method: Method,
+    ) -> Option<Vec<nalgebra::Vector3<f64>>> {
+        let f = self.rec.wing(wing)?.frames.get(frame)?;
+        let control = match method {
+            Method::Deformable => f.fit.fitted().map(|d| d.control.clone()),
+            Method::RigidPaper => rigid(&f.paper),
+            Method::RigidBestFit => rigid(&f.best_fit),
+        }?;
+        Some(
+            control
+                .iter()
+                .map(|p| nalgebra::Vector3::from(*p))
+                .collect(),
+        )
+    }
+
+    /// The control points of `wing`'s surface by `method` at the time of the mask `view`: its
+    /// trial frame, or with a sub-frame offset between that frame and its neighbour on the
+    /// mask's side (`recon::sync::surface_at`); `None` where a needed frame has no such
+    /// surface.
+    fn control_for(
+        &self,
+        wing: &str,
+        view: &SegmentedViewOwned,
+        method: Method,
+    ) -> Option<Vec<nalgebra::Vector3<f64>>> {
+        let at = self.control_at(wing, view.frame, method)?;
+        let s = view.frame as f64 - view.time;
+        if s == 0.0 {
+            return Some(at);
+        }
+        let other = if s > 0.0 {
+            view.frame.checked_sub(1)?
+        } else {
+            view.frame + 1
+        };
+        let neighbour = self.control_at(wing, other, method)?;
+        Some(nodus_recon::sync::surface_at(&neighbour, &at, s))
+    }
+
+    fn tessellator(&self, wing: &str) -> Result<nodus_recon::subdiv::Tessellator> {
+        let input = self
+            .wings
+            .iter()
+            .find(|w| w.name == wing)
+            .ok_or_else(|| Error::Conflict(format!("no template for wing {wing:?}")))?;
+        let model = FitModel::new(&input.template, self.rec.options.fit.to_fit_options())
+            .map_err(Error::internal)?;
+        model
+            .tessellator(self.rec.options.level)
+            .map_err(Error::internal)
+    }
+}
+
+fn rigid(r: &RigidOutcome) -> Option<Vec<[f64; 3]>> {
+    match r {
+        RigidOutcome::Fitted { control, .. } => Some(control.clone()),
+        RigidOutcome::NotFitted { .. } => None,
+    }
+}
+
+pub async fn inputs(
+    db: &store::Db,
+    blobs: &crate::blobs::Blobs,
+    reconstruction_id: i64,
+) -> Result<Inputs> {
+    let r = reconstruction::row(db, reconstruction_id).await?;
+    let wings = reconstruction::templates_of(db, &r).await?;
+    let cal = calibration::load(db, r.calibration_id).await?;
+    let cameras: Vec<i64> = cal.cams.iter().map(|c| c.camera_id).collect();
+    let views = (0..cameras.len()).map(|k| cal.view_camera(k)).collect();
+    let (rows, _) = {
+        let mut conn = db.read().acquire().await?;
+        store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?
+    };
+    let masks_total = rows.len();
+    let (blobs, result) = (blobs.clone(), r.result_sha256.clone());
+    let cams = cameras.clone();
+    tokio::task::spawn_blocking(move || -> Result<Inputs> {
+        let rec = reconstruction::result(&blobs, &result)?;
+        let mut masks = Vec::new();
+        for m in rows {
+            let Some(camera) = cams.iter().position(|&c| c == m.camera_id) else {
+                continue;
+            };
+            // The frame offsets the reconstruction was made with (none recorded: all 0), so
+            // that its accuracy depends on its own inputs only. Masks on camera frames outside
+            // the reconstructed trial frames have no surface.
+            let offset = rec
+                .options
+                .frame_offsets
+                .get(camera)
+                .copied()
+                .unwrap_or(0.0);
+            let (frame, time) = nodus_recon::sync::trial_frame_of(m.frame, offset);
+            let Ok(frame) = usize::try_from(frame) else {
+                continue;
+            };
+            if frame >= rec.frames {
+                continue;
+            }
+            let png = blobs.get(&m.sha256)?;
+            let mask = png::decode_mask(&png)?;
+            masks.push((
+                m.wing,
+                SegmentedViewOwned {
+                    camera,
+                    frame,
+                    camera_frame: m.frame,
+                    time,
+                },
+                mask,
+            ));
+        }
+        Ok(Inputs {
+            rec,
+            wings,
+            masks_total,
+            cameras: cams,
+            views,
+            masks,
+        })
+    })
+    .await?
+}
+
+/// Scores reconstruction `reconstruction_id` against every expert mask of its trial, for the
+/// deformable fit and both rigid baselines (module docs); on blocking threads.
+pub async fn score(
+    db: &store::Db,
+    blobs: &crate::blobs::Blobs,
+    reconstruction_id: i64,
+) -> Result<AccuracyDto> {
+    let inputs = inputs(db, blobs, reconstruction_id).await?;
+    tokio::task::spawn_blocking(move || -> Result<AccuracyDto> {
+        let mut scores: Vec<FrameScore> = Vec::new();
+        for w in &inputs.rec.wings {
+            let mine = || inputs.masks.iter().filter(|(name, _, _)| *name == w.name);
+            if mine().next().is_none() {
+                continue;
+            }
+            let tess = inputs.tessellator(&w.name)?;
+            // Masks at a trial frame's own time share that frame's surfaces.
+            let views: Vec<SegmentedView> = mine()
+                .filter(|(_, v, _)| v.time == v.frame as f64)
+                .map(|(_, v, mask)| SegmentedView {
+                    camera: v.camera,
+                    frame: v.frame,
+                    mask,
+                })
+                .collect();
+            let methods = [Method::Deformable, Method::RigidPaper, Method::RigidBestFit];
+            let inputs = &inputs;
+            let controls: Vec<(usize, Method, Vec<nalgebra::Vector3<f64>>)> = (0..w.frames.len())
+                .filter(|j| views.iter().any(|v| v.frame == *j))
+                .flat_map(|j| {
+                    methods
+                        .into_iter()
+                        .filter_map(move |m| Some((j, m, inputs.control_at(&w.name, j, m)?)))
+                })
+                .collect();
+            let surfaces: Vec<FrameSurface> = controls
+                .iter()
+                .map(|(frame, method, control)| FrameSurface {
+                    frame: *frame,
+                    method: *method,
+                    control,
+                })
+                .collect();
+            let rec = accuracy::WingReconstruction {
+                wing: &w.name,
+                tessellator: &tess,
+                surfaces,
+            };
+            scores.extend(accuracy::accuracy_for(&rec, &inputs.views, &views));
+            // Masks of cameras with a sub-frame offset: the surface at their own time.
+            for (_, v, mask) in mine().filter(|(_, v, _)| v.time != v.frame as f64) {
+                for method in methods {
+                    let Some(control) = inputs.control_for(&w.name, v, method) else {
+                        continue;
+                    };
+                    let (vertices, triangles) = accuracy::tessellate(&tess, &control);
+                    scores.push(FrameScore {
+                        wing: w.name.clone(),
+                        camera: v.camera,
+                        frame: v.frame,
+                        method,
+                        score: accuracy::score_view(
+                            &inputs.views[v.camera],
+                            &vertices,
+                            &triangles,
+                            mask,
+                        ),
+                    });
+                }
+            }
+        }
+        let table2 = accuracy::table2(&scores)
+            .into_iter()
+            .map(table_row)
+            .collect();
+        let view_of = |s: &FrameScore| {
+            inputs
+                .masks
+                .iter()
+                .find(|(w, v, _)| *w == s.wing && v.camera == s.camera && v.frame == s.frame)
+                .map(|(_, v, _)| *v)
+                .expect("every score is of a mask")
+        };
+        let views = scores
+            .iter()
+            .map(|s| (s, view_of(s)))
+            .map(|(s, v)| ViewScoreDto {
+                wing: s.wing.clone(),
+                camera_id: inputs.cameras[s.camera],
+                frame: s.frame as i64,
+                camera_frame: v.camera_frame,
+                time_frames: v.time,
+                method: s.method.as_str().into(),
+                true_positive: s.score.counts.true_positive as u64,
+                false_positive: s.score.counts.false_positive as u64,
+                false_negative: s.score.counts.false_negative as u64,
+                accuracy: s.score.accuracy,
+                area_ratio: s.score.area_ratio,
+                edge_on: s.score.edge_on,
+            })
+            .collect();
+        Ok(AccuracyDto {
+            reconstruction_id,
+            masks: inputs.masks_total,
+            table2,
+            views,
+        })
+    })
+    .await?
+}
+
+fn table_row(r: SummaryRow) -> Table2RowDto {
+    Table2RowDto {
+        wing: r.wing,
+        method: r.method.as_str().into(),
+        frames: r.frames,
+        mean: r.mean,
+        sd: r.sd,
+        view_mean: r.view_mean,
+        views_counted: r.views_counted,
+        views_flagged: r.views_flagged,
+        frames_flagged: r.frames_flagged,
+    }
+}
+
+/// A Fig 4-style classification image (PNG at the camera's size) of `wing`'s surface by
+/// `method` against the expert mask of camera `camera_id` at trial frame `frame`: true
+/// positives light grey, false positives black, false negatives dark grey, the rest white.
+/// Blocking (rasterizes).
+pub fn classification(
+    inputs: &Inputs,
+    wing: &str,
+    camera_id: i64,
+    frame: i64,
+    method: Method,
+) -> Result<Vec<u8>> {
+    let k = inputs
+        .cameras
+        .iter()
+        .position(|&c| c == camera_id)
+        .ok_or_else(|| {
+            Error::NotFound(format!(
+                "camera {camera_id} is not in this reconstruction's calibration"
+            ))
+        })?;
+    let (_, view, mask) = inputs
+        .masks
+        .iter()
+        .find(|(w, v, _)| *w == wing && v.camera == k && v.frame as i64 == frame)
+        .ok_or_else(|| {
+            Error::NotFound(format!(
+                "no expert mask of {wing} in camera {camera_id} at trial frame {frame}"
+            ))
+        })?;
+    let control = inputs.control_for(wing, view, method).ok_or_else(|| {
+        Error::NotFound(format!(
+            "{wing} has no {} surface at frame {frame}",
+            method.as_str(),
+        ))
+    })?;
+    let tess = inputs.tessellator(wing)?;
+    let (vertices, triangles) = accuracy::tessellate(&tess, &control);
+    let projected = accuracy::project_mask(
+        &inputs.views[k],
+        &vertices,
+        &triangles,
+        mask.width(),
+        mask.height(),
+    );
+    let rgb = accuracy::classification_image(&projected, mask);
+    png::encode_rgb(mask.width(), mask.height(), &rgb)
+}
+
+/// The per-view scores as CSV (`accuracy.csv`).
+pub fn accuracy_csv_text(a: &AccuracyDto) -> String {
+    let mut out = String::from(
+        "wing,camera_id,frame,method,true_positive_px,false_positive_px,false_negative_px,accuracy,area_ratio,edge_on,camera_frame,time_frames\n",
+    );
+    for v in &a.views {
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{:.6},{},{},{}\n",
+            v.wing,
+            v.camera_id,
+            v.frame,
+            v.method,
+            v.true_positive,
+            v.false_positive,
+            v.false_negative,
+            v.accuracy.map_or("NaN".into(), |x| format!("{x:.6}")),
+            v.area_ratio,
+            v.edge_on,
+            v.camera_frame,
+            v.time_frames
+        ));
+    }
+    out
+}
