@@ -152,7 +152,7 @@ impl<T: ToSchema> Paginated<T> {
     }
 }
 
-/// The raw bytes of an upload (a file, not JSON).
+/// Raw bytes: a file uploaded or downloaded, not JSON.
 #[derive(ToSchema)]
 #[schema(value_type = String, format = Binary)]
 pub struct Binary(pub Vec<u8>);

@@ -295,7 +295,7 @@ async fn exports_get(
     params(("export_id" = i64, Path, description = "The export's id"),
            ("If-None-Match" = Option<String>, Header, description = "An ETag the client has")),
     responses(
-        (status = 200, description = "The archive", content((Vec<u8> = "application/zip")),
+        (status = 200, description = "The archive", content((super::dto::Binary = "application/zip")),
          headers(("ETag" = String, description = "The archive's SHA-256"),
                  ("Content-Disposition" = String, description = "attachment; its file name"))),
         (status = 304, description = "The client's copy is current"),
@@ -334,6 +334,7 @@ async fn exports_download(
 
 /// Which frame and surfaces a mesh file holds.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct MeshQuery {
     /// The trial frame number (1-based, as in the tables). Required for OBJ, PLY and VTK;

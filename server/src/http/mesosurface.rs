@@ -703,7 +703,7 @@ async fn venation_put(
 #[utoipa::path(get, path = "/templates/{template_id}/venation.png", tag = "templates",
     params(("template_id" = i64, Path, description = "The template's id")),
     responses(
-        (status = 200, description = "The texture", content((Vec<u8> = "image/png")),
+        (status = 200, description = "The texture", content((super::dto::Binary = "image/png")),
          headers(("ETag" = String, description = "The texture's SHA-256"))),
         (status = 304, description = "The client's copy is current"),
         (status = 404, description = "No such template, or it has no venation", body = super::error::Problem),
@@ -903,6 +903,7 @@ fn prepare(
 
 /// The tessellation level of a mesosurface output.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct MesoQuery {
     /// Tessellation level (1 … 5); the reconstruction's by default.
@@ -953,7 +954,7 @@ fn check_level(level: Option<usize>) -> ApiResult<Option<usize>> {
 #[utoipa::path(get, path = "/reconstructions/{reconstruction_id}/mesosurface.glb", tag = "jobs",
     params(("reconstruction_id" = i64, Path, description = "The reconstruction's id"), MesoQuery),
     responses(
-        (status = 200, description = "The displaced, textured wings", content((Vec<u8> = "model/gltf-binary")),
+        (status = 200, description = "The displaced, textured wings", content((super::dto::Binary = "model/gltf-binary")),
          headers(("ETag" = String, description = "The file's SHA-256"))),
         (status = 304, description = "The client's copy is current"),
         (status = 404, description = "No such reconstruction", body = super::error::Problem),
@@ -1040,6 +1041,7 @@ fn up_axis(rec: &Reconstruction) -> UpAxis {
 
 /// Which wing and frame the OBJ bundle or picture shows.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct FrameQuery {
     /// 0-based frame index.
@@ -1055,7 +1057,7 @@ pub struct FrameQuery {
     params(("reconstruction_id" = i64, Path, description = "The reconstruction's id"),
            ("file" = String, Path, description = "`<wing>.zip`"), FrameQuery),
     responses(
-        (status = 200, description = "OBJ + MTL + PNG", content((Vec<u8> = "application/zip"))),
+        (status = 200, description = "OBJ + MTL + PNG", content((super::dto::Binary = "application/zip"))),
         (status = 404, description = "No such reconstruction, wing or frame", body = super::error::Problem),
         (status = 409, description = "The wing was not fitted in that frame, no height map or venation, or a template changed since", body = super::error::Problem),
         (status = 422, description = "Bad frame or level", body = super::error::Problem),
@@ -1190,6 +1192,7 @@ pub(super) async fn fig10e(
 
 /// Which frame (and optionally wing) the picture shows.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct RenderQuery {
     /// 0-based frame index.
@@ -1210,7 +1213,7 @@ pub const RENDER_SIZE: [usize; 2] = [960, 720];
 #[utoipa::path(get, path = "/reconstructions/{reconstruction_id}/render.png", tag = "jobs",
     params(("reconstruction_id" = i64, Path, description = "The reconstruction's id"), RenderQuery),
     responses(
-        (status = 200, description = "The picture", content((Vec<u8> = "image/png")),
+        (status = 200, description = "The picture", content((super::dto::Binary = "image/png")),
          headers(("ETag" = String, description = "The picture's SHA-256"))),
         (status = 304, description = "The client's copy is current"),
         (status = 404, description = "No such reconstruction, wing or frame", body = super::error::Problem),

@@ -25,7 +25,7 @@ use super::{
                        coordinates in px, angles in degrees. Errors are RFC 9457 problem details.",
         license(name = "MIT OR Apache-2.0"),
     ),
-    components(schemas(Problem)),
+    components(schemas(Problem, jobs::JobState)),
     modifiers(&SecuritySchemes),
     security(("bearer" = []), ("session" = [])),
     tags(

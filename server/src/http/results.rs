@@ -43,6 +43,7 @@ pub fn router() -> OpenApiRouter<AppState> {
 
 /// Which wing a figure shows.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct FigureQuery {
     /// The wing (a template name of the reconstruction).
@@ -64,6 +65,7 @@ pub enum BaselineDto {
 
 /// Options of the glTF export.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct GlbQuery {
     /// `deformable` (default), `paper` or `best-fit`.
@@ -82,7 +84,7 @@ pub struct GlbQuery {
            FigureQuery),
     responses(
         (status = 200, description = "The figure", content(
-            (String = "image/svg+xml"), (Vec<u8> = "image/png")),
+            (String = "image/svg+xml"), (super::dto::Binary = "image/png")),
          headers(("ETag" = String, description = "The figure's SHA-256"))),
         (status = 304, description = "The client's copy is current"),
         (status = 404, description = "No such reconstruction, figure or wing", body = super::error::Problem),
@@ -162,7 +164,7 @@ async fn figure_get(
 #[utoipa::path(get, path = "/reconstructions/{reconstruction_id}/wings.glb", tag = "jobs",
     params(("reconstruction_id" = i64, Path, description = "The reconstruction's id"), GlbQuery),
     responses(
-        (status = 200, description = "The surfaces", content((Vec<u8> = "model/gltf-binary")),
+        (status = 200, description = "The surfaces", content((super::dto::Binary = "model/gltf-binary")),
          headers(("ETag" = String, description = "The file's SHA-256"))),
         (status = 304, description = "The client's copy is current"),
         (status = 404, description = "No such reconstruction", body = super::error::Problem),
@@ -269,6 +271,7 @@ pub(super) async fn templates_used(
 
 /// The view to draw as a Fig 4-style classification image.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct ClassificationQuery {
     pub wing: String,
@@ -329,7 +332,7 @@ async fn accuracy_csv(
 #[utoipa::path(get, path = "/reconstructions/{reconstruction_id}/classification.png", tag = "jobs",
     params(("reconstruction_id" = i64, Path, description = "The reconstruction's id"), ClassificationQuery),
     responses(
-        (status = 200, description = "The image", content((Vec<u8> = "image/png"))),
+        (status = 200, description = "The image", content((super::dto::Binary = "image/png"))),
         (status = 404, description = "No such reconstruction, mask or surface", body = super::error::Problem),
         (status = 409, description = "A wing template changed since", body = super::error::Problem),
     ))]
@@ -369,7 +372,7 @@ async fn score_all(state: &AppState, reconstruction_id: i64) -> ApiResult<Accura
            FigureQuery),
     responses(
         (status = 200, description = "The figure", content(
-            (String = "image/svg+xml"), (Vec<u8> = "image/png"))),
+            (String = "image/svg+xml"), (super::dto::Binary = "image/png"))),
         (status = 404, description = "No such aggregate, figure or wing", body = super::error::Problem),
         (status = 409, description = "The wing has no stroke analysis to time the figure", body = super::error::Problem),
     ))]
