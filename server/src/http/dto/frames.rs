@@ -1,0 +1,181 @@
+//! Camera frames, frame offsets and expert masks.
+
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::timestamp;
+use crate::store;
+
+/// One stored frame of a camera.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct FrameDto {
+    pub camera_id: i64,
+    /// 0-based frame index in the camera's own numbering.
+    pub frame: i64,
+    /// SHA-256 of the uploaded bytes.
+    pub sha256: String,
+    /// The uploaded format: `image/png`, `image/jpeg` or `image/tiff`.
+    pub media_type: String,
+    pub width_px: i64,
+    pub height_px: i64,
+    /// 8 or 16.
+    pub bit_depth: i64,
+    /// Whether the image is served as a converted 8-bit PNG (TIFF or 16-bit uploads).
+    pub converted: bool,
+    /// Where to fetch the image.
+    pub url: String,
+    pub created_by: Option<i64>,
+    pub created_at: String,
+}
+
+impl From<store::frames::Frame> for FrameDto {
+    fn from(f: store::frames::Frame) -> Self {
+        Self {
+            url: format!("/api/v1/cameras/{}/frames/{}", f.camera_id, f.frame),
+            camera_id: f.camera_id,
+            frame: f.frame,
+            sha256: f.sha256,
+            media_type: f.media_type,
+            width_px: f.width_px,
+            height_px: f.height_px,
+            bit_depth: f.bit_depth,
+            converted: f.display_sha256.is_some(),
+            created_by: f.created_by,
+            created_at: timestamp(f.created_at),
+        }
+    }
+}
+
+/// The result of a zip upload of frames.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct FramesImported {
+    pub camera_id: i64,
+    /// Frames newly stored.
+    pub added: usize,
+    /// Frames already stored with the same bytes.
+    pub unchanged: usize,
+    /// The indices in the archive, ascending.
+    pub frames: Vec<i64>,
+}
+
+/// A camera's frame offset (DLTdv semantics): the trial's frame G is this camera's frame
+/// G + `offset_frames`.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FrameOffset {
+    /// Frames, may be fractional (sub-frame synchronisation) and negative; |offset| ≤ 10⁶.
+    pub offset_frames: f64,
+}
+
+/// A camera's frame offset split into the frame it picks and the sub-frame remainder.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct FrameOffsetDto {
+    pub camera_id: i64,
+    pub offset_frames: f64,
+    /// round(offset) (halves away from zero, as DLTdv 8's `round(G + offset)`): trial frame G
+    /// shows camera frame G + `whole_frames` …
+    pub whole_frames: i64,
+    /// … exposed `subframe` = offset − round(offset) ∈ [−½, ½] frames before trial time G (2D
+    /// points are interpolated linearly in time, `nodus_recon::sync`).
+    pub subframe: f64,
+}
+
+impl FrameOffsetDto {
+    pub fn new(camera_id: i64, offset_frames: f64) -> Self {
+        let (whole, subframe) = nodus_recon::sync::split_offset(offset_frames);
+        Self {
+            camera_id,
+            offset_frames,
+            whole_frames: whole,
+            subframe,
+        }
+    }
+}
+
+/// One camera's frames in the trial summary.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct CameraFramesDto {
+    pub camera_id: i64,
+    pub name: String,
+    pub width_px: i64,
+    pub height_px: i64,
+    /// Stored frames.
+    pub frames: i64,
+    pub first_frame: Option<i64>,
+    pub last_frame: Option<i64>,
+    /// Indices missing between the first and the last frame.
+    pub missing: i64,
+    pub offset: FrameOffsetDto,
+}
+
+/// The frame-count check of a trial's cameras.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TrialFramesDto {
+    pub trial_id: i64,
+    /// The frame count the trial declares (0: not declared).
+    pub declared_frame_count: i64,
+    pub cameras: Vec<CameraFramesDto>,
+    /// Every camera has the same number of frames, without gaps, and (if declared) the
+    /// trial's frame count.
+    pub counts_agree: bool,
+    /// What disagrees, for a person to read.
+    pub problems: Vec<String>,
+}
+
+/// An expert mask traced as a polygon.
+#[derive(Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PolygonMask {
+    /// Vertices [x, y] in px, in the trial's image convention; the last joins the first.
+    /// Pixels whose centres are inside by the even-odd rule are wing.
+    pub polygon: Vec<[f64; 2]>,
+}
+
+/// One expert segmentation: a wing in one camera and frame.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct MaskDto {
+    pub camera_id: i64,
+    pub camera: String,
+    pub wing: String,
+    pub frame: i64,
+    /// SHA-256 of the stored PNG (0 background, 255 wing).
+    pub sha256: String,
+    /// `png` or `polygon`: how it was uploaded.
+    pub source: String,
+    /// The polygon, if traced as one (trial's image convention).
+    pub polygon: Option<Vec<[f64; 2]>>,
+    /// Who made it, and when.
+    pub created_by: Option<i64>,
+    pub created_at: String,
+    /// Where to fetch the PNG.
+    pub url: String,
+}
+
+impl From<store::frames::MaskRow> for MaskDto {
+    fn from(m: store::frames::MaskRow) -> Self {
+        let polygon = m
+            .polygon_json
+            .as_deref()
+            .and_then(|j| serde_json::from_str(j).ok());
+        Self {
+            url: format!(
+                "/api/v1/cameras/{}/frames/{}/masks/{}",
+                m.camera_id, m.frame, m.wing
+            ),
+            source: if m.polygon_json.is_some() {
+                "polygon"
+            } else {
+                "png"
+            }
+            .into(),
+            polygon,
+            camera_id: m.camera_id,
+            camera: m.camera,
+            wing: m.wing,
+            frame: m.frame,
+            sha256: m.sha256,
+            created_by: m.created_by,
+            created_at: timestamp(m.created_at),
+        }
+    }
+}
