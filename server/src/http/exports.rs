@@ -136,7 +136,7 @@ async fn exports_create(
     body: Bytes,
 ) -> ApiResult<Response> {
     let req: ExportRequest = optional_json(&headers, &body)?;
-    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
     let payload = crate::jobs::export::plan(&state.db, &r, req.options())
         .await
         .map_err(|e| match e {
@@ -406,7 +406,7 @@ async fn mesh_get(
         BaselineDto::Paper => pipeline::Surfaces::Paper,
         BaselineDto::BestFit => pipeline::Surfaces::BestFit,
     };
-    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
     let rate = store::trials::get(state.db.read(), r.trial_id)
         .await?
         .map(|t| t.frame_rate_hz);

@@ -969,7 +969,7 @@ async fn mesosurface_glb(
     headers: HeaderMap,
 ) -> ApiResult<Response> {
     let level = check_level(q.level)?;
-    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
     let meso = meso_inputs(&state, &r).await?;
     let rate = store::trials::get(state.db.read(), r.trial_id)
         .await?
@@ -1077,7 +1077,7 @@ async fn mesosurface_zip(
         .strip_suffix(".zip")
         .ok_or_else(|| ApiError::NotFound(format!("no file {file:?}: ask for <wing>.zip")))?
         .to_owned();
-    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
     let meso = meso_inputs(&state, &r).await?;
     if !meso.wings.iter().any(|w| w.name == wing) {
         return Err(ApiError::NotFound(format!(
@@ -1130,7 +1130,7 @@ pub(super) async fn fig10e(
     wing: String,
     headers: &HeaderMap,
 ) -> ApiResult<Response> {
-    let r = super::jobs::get_row(state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(state, reconstruction_id).await?;
     let meso = meso_inputs(state, &r).await?;
     if !meso.wings.iter().any(|w| w.name == wing) {
         return Err(ApiError::NotFound(format!(
@@ -1231,7 +1231,7 @@ async fn render_png(
     if q.frame < 0 {
         return Err(ApiError::invalid("frame", "must be ≥ 0"));
     }
-    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
     let mut meso = meso_inputs(&state, &r).await?;
     if let Some(w) = &q.wing {
         if !meso.wings.iter().any(|m| &m.name == w) {

@@ -12,6 +12,7 @@
 //!    inside 5 so that they get problem bodies too;
 //! 7. the body limit, small by default (`--body-limit`) and raised only on upload routes.
 
+pub mod aggregates;
 pub mod bundles;
 pub mod calibrations;
 pub mod cameras;
@@ -25,6 +26,7 @@ pub mod health;
 pub mod jobs;
 pub mod mesosurface;
 pub mod openapi;
+pub mod reconstructions;
 pub mod results;
 pub mod session;
 pub mod studies;

@@ -185,7 +185,7 @@ async fn wings_glb(
     };
     let recipe = format!("glb:{surfaces:?}");
     let trial_rate = {
-        let r = super::jobs::get_row(&state, reconstruction_id).await?;
+        let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
         store::trials::get(state.db.read(), r.trial_id)
             .await?
             .map(|t| t.frame_rate_hz)
@@ -223,7 +223,7 @@ pub(super) async fn derived<F>(
 where
     F: FnOnce(&Reconstruction, &[WingInput]) -> ApiResult<Vec<u8>> + Send + 'static,
 {
-    let r = super::jobs::get_row(state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(state, reconstruction_id).await?;
     if let Some(sha) = store::frames::derived(state.db.read(), &r.result_sha256, recipe).await? {
         return super::frames::blob_response(state, &sha, media, "no-cache", headers).await;
     }
@@ -399,7 +399,7 @@ async fn aggregate_figure(
         .first()
         .copied()
         .ok_or_else(|| ApiError::Conflict(format!("aggregate {aggregate_id} has no members")))?;
-    let timing = super::jobs::get_row(&state, first).await?;
+    let timing = super::reconstructions::get_row(&state, first).await?;
     let (blobs, wing) = (state.blobs.clone(), q.wing);
     let (agg_sha, rec_sha) = (a.result_sha256.clone(), timing.result_sha256.clone());
     let bytes = tokio::task::spawn_blocking(move || -> ApiResult<Vec<u8>> {
