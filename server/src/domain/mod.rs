@@ -7,6 +7,9 @@
 //! - [`reconstruction`]: a stored reconstruction's result and the templates it was made with;
 //! - [`scoring`]: a reconstruction's accuracy against the trial's expert masks (Table 2,
 //!   Fig 4) and its CSV;
+//! - [`derived`]: files made from a blob and a recipe, kept in the `derived_image` cache;
+//! - [`mesosurface`]: a reconstruction's wings displaced by their height maps and textured
+//!   with their venation (glTF, OBJ zip, Fig 10E sections, a shaded picture);
 //! - [`png`]: encoding and decoding the PNGs the service makes and reads.
 //!
 //! Functions here return [`Error`], which says what went wrong in the domain's terms (an
@@ -16,6 +19,8 @@
 
 pub mod calibration;
 pub mod convention;
+pub mod derived;
+pub mod mesosurface;
 pub mod png;
 pub mod reconstruction;
 pub mod scoring;

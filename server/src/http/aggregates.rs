@@ -127,7 +127,7 @@ pub struct AggregateDto {
     pub created_at: String,
 }
 
-/// Pools several operators' reconstructions of a trial into error bars (METHOD.md,
+/// Pools several operators' reconstructions of a trial into error bars (docs/method.md,
 /// "Operators and error bars"), in the background: answers 202 with the job. Pools one
 /// reconstruction per operator: by default each operator's newest that is current, sufficient
 /// and of a completed digitization, or the members the request lists (which must all be

@@ -258,54 +258,60 @@ async fn calibrations_triangulate(
         ));
     }
     let loaded = load(&state, calibration_id).await?;
-    let mode = req.mode.unwrap_or_default().into();
-    let mut uvs = vec![None; loaded.dlts.len()];
-    let mut results = Vec::with_capacity(req.points.len());
-    for (i, clicks) in req.points.iter().enumerate() {
-        uvs.iter_mut().for_each(|u| *u = None);
-        for (j, c) in clicks.iter().enumerate() {
-            let field = format!("points[{i}][{j}].camera_id");
-            let k = loaded.index_of(c.camera_id, &field)?;
-            let uv = loaded.undistorted(k, Vector2::new(c.u, c.v));
-            if uvs[k].replace(uv).is_some() {
-                return Err(ApiError::invalid(
-                    field,
-                    "the same camera appears twice in a point",
-                ));
+    // Up to 1000 nonlinear refinements: on a blocking thread.
+    let results = tokio::task::spawn_blocking(move || -> ApiResult<Vec<TriangulatedPoint>> {
+        let mode = req.mode.unwrap_or_default().into();
+        let mut uvs = vec![None; loaded.dlts.len()];
+        let mut results = Vec::with_capacity(req.points.len());
+        for (i, clicks) in req.points.iter().enumerate() {
+            uvs.iter_mut().for_each(|u| *u = None);
+            for (j, c) in clicks.iter().enumerate() {
+                let field = format!("points[{i}][{j}].camera_id");
+                let k = loaded.index_of(c.camera_id, &field)?;
+                let uv = loaded.undistorted(k, Vector2::new(c.u, c.v));
+                if uvs[k].replace(uv).is_some() {
+                    return Err(ApiError::invalid(
+                        field,
+                        "the same camera appears twice in a point",
+                    ));
+                }
             }
+            results.push(
+                match recon::triangulate::triangulate_point(&loaded.dlts, &uvs, mode) {
+                    Ok(t) => TriangulatedPoint {
+                        xyz_mm: Some(t.xyz_mm),
+                        residual_px: t.residual_px.is_finite().then_some(t.residual_px),
+                        camera_count: t.camera_count,
+                        reprojections: t
+                            .reprojections
+                            .iter()
+                            .map(|r| ReprojectionDto {
+                                camera_id: loaded.cams[r.camera].camera_id,
+                                u: r.uv_px[0],
+                                v: r.uv_px[1],
+                                error_px: r.error_px,
+                            })
+                            .collect(),
+                        outlier_camera_id: t.outlier.map(|o| loaded.cams[o.camera].camera_id),
+                        residual_without_outlier_px: t.outlier.map(|o| o.residual_without_px),
+                        error: None,
+                    },
+                    Err(e) => TriangulatedPoint {
+                        xyz_mm: None,
+                        residual_px: None,
+                        camera_count: uvs.iter().flatten().count(),
+                        reprojections: Vec::new(),
+                        outlier_camera_id: None,
+                        residual_without_outlier_px: None,
+                        error: Some(e.to_string()),
+                    },
+                },
+            );
         }
-        results.push(
-            match recon::triangulate::triangulate_point(&loaded.dlts, &uvs, mode) {
-                Ok(t) => TriangulatedPoint {
-                    xyz_mm: Some(t.xyz_mm),
-                    residual_px: t.residual_px.is_finite().then_some(t.residual_px),
-                    camera_count: t.camera_count,
-                    reprojections: t
-                        .reprojections
-                        .iter()
-                        .map(|r| ReprojectionDto {
-                            camera_id: loaded.cams[r.camera].camera_id,
-                            u: r.uv_px[0],
-                            v: r.uv_px[1],
-                            error_px: r.error_px,
-                        })
-                        .collect(),
-                    outlier_camera_id: t.outlier.map(|o| loaded.cams[o.camera].camera_id),
-                    residual_without_outlier_px: t.outlier.map(|o| o.residual_without_px),
-                    error: None,
-                },
-                Err(e) => TriangulatedPoint {
-                    xyz_mm: None,
-                    residual_px: None,
-                    camera_count: uvs.iter().flatten().count(),
-                    reprojections: Vec::new(),
-                    outlier_camera_id: None,
-                    residual_without_outlier_px: None,
-                    error: Some(e.to_string()),
-                },
-            },
-        );
-    }
+        Ok(results)
+    })
+    .await
+    .map_err(anyhow::Error::from)??;
     Ok(Json(TriangulateResponse { results }))
 }
 

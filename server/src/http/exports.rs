@@ -20,6 +20,7 @@ use super::error::{ApiError, ApiResult};
 use super::extract::{AppPath, AppQuery, Auth, OperatorRole, parse_json};
 use super::jobs::JobDto;
 use super::results::BaselineDto;
+use crate::domain::Error;
 use crate::exports::{Entry, ExportOptions, MeshFormat, SurfaceKind};
 use crate::jobs::JobError;
 use crate::store;
@@ -420,7 +421,7 @@ async fn mesh_get(
         &headers,
         move |rec, wings| {
             if !rec.wings.iter().any(|w| w.name == wing) {
-                return Err(ApiError::NotFound(format!(
+                return Err(Error::NotFound(format!(
                     "reconstruction {reconstruction_id} has no wing {wing:?}"
                 )));
             }
@@ -430,7 +431,7 @@ async fn mesh_get(
                     let first = rec.first_frame as i64;
                     let last = first + rec.frames as i64 - 1;
                     if f < first || f > last {
-                        return Err(ApiError::invalid(
+                        return Err(Error::invalid(
                             "frame",
                             format!(
                                 "frame {f} is outside this reconstruction's frames {first}–{last}"
@@ -444,20 +445,20 @@ async fn mesh_get(
                 .or(rec.options.frame_rate_hz)
                 .filter(|r| *r > 0.0)
                 .unwrap_or(1.0);
-            let view = pipeline::export_view_of(rec, wings, rate, surfaces)
-                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
+            let view =
+                pipeline::export_view_of(rec, wings, rate, surfaces).map_err(Error::internal)?;
             let mut one = view
                 .only_wing(&wing)
-                .ok_or_else(|| ApiError::NotFound(format!("no wing {wing:?}")))?;
+                .ok_or_else(|| Error::NotFound(format!("no wing {wing:?}")))?;
             if let Some(i) = index
                 && one.wings[0].frames[i].is_none()
             {
-                return Err(ApiError::NotFound(format!(
+                return Err(Error::NotFound(format!(
                     "wing {wing:?} has no {surfaces:?} surface at frame {}",
                     rec.first_frame + i
                 )));
             }
-            let internal = |e: rexport::ExportError| ApiError::Internal(anyhow::anyhow!(e));
+            let internal = |e: rexport::ExportError| Error::internal(e);
             let text = match (kind, index) {
                 (Some(MeshFormat::Obj), Some(i)) => rexport::obj_frame(&one, i),
                 (Some(MeshFormat::Ply), Some(i)) => rexport::ply_frame(&one, i),

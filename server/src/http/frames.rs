@@ -1,4 +1,5 @@
-//! Camera frames (image sequences), frame offsets, and expert masks (issue 8).
+//! Camera frames (image sequences) (issue 8); their offsets are in `frame_offsets`, the
+//! expert masks drawn on them in `masks`.
 //!
 //! - Frames are uploaded one per request (`PUT …/frames/{index}`, the image as the body) or
 //!   as a zip (`POST …/frames`, index = the last run of digits in each file name). Bodies
@@ -15,7 +16,7 @@
 //!   polygon in the trial's image convention, rasterized at pixel centres (even-odd). They can
 //!   be replaced, so they are served with a strong ETag and `no-cache`.
 
-use std::io::{BufReader, Read};
+use std::io::BufReader;
 
 use axum::Json;
 use axum::body::Body;
@@ -23,9 +24,6 @@ use axum::extract::{OriginalUri, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use futures_util::StreamExt;
-use nalgebra::Vector2;
-use nodus_recon::camera::ImageConvention as ReconConvention;
-use nodus_recon::raster::rasterize_polygon;
 use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use tokio::io::AsyncWriteExt;
@@ -34,27 +32,21 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::AppState;
-use super::dto::{
-    Binary, CameraFramesDto, FrameDto, FrameOffset, FrameOffsetDto, FramesImported,
-    ImageConvention, MaskDto, PageQuery, Paginated, PolygonMask, TrialFramesDto,
-};
+use super::dto::{Binary, FrameDto, FramesImported, PageQuery, Paginated};
 use super::error::{ApiError, ApiResult};
-use super::extract::{AdminRole, AppPath, AppQuery, Auth, OperatorRole, parse_json};
+use super::extract::{AdminRole, AppPath, AppQuery, Auth};
 use crate::blobs::{Blobs, hex};
 use crate::bounds;
+use crate::domain::derived;
 use crate::imaging::{self, Adjust, Decoded};
 use crate::store;
 use crate::unzip::{Bounded, Budget, Refused};
 
-/// The routes of this module.
+/// The routes of this module (`frame_offsets` and `masks` follow in the spec).
 pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(frames_list, frames_import))
         .routes(routes!(frames_get, frames_put, frames_delete))
-        .routes(routes!(offset_get, offset_put))
-        .routes(routes!(trial_frames))
-        .routes(routes!(masks_get, masks_put))
-        .routes(routes!(masks_list))
 }
 
 /// `Cache-Control` of frames (immutable by index; module docs).
@@ -64,8 +56,8 @@ const IMMUTABLE: &str = "public, max-age=31536000, immutable";
 // Uploads
 
 /// A request body spooled to a temporary file.
-struct Spooled {
-    file: tempfile::NamedTempFile,
+pub(super) struct Spooled {
+    pub(super) file: tempfile::NamedTempFile,
     sha256: String,
 }
 
@@ -73,7 +65,7 @@ struct Spooled {
 ///
 /// # Errors
 /// 413 past `limit` bytes (the file is deleted), 400 if the client's stream fails.
-async fn spool(body: Body, blobs: &Blobs, limit: u64) -> ApiResult<Spooled> {
+pub(super) async fn spool(body: Body, blobs: &Blobs, limit: u64) -> ApiResult<Spooled> {
     let file = blobs.temp_file().map_err(anyhow::Error::from)?;
     let mut out = tokio::fs::File::from_std(file.reopen().map_err(anyhow::Error::from)?);
     let mut stream = body.into_data_stream();
@@ -103,7 +95,7 @@ async fn spool(body: Body, blobs: &Blobs, limit: u64) -> ApiResult<Spooled> {
 }
 
 /// The media type of a request, lower-case, without parameters.
-fn content_type(headers: &HeaderMap) -> String {
+pub(super) fn content_type(headers: &HeaderMap) -> String {
     headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
@@ -115,10 +107,10 @@ fn content_type(headers: &HeaderMap) -> String {
 
 /// Blobs written by one request, removed again if the request fails before it commits.
 #[derive(Default)]
-struct NewBlobs(Vec<String>);
+pub(super) struct NewBlobs(pub(super) Vec<String>);
 
 impl NewBlobs {
-    fn undo(&self, blobs: &Blobs) {
+    pub(super) fn undo(&self, blobs: &Blobs) {
         for sha in &self.0 {
             if let Err(e) = blobs.remove(sha) {
                 tracing::warn!(sha, error = %e, "could not remove the blob of a failed upload");
@@ -144,7 +136,7 @@ struct Checked {
 struct Display {
     sha256: String,
     size_bytes: i64,
-    file: tempfile::NamedTempFile,
+    pub(super) file: tempfile::NamedTempFile,
 }
 
 /// Checks a decoded frame against its camera's size (`field` names the upload in errors).
@@ -209,7 +201,10 @@ async fn frame_size(state: &AppState, camera: &store::cameras::Camera) -> ApiRes
 }
 
 /// The exclusive bound of the frame indices of `camera`'s trial ([`bounds::frame_limit`]).
-async fn frame_limit(state: &AppState, camera: &store::cameras::Camera) -> ApiResult<i64> {
+pub(super) async fn frame_limit(
+    state: &AppState,
+    camera: &store::cameras::Camera,
+) -> ApiResult<i64> {
     let trial = store::trials::get(state.db.read(), camera.trial_id)
         .await?
         .ok_or_else(|| ApiError::not_found("trial", camera.trial_id))?;
@@ -217,7 +212,7 @@ async fn frame_limit(state: &AppState, camera: &store::cameras::Camera) -> ApiRe
 }
 
 /// 422 on `field` unless `frame` is an index of a trial with `limit` frames.
-fn check_index(frame: i64, limit: i64, field: &str) -> ApiResult<()> {
+pub(super) fn check_index(frame: i64, limit: i64, field: &str) -> ApiResult<()> {
     if bounds::frame_ok(frame, limit) {
         Ok(())
     } else {
@@ -231,7 +226,7 @@ fn check_index(frame: i64, limit: i64, field: &str) -> ApiResult<()> {
     }
 }
 
-async fn camera(state: &AppState, camera_id: i64) -> ApiResult<store::cameras::Camera> {
+pub(super) async fn camera(state: &AppState, camera_id: i64) -> ApiResult<store::cameras::Camera> {
     store::cameras::get(state.db.read(), camera_id)
         .await?
         .ok_or_else(|| ApiError::not_found("camera", camera_id))
@@ -666,32 +661,19 @@ async fn frames_get(
         };
     };
     let recipe = adjust.recipe();
-    if let Some(d) = store::frames::derived(state.db.read(), &f.sha256, &recipe).await? {
-        return blob_response(&state, &d, "image/png", IMMUTABLE, &headers).await;
-    }
-    let (blobs, src) = (state.blobs.clone(), f.sha256.clone());
-    let (dsha, len, created) = tokio::task::spawn_blocking(move || -> anyhow::Result<_> {
-        let d = imaging::decode_bytes(&blobs.get(&src)?).map_err(anyhow::Error::msg)?;
-        let png = adjust.apply(&d.image);
-        let fresh = !blobs.contains(&hex(&Sha256::digest(&png)));
-        let sha = blobs.put(&png)?;
-        Ok((sha, png.len() as i64, fresh))
-    })
-    .await
-    .map_err(anyhow::Error::from)??;
-    let stored = async {
-        let mut tx = state.db.begin_write().await?;
-        store::images::insert_blob(&mut tx, &dsha, len, "image/png").await?;
-        store::frames::insert_derived(&mut tx, &f.sha256, &recipe, &dsha).await?;
-        tx.commit().await
-    }
-    .await;
-    if let Err(e) = stored {
-        if created {
-            NewBlobs(vec![dsha]).undo(&state.blobs);
-        }
-        return Err(e.into());
-    }
+    let src = f.sha256.clone();
+    let dsha = derived::cached_or_make(
+        &state.db,
+        &state.blobs,
+        &f.sha256,
+        &recipe,
+        "image/png",
+        move |blobs| {
+            let d = imaging::decode_bytes(&blobs.get(&src)?).map_err(anyhow::Error::msg)?;
+            Ok(adjust.apply(&d.image))
+        },
+    )
+    .await?;
     blob_response(&state, &dsha, "image/png", IMMUTABLE, &headers).await
 }
 
@@ -717,324 +699,6 @@ async fn frames_delete(
     }
     tx.commit().await?;
     Ok(StatusCode::NO_CONTENT)
-}
-
-// ---------------------------------------------------------------------------------------------
-// Offsets and the frame-count check
-
-/// A camera's frame offset.
-#[utoipa::path(get, path = "/cameras/{camera_id}/frame-offset", tag = "frames",
-    params(("camera_id" = i64, Path, description = "The camera's id")),
-    responses(
-        (status = 200, description = "The offset", body = FrameOffsetDto),
-        (status = 404, description = "No such camera", body = super::error::Problem),
-    ))]
-async fn offset_get(
-    State(state): State<AppState>,
-    _auth: Auth,
-    AppPath(camera_id): AppPath<i64>,
-) -> ApiResult<Json<FrameOffsetDto>> {
-    camera(&state, camera_id).await?;
-    let o = store::frames::offset(state.db.read(), camera_id).await?;
-    Ok(Json(FrameOffsetDto::new(camera_id, o)))
-}
-
-/// Sets a camera's frame offset (admins): trial frame G is camera frame G + offset (DLTdv).
-#[utoipa::path(put, path = "/cameras/{camera_id}/frame-offset", tag = "frames",
-    params(("camera_id" = i64, Path, description = "The camera's id")),
-    request_body = FrameOffset,
-    responses(
-        (status = 200, description = "Set", body = FrameOffsetDto),
-        (status = 404, description = "No such camera", body = super::error::Problem),
-    ))]
-async fn offset_put(
-    State(state): State<AppState>,
-    auth: Auth<AdminRole>,
-    AppPath(camera_id): AppPath<i64>,
-    super::extract::AppJson(req): super::extract::AppJson<FrameOffset>,
-) -> ApiResult<Json<FrameOffsetDto>> {
-    if !(req.offset_frames.is_finite() && req.offset_frames.abs() <= 1e6) {
-        return Err(ApiError::invalid(
-            "offset_frames",
-            "must be a number within ±1000000",
-        ));
-    }
-    camera(&state, camera_id).await?;
-    let mut tx = state.db.begin_write().await?;
-    store::frames::set_offset(&mut tx, camera_id, req.offset_frames, auth.user.user_id).await?;
-    tx.commit().await?;
-    Ok(Json(FrameOffsetDto::new(camera_id, req.offset_frames)))
-}
-
-/// The trial's frames per camera with offsets, and the frame-count check across cameras.
-#[utoipa::path(get, path = "/trials/{trial_id}/frames", tag = "frames",
-    params(("trial_id" = i64, Path, description = "The trial's id")),
-    responses(
-        (status = 200, description = "The check", body = TrialFramesDto),
-        (status = 404, description = "No such trial", body = super::error::Problem),
-    ))]
-async fn trial_frames(
-    State(state): State<AppState>,
-    _auth: Auth,
-    AppPath(trial_id): AppPath<i64>,
-) -> ApiResult<Json<TrialFramesDto>> {
-    let trial = store::trials::get(state.db.read(), trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
-    let rows = store::frames::trial_summary(state.db.read(), trial_id).await?;
-    let mut problems = Vec::new();
-    let cameras: Vec<CameraFramesDto> = rows
-        .into_iter()
-        .map(|r| {
-            let missing = match (r.first_frame, r.last_frame) {
-                (Some(a), Some(b)) => b - a + 1 - r.frames,
-                _ => 0,
-            };
-            if missing > 0 {
-                problems.push(format!(
-                    "{} lacks {missing} frame(s) between {} and {}",
-                    r.name,
-                    r.first_frame.unwrap_or(0),
-                    r.last_frame.unwrap_or(0)
-                ));
-            }
-            if trial.frame_count > 0 && r.frames != trial.frame_count {
-                problems.push(format!(
-                    "{} has {} frame(s); the trial declares {}",
-                    r.name, r.frames, trial.frame_count
-                ));
-            }
-            CameraFramesDto {
-                offset: FrameOffsetDto::new(r.camera_id, r.offset_frames),
-                camera_id: r.camera_id,
-                name: r.name,
-                width_px: r.width_px,
-                height_px: r.height_px,
-                frames: r.frames,
-                first_frame: r.first_frame,
-                last_frame: r.last_frame,
-                missing,
-            }
-        })
-        .collect();
-    if let (Some(lo), Some(hi)) = (
-        cameras.iter().map(|c| c.frames).min(),
-        cameras.iter().map(|c| c.frames).max(),
-    ) && lo != hi
-    {
-        let list: Vec<String> = cameras
-            .iter()
-            .map(|c| format!("{} {}", c.name, c.frames))
-            .collect();
-        problems.push(format!(
-            "frame counts differ across cameras: {}",
-            list.join(", ")
-        ));
-    }
-    Ok(Json(TrialFramesDto {
-        trial_id,
-        declared_frame_count: trial.frame_count,
-        counts_agree: problems.is_empty(),
-        cameras,
-        problems,
-    }))
-}
-
-// ---------------------------------------------------------------------------------------------
-// Expert masks
-
-/// Uploads the expert mask of one wing in one camera and frame (operators and admins): a
-/// binary PNG at the camera's size (nonzero = wing), or JSON `{"polygon": [[x, y], …]}` in
-/// the trial's image convention (rasterized at pixel centres, even-odd). Replaces any earlier
-/// mask; records who made it and when.
-#[utoipa::path(put, path = "/cameras/{camera_id}/frames/{frame}/masks/{wing}", tag = "frames",
-    params(("camera_id" = i64, Path, description = "The camera's id"),
-           ("frame" = i64, Path, description = "0-based frame index"),
-           ("wing" = String, Path, description = "A wing template's name")),
-    request_body(description = "A PNG or a polygon", content(
-        (Binary = "image/png"), (PolygonMask = "application/json"))),
-    responses(
-        (status = 201, description = "Stored", body = MaskDto),
-        (status = 200, description = "Replaced", body = MaskDto),
-        (status = 404, description = "No such camera", body = super::error::Problem),
-        (status = 413, description = "Too large", body = super::error::Problem),
-        (status = 422, description = "Not a PNG, wrong size, bad polygon or unknown wing",
-         body = super::error::Problem),
-    ))]
-async fn masks_put(
-    State(state): State<AppState>,
-    auth: Auth<OperatorRole>,
-    AppPath((camera_id, frame, wing)): AppPath<(i64, i64, String)>,
-    headers: HeaderMap,
-    body: Body,
-) -> ApiResult<Response> {
-    let cam = camera(&state, camera_id).await?;
-    check_index(frame, frame_limit(&state, &cam).await?, "frame")?;
-    let templates = store::templates::list(state.db.read(), cam.trial_id).await?;
-    if !templates.iter().any(|t| t.name == wing) {
-        return Err(ApiError::invalid(
-            "wing",
-            format!("trial {} has no wing template named {wing:?}", cam.trial_id),
-        ));
-    }
-    let trial = store::trials::get(state.db.read(), cam.trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", cam.trial_id))?;
-    let convention: ReconConvention = ImageConvention::of_trial(&trial)?.into();
-    let json = content_type(&headers).ends_with("json");
-    let limit = if json {
-        state.config.body_limit as u64
-    } else {
-        state.config.upload_limit
-    };
-    let up = spool(body, &state.blobs, limit).await?;
-    let (w, h) = (cam.width_px as usize, cam.height_px as usize);
-    let (png, polygon_json) = tokio::task::spawn_blocking(move || -> ApiResult<_> {
-        if json {
-            let mut bytes = Vec::new();
-            up.file
-                .reopen()
-                .and_then(|mut f| f.read_to_end(&mut bytes))
-                .map_err(anyhow::Error::from)?;
-            let p: PolygonMask = parse_json(&bytes)?;
-            if p.polygon.len() < 3 || p.polygon.iter().flatten().any(|v| !v.is_finite()) {
-                return Err(ApiError::invalid(
-                    "polygon",
-                    "needs at least 3 vertices with finite coordinates",
-                ));
-            }
-            let px: Vec<Vector2<f64>> = p
-                .polygon
-                .iter()
-                .map(|&[x, y]| {
-                    convention.convert_point(
-                        ReconConvention::UpperLeft0,
-                        h as f64,
-                        &Vector2::new(x, y),
-                    )
-                })
-                .collect();
-            let mask = rasterize_polygon(w, h, &px);
-            let text = serde_json::to_string(&p.polygon).map_err(anyhow::Error::from)?;
-            Ok((imaging::mask_png(&mask), Some(text)))
-        } else {
-            let reader = BufReader::new(up.file.reopen().map_err(anyhow::Error::from)?);
-            let d = imaging::decode(reader).map_err(|r| ApiError::invalid("body", r))?;
-            if d.format != image::ImageFormat::Png {
-                return Err(ApiError::invalid("body", "masks are PNG images"));
-            }
-            let got = (d.width() as usize, d.height() as usize);
-            if got != (w, h) {
-                return Err(ApiError::invalid(
-                    "body",
-                    format!(
-                        "the mask is {}×{} px; the camera's frames are {w}×{h} px",
-                        got.0, got.1
-                    ),
-                ));
-            }
-            Ok((imaging::mask_png(&imaging::mask_of(&d.image)), None))
-        }
-    })
-    .await
-    .map_err(anyhow::Error::from)??;
-    let sha = hex(&Sha256::digest(&png));
-    let fresh = !state.blobs.contains(&sha);
-    let (blobs, bytes) = (state.blobs.clone(), png.clone());
-    tokio::task::spawn_blocking(move || blobs.put(&bytes))
-        .await
-        .map_err(anyhow::Error::from)?
-        .map_err(anyhow::Error::from)?;
-    let stored = async {
-        let mut tx = state.db.begin_write().await?;
-        store::images::insert_blob(&mut tx, &sha, png.len() as i64, "image/png").await?;
-        let replaced = store::frames::upsert_mask(
-            &mut tx,
-            camera_id,
-            &wing,
-            frame,
-            &sha,
-            auth.user.user_id,
-            polygon_json.as_deref(),
-        )
-        .await?;
-        tx.commit().await?;
-        Ok::<_, sqlx::Error>(replaced)
-    }
-    .await;
-    let replaced = match stored {
-        Ok(r) => r,
-        Err(e) => {
-            if fresh {
-                NewBlobs(vec![sha]).undo(&state.blobs);
-            }
-            return Err(e.into());
-        }
-    };
-    let row = store::frames::get_mask(state.db.read(), camera_id, frame, &wing)
-        .await?
-        .ok_or_else(|| ApiError::NotFound("mask".into()))?;
-    let dto = MaskDto::from(row);
-    Ok(if replaced {
-        Json(dto).into_response()
-    } else {
-        super::created(dto.url.clone(), None, dto)
-    })
-}
-
-/// One expert mask as a PNG (0 background, 255 wing), with a strong ETag; revalidate
-/// (`no-cache`), since a mask can be replaced.
-#[utoipa::path(get, path = "/cameras/{camera_id}/frames/{frame}/masks/{wing}", tag = "frames",
-    params(("camera_id" = i64, Path, description = "The camera's id"),
-           ("frame" = i64, Path, description = "0-based frame index"),
-           ("wing" = String, Path, description = "A wing template's name"),
-           ("If-None-Match" = Option<String>, Header, description = "An ETag the client has")),
-    responses(
-        (status = 200, description = "The mask", content((Binary = "image/png")),
-         headers(("ETag" = String, description = "The PNG's SHA-256"))),
-        (status = 304, description = "The client's copy is current"),
-        (status = 404, description = "No such mask", body = super::error::Problem),
-    ))]
-async fn masks_get(
-    State(state): State<AppState>,
-    _auth: Auth,
-    AppPath((camera_id, frame, wing)): AppPath<(i64, i64, String)>,
-    headers: HeaderMap,
-) -> ApiResult<Response> {
-    let m = store::frames::get_mask(state.db.read(), camera_id, frame, &wing)
-        .await?
-        .ok_or_else(|| {
-            ApiError::NotFound(format!(
-                "camera {camera_id} has no mask of {wing} at frame {frame}"
-            ))
-        })?;
-    blob_response(&state, &m.sha256, "image/png", "no-cache", &headers).await
-}
-
-/// Lists a trial's expert masks (by wing, camera, frame).
-#[utoipa::path(get, path = "/trials/{trial_id}/masks", tag = "frames",
-    params(("trial_id" = i64, Path, description = "The trial's id"), PageQuery),
-    responses(
-        (status = 200, description = "A page of masks", body = Paginated<MaskDto>),
-        (status = 404, description = "No such trial", body = super::error::Problem),
-    ))]
-async fn masks_list(
-    State(state): State<AppState>,
-    _auth: Auth,
-    AppPath(trial_id): AppPath<i64>,
-    AppQuery(page): AppQuery<PageQuery>,
-    OriginalUri(uri): OriginalUri,
-) -> ApiResult<Json<Paginated<MaskDto>>> {
-    if store::trials::get(state.db.read(), trial_id)
-        .await?
-        .is_none()
-    {
-        return Err(ApiError::not_found("trial", trial_id));
-    }
-    let mut conn = state.db.read().acquire().await?;
-    let (rows, count) = store::frames::list_masks(&mut conn, trial_id, page.window()?).await?;
-    let results = rows.into_iter().map(MaskDto::from).collect();
-    Ok(Json(Paginated::new(results, count, &page, &uri)?))
 }
 
 #[cfg(test)]

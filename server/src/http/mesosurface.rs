@@ -1,4 +1,4 @@
-//! The mesosurface (issue 10; METHOD.md "Mesosurface"; `nodus_recon::meso`): per wing
+//! The mesosurface (issue 10; docs/method.md, "Mesosurface"; `nodus_recon::meso`): per wing
 //! template a height map (corrugation) and a venation texture, both versioned, and what a
 //! reconstruction shows with them: its wings displaced along their limit normals
 //! (P′ = S + h·N̂) with template UVs and the venation texture, as animated binary glTF or as
@@ -30,26 +30,22 @@ use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
 use base64::Engine;
-use nodus_recon::export::UpAxis;
-use nodus_recon::fit::FitModel;
 use nodus_recon::meso::{
-    DisplacedMesh, HeightMap, HeightMapDescription, HeightSource, ImageToWing, MesoError,
-    MesoWingTrack, ProceduralProfile, RestUv, RidgeFilter, RidgeImage, SpanProfiles, VenationStyle,
-    animated_wings_glb, corrugation_sections, displace, mtl, obj_with_uv, venation_texture,
-    vertex_heights,
+    HeightMap, HeightMapDescription, HeightSource, ImageToWing, MesoError, ProceduralProfile,
+    RestUv, RidgeFilter, RidgeImage, SpanProfiles, VenationStyle, venation_texture,
 };
-use nodus_recon::pipeline::{Reconstruction, WingInput};
-use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::dto::timestamp;
+use super::dto::{
+    FrameQuery, HeightKind, HeightMapDto, HeightMapPut, MesoQuery, RenderQuery, RidgeFilterDto,
+    VenationDto, VenationParams, VenationPut, timestamp,
+};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth, IfMatch};
 use super::{AppState, with_etag};
-use crate::jobs::reconstruct::TemplateRef;
+use crate::domain::mesosurface::{self, MAX_LEVEL};
 use crate::store;
 
 /// The routes of this module.
@@ -63,9 +59,6 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(render_png))
 }
 
-/// Deepest tessellation level of a mesosurface output (level 5 of a 16-marker cage is about
-/// 25 000 quads per wing and frame).
-const MAX_LEVEL: usize = 5;
 /// Level of the rest surface the venation texture's UV map is computed on (fine enough that
 /// the chord lines are within a fraction of a texel of the limit surface's).
 const VENATION_LEVEL: usize = 4;
@@ -74,142 +67,6 @@ const MAX_TEXTURE: usize = 4096;
 /// Largest side (px) of an uploaded image (a PNG's header is checked before it is decoded, so
 /// a small file cannot ask for gigabytes of pixels).
 const MAX_IMAGE_SIDE: u32 = 8192;
-/// The span fractions of Fig 10E.
-const SECTION_SPANS: [f64; 3] = [0.3, 0.5, 0.7];
-
-// ---------------------------------------------------------------------------------------------
-// DTOs
-
-/// Where a height map comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum HeightKind {
-    /// A 16-bit grayscale PNG over UV (u root → tip across, v leading → trailing down).
-    Png,
-    /// Corrugation profiles z/c against x/c at span stations, as CSV `span,x_c,z_c`.
-    Profiles,
-    /// The built-in Kesel-like profile (`research/science.md` §2).
-    Procedural,
-}
-
-impl HeightKind {
-    fn as_str(self) -> &'static str {
-        match self {
-            Self::Png => "png",
-            Self::Profiles => "profiles",
-            Self::Procedural => "procedural",
-        }
-    }
-}
-
-/// A template's height map to store.
-#[derive(Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct HeightMapPut {
-    pub kind: HeightKind,
-    /// `png`: the PNG, base64.
-    #[serde(default)]
-    pub png_base64: Option<String>,
-    /// `png`: mm per unit of sample value (e.g. 1/65535 for 1 mm over the full range).
-    #[serde(default)]
-    pub mm_per_unit: Option<f64>,
-    /// `png`: height (mm) of sample value 0 (default 0).
-    #[serde(default)]
-    pub offset_mm: Option<f64>,
-    /// `profiles`: the CSV text, header `span,x_c,z_c`.
-    #[serde(default)]
-    pub csv: Option<String>,
-    /// `procedural`: parameters overriding the defaults (`veins`, `stations`,
-    /// `peak_to_valley`, `aft_start`, `aft_fraction`, `fillet`).
-    #[serde(default)]
-    #[schema(value_type = Option<Object>)]
-    pub procedural: Option<serde_json::Value>,
-}
-
-/// A template's stored height map.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct HeightMapDto {
-    pub template_id: i64,
-    pub kind: HeightKind,
-    /// The versioned description (`version` is its format; `kind` and its parameters).
-    #[schema(value_type = Object)]
-    pub description: serde_json::Value,
-    /// Whether an uploaded file (PNG or CSV) is kept with it.
-    pub has_file: bool,
-    /// Uploads so far (1 on the first, +1 on every replacement).
-    pub version: i64,
-    pub updated_by: Option<i64>,
-    pub updated_at: String,
-}
-
-/// A template's venation to compute and store.
-#[derive(Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct VenationPut {
-    /// A top-down image of the wing (PNG, base64; veins darker than the membrane), root on
-    /// the left and leading edge at the top, like the template.
-    pub image_base64: String,
-    /// Image scale (mm per px), > 0.
-    pub mm_per_px: f64,
-    /// Pixel (column, row) of the template's origin (x = y = 0).
-    pub origin_px: [f64; 2],
-    /// Ridge filter: `sato` (default) or `frangi`.
-    #[serde(default)]
-    pub filter: Option<RidgeFilterDto>,
-    /// Ridge-filter scales (px, about vein half-widths); default 1, 2, 3.
-    #[serde(default)]
-    pub sigmas_px: Option<Vec<f64>>,
-    /// Texture width (along u) × height (along v) in texels; default 1024 × 256.
-    #[serde(default)]
-    pub texture_size: Option<[usize; 2]>,
-    /// Quantile of the ridge response that counts as a full vein (0, 1]; default 0.98.
-    #[serde(default)]
-    pub reference_quantile: Option<f64>,
-    /// Opacity of bare membrane [0, 1]; default 0.2.
-    #[serde(default)]
-    pub membrane_alpha: Option<f64>,
-}
-
-/// The ridge filter that finds the veins.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum RidgeFilterDto {
-    /// Sato tubeness.
-    #[default]
-    Sato,
-    /// Frangi vesselness.
-    Frangi,
-}
-
-/// What a venation texture was computed with.
-#[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
-pub struct VenationParams {
-    #[serde(default)]
-    pub filter: RidgeFilterDto,
-    pub mm_per_px: f64,
-    pub origin_px: [f64; 2],
-    pub sigmas_px: Vec<f64>,
-    pub texture_size: [usize; 2],
-    pub reference_quantile: f64,
-    pub membrane_alpha: f64,
-    /// Source image size (px).
-    pub image_size: [usize; 2],
-}
-
-/// A template's stored venation.
-#[derive(Debug, Serialize, ToSchema)]
-pub struct VenationDto {
-    pub template_id: i64,
-    pub params: VenationParams,
-    /// The template version the texture's UV map was computed on.
-    pub template_version: i64,
-    /// Uploads so far.
-    pub version: i64,
-    /// The texture (`GET` it for the RGBA PNG).
-    pub texture_url: String,
-    pub updated_by: Option<i64>,
-    pub updated_at: String,
-}
 
 // ---------------------------------------------------------------------------------------------
 // Height maps
@@ -731,211 +588,6 @@ async fn venation_png(
 // ---------------------------------------------------------------------------------------------
 // Outputs of a reconstruction
 
-/// What the outputs of one reconstruction are made from, besides its result and templates:
-/// per wing (in the reconstruction's template order) the height-map description and file
-/// and the venation texture, as blob references; and the cache key naming them.
-#[derive(Clone)]
-pub(super) struct MesoInputs {
-    wings: Vec<WingMeso>,
-    /// Hex SHA-256 of every wing's height-map and venation versions (for derived recipes).
-    key: String,
-}
-
-#[derive(Clone)]
-struct WingMeso {
-    name: String,
-    height: Option<(HeightMapDescription, Option<String>)>,
-    texture: Option<String>,
-}
-
-/// Loads a reconstruction's mesosurface inputs; 409 when no wing has a height map or
-/// venation, or a venation texture was made on another template version.
-pub(super) async fn meso_inputs(
-    state: &AppState,
-    r: &store::reconstructions::Reconstruction,
-) -> ApiResult<MesoInputs> {
-    let refs: Vec<TemplateRef> =
-        serde_json::from_str(&r.templates_json).map_err(anyhow::Error::from)?;
-    let mut wings = Vec::with_capacity(refs.len());
-    let mut key = Sha256::new();
-    for t in refs {
-        let h = store::mesosurface::height_map(state.db.read(), t.id).await?;
-        let v = store::mesosurface::venation(state.db.read(), t.id).await?;
-        if let Some(v) = &v
-            && v.template_version != t.version
-        {
-            return Err(ApiError::Conflict(format!(
-                "the venation of wing {:?} was computed on template version {} but this \
-                 reconstruction used version {}; upload the venation again",
-                t.name, v.template_version, t.version
-            )));
-        }
-        key.update(format!(
-            "{}:h{}:v{};",
-            t.id,
-            h.as_ref().map_or(0, |h| h.version),
-            v.as_ref().map_or(0, |v| v.version)
-        ));
-        let height = match h {
-            Some(h) => Some((
-                serde_json::from_str(&h.description_json).map_err(anyhow::Error::from)?,
-                h.sha256,
-            )),
-            None => None,
-        };
-        wings.push(WingMeso {
-            name: t.name,
-            height,
-            texture: v.map(|v| v.texture_sha256),
-        });
-    }
-    if wings
-        .iter()
-        .all(|w| w.height.is_none() && w.texture.is_none())
-    {
-        return Err(ApiError::Conflict(
-            "no wing template of this reconstruction has a height map or venation; PUT \
-             /templates/{id}/height-map first"
-                .into(),
-        ));
-    }
-    Ok(MesoInputs {
-        wings,
-        key: crate::blobs::hex(&key.finalize()),
-    })
-}
-
-/// One wing ready to displace: its UVs and heights on the level's tessellation, the
-/// tessellator and the texture.
-struct PreparedWing {
-    name: String,
-    template: nodus_recon::template::Template,
-    uv: RestUv,
-    heights: Vec<f64>,
-    tessellator: nodus_recon::subdiv::Tessellator,
-    texture_png: Option<Vec<u8>>,
-}
-
-impl PreparedWing {
-    /// The displaced rest surface (the template as in Fig 10E), displaced along the rest's
-    /// +z normal even for a mirrored template: then z = h itself, the corrugation height,
-    /// dorsal-positive on every wing (flipping a mirrored one would only negate the axis).
-    fn rest(&self) -> ApiResult<DisplacedMesh> {
-        let rest = self.tessellator.evaluate(&self.template.vertices);
-        displace(&rest, &self.uv, &self.heights).map_err(|e| ApiError::Internal(e.into()))
-    }
-
-    /// The displaced surface of frame `j` of `rec`, if the wing was fitted there.
-    fn frame(&self, rec: &Reconstruction, j: usize) -> ApiResult<Option<DisplacedMesh>> {
-        let Some(control) = rec
-            .wing(&self.name)
-            .and_then(|w| w.frames.get(j))
-            .and_then(|f| f.fit.fitted())
-            .map(|d| &d.control)
-        else {
-            return Ok(None);
-        };
-        // Dorsal normals on both sides: a mirrored (right-wing) template's +z is ventral, so
-        // its tessellation is flipped before it is displaced (as the smooth surfaces are
-        // before they are measured or exported).
-        let t = self
-            .tessellator
-            .evaluate(control)
-            .flipped_if(self.template.mirrored);
-        displace(&t, &self.uv, &self.heights)
-            .map(Some)
-            .map_err(|e| ApiError::Internal(e.into()))
-    }
-}
-
-/// The wings of `rec` prepared at `level` (blocking: reads blobs).
-fn prepare(
-    state_blobs: &crate::blobs::Blobs,
-    rec: &Reconstruction,
-    wings: &[WingInput],
-    meso: &MesoInputs,
-    level: usize,
-) -> ApiResult<Vec<PreparedWing>> {
-    let internal = |e: String| ApiError::Internal(anyhow::anyhow!(e));
-    meso.wings
-        .iter()
-        .map(|m| {
-            let input = wings
-                .iter()
-                .find(|w| w.name == m.name)
-                .ok_or_else(|| internal(format!("no template for wing {:?}", m.name)))?;
-            let model = FitModel::new(&input.template, rec.options.fit.to_fit_options())
-                .map_err(|e| internal(e.to_string()))?;
-            let tessellator = model
-                .tessellator(level)
-                .map_err(|e| internal(e.to_string()))?;
-            let rest = tessellator.evaluate(&input.template.vertices);
-            let uv = RestUv::from_rest(&rest).map_err(|e| {
-                ApiError::Conflict(format!("wing {:?} has no usable rest surface: {e}", m.name))
-            })?;
-            let heights = match &m.height {
-                None => vec![0.0; uv.uv.len()],
-                Some((desc, sha)) => {
-                    let file = match sha {
-                        Some(sha) => Some(state_blobs.get(sha).map_err(anyhow::Error::from)?),
-                        None => None,
-                    };
-                    let map = HeightMap::from_description(desc, file.as_deref())
-                        .map_err(|e| internal(format!("stored height map of {:?}: {e}", m.name)))?;
-                    vertex_heights(&uv, &map)
-                }
-            };
-            let texture_png = match &m.texture {
-                Some(sha) => Some(state_blobs.get(sha).map_err(anyhow::Error::from)?),
-                None => None,
-            };
-            Ok(PreparedWing {
-                name: m.name.clone(),
-                template: input.template.clone(),
-                uv,
-                heights,
-                tessellator,
-                texture_png,
-            })
-        })
-        .collect()
-}
-
-/// The tessellation level of a mesosurface output.
-#[derive(Debug, Deserialize, IntoParams)]
-#[into_params(parameter_in = Query)]
-#[serde(deny_unknown_fields)]
-pub struct MesoQuery {
-    /// Tessellation level (1 … 5); the reconstruction's by default.
-    pub level: Option<usize>,
-}
-
-/// The level to tessellate at: the one asked for, else the reconstruction's, within 1 … MAX.
-fn level_of(rec: &Reconstruction, level: Option<usize>) -> usize {
-    level.unwrap_or(rec.options.level).clamp(1, MAX_LEVEL)
-}
-
-/// 404 for a frame index beyond the reconstruction's frames.
-fn check_frame(rec: &Reconstruction, frame: usize) -> ApiResult<()> {
-    if frame >= rec.frames {
-        return Err(ApiError::NotFound(format!(
-            "frame {frame} is beyond the reconstruction's {} frames",
-            rec.frames
-        )));
-    }
-    Ok(())
-}
-
-/// The cache recipe of a per-frame mesosurface file: its kind, a hash of the wing asked for
-/// (empty: all), the frame, the level asked for (0: the reconstruction's) and the inputs' key.
-fn frame_recipe(kind: &str, wing: &str, frame: i64, level: Option<usize>, key: &str) -> String {
-    format!(
-        "{kind}:{}:f{frame}:L{}:{key}",
-        crate::blobs::hex(&Sha256::digest(wing.as_bytes())),
-        level.map_or(0, |l| l),
-    )
-}
-
 fn check_level(level: Option<usize>) -> ApiResult<Option<usize>> {
     match level {
         Some(l) if l == 0 || l > MAX_LEVEL => Err(ApiError::invalid(
@@ -970,7 +622,7 @@ async fn mesosurface_glb(
 ) -> ApiResult<Response> {
     let level = check_level(q.level)?;
     let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
-    let meso = meso_inputs(&state, &r).await?;
+    let meso = mesosurface::inputs(&state.db, &r).await?;
     let rate = store::trials::get(state.db.read(), r.trial_id)
         .await?
         .map(|t| t.frame_rate_hz);
@@ -982,72 +634,9 @@ async fn mesosurface_glb(
         &recipe,
         "model/gltf-binary",
         &headers,
-        move |rec, wings| {
-            let level = level_of(rec, level);
-            let rate = rate
-                .or(rec.options.frame_rate_hz)
-                .filter(|r| *r > 0.0)
-                .unwrap_or(1.0);
-            let prepared = prepare(&blobs, rec, wings, &meso, level)?;
-            let vertices = prepared.iter().map(|w| w.uv.uv.len()).sum();
-            check_glb_cost(vertices, rec.frames, level)?;
-            let tracks = prepared
-                .iter()
-                .map(|w| {
-                    Ok(MesoWingTrack {
-                        name: w.name.clone(),
-                        frames: (0..rec.frames)
-                            .map(|j| w.frame(rec, j))
-                            .collect::<ApiResult<_>>()?,
-                        texture_png: w.texture_png.clone(),
-                    })
-                })
-                .collect::<ApiResult<Vec<_>>>()?;
-            animated_wings_glb(&tracks, rate, rec.first_frame, up_axis(rec))
-                .map_err(|e| ApiError::Conflict(format!("no surfaces to export: {e}")))
-        },
+        move |rec, wings| mesosurface::animated_glb(&blobs, rec, wings, &meso, level, rate),
     )
     .await
-}
-
-/// Most vertex-frames (tessellation vertices × frames, over all wings) an animated
-/// mesosurface may hold: every one costs a displaced position and normal while the file is
-/// built (~100 bytes with the mesh around it), so 4·10⁶ keeps one request near 400 MB. The
-/// default demo (4 wings, level 3, 48 frames) is ~3·10⁵; level 5 of 1000 frames was 10⁸ and
-/// took the server down at 9.4 GB (issue 19, defect 2).
-const MAX_GLB_VERTEX_FRAMES: usize = 4_000_000;
-
-/// 422 on `level` when an animated glTF of `vertices` (all wings' tessellations at `level`)
-/// over `frames` frames would pass [`MAX_GLB_VERTEX_FRAMES`]: checked once the tessellation
-/// is known, before any frame is displaced.
-fn check_glb_cost(vertices: usize, frames: usize, level: usize) -> ApiResult<()> {
-    let cost = vertices.saturating_mul(frames);
-    if cost > MAX_GLB_VERTEX_FRAMES {
-        return Err(ApiError::invalid(
-            "level",
-            format!(
-                "level {level} is {vertices} vertices × {frames} frames = {cost} vertex-frames, \
-                 more than the {MAX_GLB_VERTEX_FRAMES} one glTF may hold; ask a lower level"
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// The trial's up axis as glTF needs it (as `wings.glb`).
-fn up_axis(rec: &Reconstruction) -> UpAxis {
-    nodus_recon::pipeline::meshes::nearest_axis(rec.options.up)
-}
-
-/// Which wing and frame the OBJ bundle or picture shows.
-#[derive(Debug, Deserialize, IntoParams)]
-#[into_params(parameter_in = Query)]
-#[serde(deny_unknown_fields)]
-pub struct FrameQuery {
-    /// 0-based frame index.
-    pub frame: i64,
-    /// Tessellation level (1 … 5); the reconstruction's by default.
-    pub level: Option<usize>,
 }
 
 /// One wing of one frame with its mesosurface as a ZIP of Wavefront OBJ (`v` mm in the
@@ -1078,13 +667,13 @@ async fn mesosurface_zip(
         .ok_or_else(|| ApiError::NotFound(format!("no file {file:?}: ask for <wing>.zip")))?
         .to_owned();
     let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
-    let meso = meso_inputs(&state, &r).await?;
+    let meso = mesosurface::inputs(&state.db, &r).await?;
     if !meso.wings.iter().any(|w| w.name == wing) {
         return Err(ApiError::NotFound(format!(
             "reconstruction {reconstruction_id} has no wing {wing:?}"
         )));
     }
-    let recipe = frame_recipe("meso-zip", &wing, q.frame, level, &meso.key);
+    let recipe = mesosurface::frame_recipe("meso-zip", &wing, q.frame, level, &meso.key);
     let blobs = state.blobs.clone();
     let frame = q.frame as usize;
     super::results::derived(
@@ -1093,30 +682,7 @@ async fn mesosurface_zip(
         &recipe,
         "application/zip",
         &headers,
-        move |rec, wings| {
-            check_frame(rec, frame)?;
-            let level = level_of(rec, level);
-            let mut only = meso.clone();
-            only.wings.retain(|w| w.name == wing);
-            let w = prepare(&blobs, rec, wings, &only, level)?
-                .pop()
-                .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("wing vanished")))?;
-            let mesh = w.frame(rec, frame)?.ok_or_else(|| {
-                ApiError::Conflict(format!("wing {wing:?} was not fitted in frame {frame}"))
-            })?;
-            let stem = crate::figures::file_part(&wing);
-            let (mtl_name, png_name) = (format!("{stem}.mtl"), format!("{stem}.png"));
-            let obj = obj_with_uv(&mesh, &wing, Some((&mtl_name, "venation")));
-            let texture_ref = w.texture_png.as_ref().map(|_| png_name.as_str());
-            let mut files = vec![
-                (format!("{stem}.obj"), obj.into_bytes()),
-                (mtl_name.clone(), mtl("venation", texture_ref).into_bytes()),
-            ];
-            if let Some(png) = &w.texture_png {
-                files.push((png_name, png.clone()));
-            }
-            Ok(crate::exports::zip_of(&files).map_err(anyhow::Error::from)?)
-        },
+        move |rec, wings| mesosurface::frame_zip(&blobs, rec, wings, &meso, &wing, frame, level),
     )
     .await
 }
@@ -1131,7 +697,7 @@ pub(super) async fn fig10e(
     headers: &HeaderMap,
 ) -> ApiResult<Response> {
     let r = super::reconstructions::get_row(state, reconstruction_id).await?;
-    let meso = meso_inputs(state, &r).await?;
+    let meso = mesosurface::inputs(&state.db, &r).await?;
     if !meso.wings.iter().any(|w| w.name == wing) {
         return Err(ApiError::NotFound(format!(
             "reconstruction {reconstruction_id} has no wing {wing:?}"
@@ -1154,57 +720,10 @@ pub(super) async fn fig10e(
         &recipe,
         media,
         headers,
-        move |rec, wings| {
-            let mut only = meso.clone();
-            only.wings.retain(|w| w.name == wing);
-            if only.wings.iter().all(|w| w.height.is_none()) {
-                return Err(ApiError::Conflict(format!(
-                    "wing {wing:?} has no height map: its sections would be flat"
-                )));
-            }
-            // Sections need a fine mesh whatever the run's level: at level 5 the quads of a
-            // 16-marker cage are ~0.1 mm across a 7 mm chord, finer than a pleat's fillet.
-            let level = MAX_LEVEL;
-            let w = prepare(&blobs, rec, wings, &only, level)?
-                .pop()
-                .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("wing vanished")))?;
-            let rest = w.rest()?;
-            let sections = corrugation_sections(
-                &rest,
-                &w.uv.chord,
-                w.template.vertices.len(),
-                &w.template.edge_tags,
-                &SECTION_SPANS,
-            )
-            .map_err(|e| ApiError::Internal(e.into()))?;
-            let svg = crate::figures::fig10e::svg(&wing, &sections)
-                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
-            if svg_out {
-                return Ok(svg.into_bytes());
-            }
-            Ok(crate::figures::Figure::from_svg("fig10e", svg)
-                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?
-                .png)
-        },
+        move |rec, wings| mesosurface::fig10e(&blobs, rec, wings, &meso, &wing, svg_out),
     )
     .await
 }
-
-/// Which frame (and optionally wing) the picture shows.
-#[derive(Debug, Deserialize, IntoParams)]
-#[into_params(parameter_in = Query)]
-#[serde(deny_unknown_fields)]
-pub struct RenderQuery {
-    /// 0-based frame index.
-    pub frame: i64,
-    /// One wing (a template name); all wings fitted in the frame by default.
-    pub wing: Option<String>,
-    /// Tessellation level (1 … 5); the reconstruction's by default.
-    pub level: Option<usize>,
-}
-
-/// Picture size of `render.png` (px).
-pub const RENDER_SIZE: [usize; 2] = [960, 720];
 
 /// One frame of the reconstruction rendered like the paper's Figs 10F–G: the displaced wings
 /// with their venation texture, Lambert-shaded, seen obliquely from above (orthographic, the
@@ -1232,7 +751,7 @@ async fn render_png(
         return Err(ApiError::invalid("frame", "must be ≥ 0"));
     }
     let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
-    let mut meso = meso_inputs(&state, &r).await?;
+    let mut meso = mesosurface::inputs(&state.db, &r).await?;
     if let Some(w) = &q.wing {
         if !meso.wings.iter().any(|m| &m.name == w) {
             return Err(ApiError::NotFound(format!(
@@ -1241,7 +760,7 @@ async fn render_png(
         }
         meso.wings.retain(|m| &m.name == w);
     }
-    let recipe = frame_recipe(
+    let recipe = mesosurface::frame_recipe(
         "meso-render",
         q.wing.as_deref().unwrap_or_default(),
         q.frame,
@@ -1256,55 +775,7 @@ async fn render_png(
         &recipe,
         "image/png",
         &headers,
-        move |rec, wings| {
-            check_frame(rec, frame)?;
-            let level = level_of(rec, level);
-            let prepared = prepare(&blobs, rec, wings, &meso, level)?;
-            let mut meshes = Vec::new();
-            for w in &prepared {
-                if let Some(m) = w.frame(rec, frame)? {
-                    let texture = match &w.texture_png {
-                        Some(png) => Some(
-                            nodus_recon::meso::RgbaTexture::from_png(png)
-                                .map_err(|e| ApiError::Internal(e.into()))?,
-                        ),
-                        None => None,
-                    };
-                    meshes.push((m, texture));
-                }
-            }
-            if meshes.is_empty() {
-                return Err(ApiError::Conflict(format!(
-                    "no wing was fitted in frame {frame}"
-                )));
-            }
-            let scene: Vec<nodus_recon::meso::render::SceneMesh> = meshes
-                .iter()
-                .map(|(m, t)| nodus_recon::meso::render::SceneMesh {
-                    mesh: m,
-                    texture: t.as_ref(),
-                })
-                .collect();
-            let image = nodus_recon::meso::render::render(
-                &scene,
-                &nodus_recon::meso::render::View::oblique(rec.options.up, RENDER_SIZE),
-            );
-            Ok(image.to_png())
-        },
+        move |rec, wings| mesosurface::render(&blobs, rec, wings, &meso, frame, level),
     )
     .await
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The demo's animated glTF passes; level 5 of 1000 frames (issue 19's 9.4 GB) does not.
-    #[test]
-    fn glb_cost_is_bounded_before_any_frame_is_displaced() {
-        assert!(check_glb_cost(4 * 1_600, 48, 3).is_ok());
-        let e = check_glb_cost(4 * 25_000, 1000, 5).unwrap_err();
-        assert!(matches!(e, ApiError::Validation(ref f) if f[0].field == "level"));
-        assert!(check_glb_cost(usize::MAX, 2, 5).is_err());
-    }
 }

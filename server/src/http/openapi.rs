@@ -12,8 +12,8 @@ use utoipa_axum::router::OpenApiRouter;
 
 use super::error::{PROBLEM_JSON, Problem};
 use super::{
-    AppState, bundles, calibrations, cameras, digitizations, exports, frames, health, jobs,
-    mesosurface, results, session, studies, templates, tokens, trials, users,
+    AppState, bundles, calibrations, cameras, digitizations, exports, frame_offsets, frames,
+    health, jobs, masks, mesosurface, results, session, studies, templates, tokens, trials, users,
 };
 
 #[derive(OpenApi)]
@@ -61,7 +61,9 @@ pub fn api_router() -> (axum::Router<AppState>, Spec) {
         .merge(results::router())
         .merge(exports::router())
         .merge(mesosurface::router())
-        .merge(frames::router());
+        .merge(frames::router())
+        .merge(frame_offsets::router())
+        .merge(masks::router());
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())
         .merge(health::router())
         .nest("/api/v1", v1)

@@ -452,8 +452,8 @@ async fn result_bytes(
     Ok(bytes)
 }
 
-/// The reconstruction's metrics table (METHOD.md's metrics CSV: one row per wing, frame,
-/// direction and cut).
+/// The reconstruction's metrics table (the metrics CSV of docs/method.md, "File formats":
+/// one row per wing, frame, direction and cut).
 #[utoipa::path(get, path = "/reconstructions/{reconstruction_id}/metrics.csv", tag = "jobs",
     params(("reconstruction_id" = i64, Path, description = "The reconstruction's id")),
     responses(

@@ -17,7 +17,6 @@ use nodus_recon::accuracy::Method;
 use nodus_recon::export::{GlbOptions, glb};
 use nodus_recon::pipeline::{self, Reconstruction, Surfaces, WingInput};
 use serde::Deserialize;
-use sha2::{Digest, Sha256};
 use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -26,7 +25,7 @@ use super::AppState;
 use super::error::{ApiError, ApiResult};
 use super::extract::{AppPath, AppQuery, Auth};
 pub use crate::domain::scoring::{AccuracyDto, Table2RowDto, ViewScoreDto};
-use crate::domain::{reconstruction, scoring};
+use crate::domain::{self, Error, derived, scoring};
 use crate::figures;
 use crate::store;
 
@@ -57,7 +56,7 @@ pub enum BaselineDto {
     /// The per-frame deformable fit (the default).
     #[default]
     Deformable,
-    /// The `paper` rigid baseline (METHOD.md).
+    /// The `paper` rigid baseline (docs/method.md, "Fit").
     Paper,
     /// The `best-fit` rigid baseline.
     BestFit,
@@ -125,28 +124,27 @@ async fn figure_get(
         &headers,
         move |rec, wings| {
             if !rec.wings.iter().any(|w| w.name == wing) {
-                return Err(ApiError::NotFound(format!(
+                return Err(Error::NotFound(format!(
                     "reconstruction {reconstruction_id} has no wing {wing:?}"
                 )));
             }
-            let made = figures::adapt::from_reconstruction(rec, wings)
-                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
+            let made = figures::adapt::from_reconstruction(rec, wings).map_err(Error::internal)?;
             let Some(w) = made.wings.iter().find(|w| w.wing == wing) else {
                 let reason = made
                     .skipped
                     .iter()
                     .find(|(n, _)| *n == wing)
                     .map_or("no stroke analysis", |(_, r)| r.as_str());
-                return Err(ApiError::Conflict(format!(
+                return Err(Error::Conflict(format!(
                     "wing {wing:?} has no figures: {reason}"
                 )));
             };
             let fig = w
                 .render()
-                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?
+                .map_err(Error::internal)?
                 .into_iter()
                 .find(|f| f.name == name)
-                .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("figure {name} not rendered")))?;
+                .ok_or_else(|| Error::Internal(anyhow::anyhow!("figure {name} not rendered")))?;
             Ok(if ext == "svg" {
                 fig.svg.into_bytes()
             } else {
@@ -201,17 +199,18 @@ async fn wings_glb(
                 .or(rec.options.frame_rate_hz)
                 .filter(|r| *r > 0.0)
                 .unwrap_or(1.0);
-            let view = pipeline::export_view_of(rec, wings, rate, surfaces)
-                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
+            let view =
+                pipeline::export_view_of(rec, wings, rate, surfaces).map_err(Error::internal)?;
             glb(&view, &GlbOptions::default())
-                .map_err(|e| ApiError::Conflict(format!("no surfaces to export: {e}")))
+                .map_err(|e| Error::Conflict(format!("no surfaces to export: {e}")))
         },
     )
     .await
 }
 
 /// Serves the derived blob of `recipe` for a reconstruction, making it first with `make`
-/// (on a blocking thread, from the stored result and the templates it was made with).
+/// (on a blocking thread, from the stored result and the templates it was made with;
+/// [`derived::of_reconstruction`]).
 pub(super) async fn derived<F>(
     state: &AppState,
     reconstruction_id: i64,
@@ -221,49 +220,11 @@ pub(super) async fn derived<F>(
     make: F,
 ) -> ApiResult<Response>
 where
-    F: FnOnce(&Reconstruction, &[WingInput]) -> ApiResult<Vec<u8>> + Send + 'static,
+    F: FnOnce(&Reconstruction, &[WingInput]) -> domain::Result<Vec<u8>> + Send + 'static,
 {
     let r = super::reconstructions::get_row(state, reconstruction_id).await?;
-    if let Some(sha) = store::frames::derived(state.db.read(), &r.result_sha256, recipe).await? {
-        return super::frames::blob_response(state, &sha, media, "no-cache", headers).await;
-    }
-    let wings = templates_used(state, &r).await?;
-    let (blobs, result) = (state.blobs.clone(), r.result_sha256.clone());
-    let (sha, len, fresh) = tokio::task::spawn_blocking(move || -> ApiResult<_> {
-        let bytes = blobs.get(&result).map_err(anyhow::Error::from)?;
-        let rec: Reconstruction = serde_json::from_slice(&bytes).map_err(anyhow::Error::from)?;
-        let out = make(&rec, &wings)?;
-        let digest = Sha256::digest(&out);
-        let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
-        let fresh = !blobs.contains(&hex);
-        let sha = blobs.put(&out).map_err(anyhow::Error::from)?;
-        Ok((sha, out.len() as i64, fresh))
-    })
-    .await
-    .map_err(anyhow::Error::from)??;
-    let stored = async {
-        let mut tx = state.db.begin_write().await?;
-        store::images::insert_blob(&mut tx, &sha, len, media).await?;
-        store::frames::insert_derived(&mut tx, &r.result_sha256, recipe, &sha).await?;
-        tx.commit().await
-    }
-    .await;
-    if let Err(e) = stored {
-        if fresh {
-            let _ = std::fs::remove_file(state.blobs.path(&sha));
-        }
-        return Err(e.into());
-    }
+    let sha = derived::of_reconstruction(&state.db, &state.blobs, &r, recipe, media, make).await?;
     super::frames::blob_response(state, &sha, media, "no-cache", headers).await
-}
-
-/// The wing templates a reconstruction was made with, as pipeline inputs; 409 if one has
-/// changed (or gone) since, because its surfaces could then not be reproduced.
-pub(super) async fn templates_used(
-    state: &AppState,
-    r: &store::reconstructions::Reconstruction,
-) -> ApiResult<Vec<WingInput>> {
-    Ok(reconstruction::templates_of(&state.db, r).await?)
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,5 +1,5 @@
-//! Wing templates of a trial (METHOD.md's JSON form), one per wing, versioned. Everyone
-//! reads; admins create, replace and delete. Every template is validated by
+//! Wing templates of a trial (JSON form: docs/method.md, "Templates"), one per wing,
+//! versioned. Everyone reads; admins create, replace and delete. Every template is validated by
 //! `nodus_recon::template::Template::validate` before it is stored.
 
 use axum::Json;
@@ -128,7 +128,7 @@ async fn templates_list(
     Ok(Json(Paginated::new(results, count, &page, &uri)?))
 }
 
-/// Adds a wing template to a trial (admins): as METHOD.md JSON, as OBJ plus JSON tags, or
+/// Adds a wing template to a trial (admins): as template JSON, as OBJ plus JSON tags, or
 /// built from marker clicks; 422 names what makes it invalid.
 #[utoipa::path(post, path = "/trials/{trial_id}/templates", tag = "templates",
     params(("trial_id" = i64, Path, description = "The trial's id")),

@@ -9,7 +9,7 @@
 //! aggregate is made without click spread (its summary says so).
 //!
 //! # Who is pooled
-//! METHOD.md, "Operators and error bars": one reconstruction per operator, and only what
+//! docs/method.md, "Operators and error bars": one reconstruction per operator, and only what
 //! should be pooled ([`plan`]). A reconstruction is **poolable** when its digitization is
 //! `completed`, it is current (not stale, [`Inputs::stale_reasons`]) and it is not flagged
 //! insufficient ([`super::reconstruct::Judged`]). By default the aggregate pools each
@@ -19,9 +19,9 @@
 //! [`LeftOutReason`] and a sentence; members and left-out travel in the job's payload, so the
 //! aggregate reports them as they were when it was planned.
 //!
-//! Not done here yet (METHOD.md asks for it): refitting every member with one trial-wide
-//! noise estimate, so that λ and Huber's k are the same for all operators. Members are pooled
-//! as each was fitted.
+//! Not done here yet (docs/method.md, "Operators and error bars", asks for it): refitting
+//! every member with one trial-wide noise estimate, so that λ and Huber's k are the same for
+//! all operators. Members are pooled as each was fitted.
 
 use std::sync::Arc;
 

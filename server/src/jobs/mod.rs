@@ -1,5 +1,5 @@
 //! Background jobs: a persistent lease queue in the `job` table, and the worker pool that runs
-//! it (research/service.md §3.3 and §8.3).
+//! it.
 //!
 //! # Lifecycle
 //! 1. **Enqueue**: a handler inserts the job in the same write transaction as the rows it

@@ -12,6 +12,7 @@ mod fitting;
 mod frames;
 mod health;
 mod lists;
+mod mesosurface;
 mod templates;
 mod trials;
 
@@ -23,6 +24,7 @@ pub use fitting::*;
 pub use frames::*;
 pub use health::*;
 pub use lists::*;
+pub use mesosurface::*;
 pub use templates::*;
 pub use trials::*;
 

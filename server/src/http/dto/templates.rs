@@ -1,4 +1,5 @@
-//! Wing templates: control meshes, boundary and crease tags, marker correspondences, cages from marker clicks.
+//! Wing templates: control meshes, boundary and crease tags, marker correspondences, cages
+//! from marker clicks.
 
 use serde::{Deserialize, Serialize};
 use utoipa::ToSchema;
@@ -37,9 +38,9 @@ pub struct TemplateMarkerDto {
     pub vertex: usize,
 }
 
-/// A wing template in METHOD.md's JSON form: a control mesh in the wing's plane (x root → tip,
-/// y leading → trailing edge, z = 0, mm), faces wound so +z is dorsal, tagged boundary edges,
-/// and the marker ↔ control-vertex correspondence.
+/// A wing template in its JSON form (docs/method.md, "Templates"): a control mesh in the
+/// wing's plane (x root → tip, y leading → trailing edge, z = 0, mm), faces wound so +z is
+/// dorsal, tagged boundary edges, and the marker ↔ control-vertex correspondence.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TemplateDoc {
@@ -77,10 +78,10 @@ pub struct WingTemplateDto {
     pub updated_at: String,
 }
 
-/// A new template, or a template's new content. Give exactly one of `template` (METHOD.md's
-/// JSON), `obj` with `tags` (a control mesh as OBJ text, and the rest as JSON), or
-/// `from_markers` (marker clicks on a top-down image: Nodus builds a cage whose limit points
-/// pass through them, the paper's way).
+/// A new template, or a template's new content. Give exactly one of `template` (the JSON
+/// form of docs/method.md, "Templates"), `obj` with `tags` (a control mesh as OBJ text, and
+/// the rest as JSON), or `from_markers` (marker clicks on a top-down image: Nodus builds a
+/// cage whose limit points pass through them, the paper's way).
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct TemplatePut {
