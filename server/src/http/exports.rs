@@ -309,7 +309,7 @@ async fn exports_download(
     headers: HeaderMap,
 ) -> ApiResult<Response> {
     let e = export_row(&state, export_id).await?;
-    let mut res = super::frames::blob_response(
+    let mut res = super::downloads::blob_response(
         &state,
         &e.zip_sha256,
         "application/zip",
@@ -413,7 +413,7 @@ async fn mesh_get(
         .map(|t| t.frame_rate_hz);
     let frame = q.frame;
     let recipe = format!("mesh:{surfaces:?}:{file}:{frame:?}");
-    super::results::derived(
+    super::downloads::derived(
         &state,
         reconstruction_id,
         &recipe,

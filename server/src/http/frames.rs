@@ -21,7 +21,7 @@ use std::io::BufReader;
 use axum::Json;
 use axum::body::Body;
 use axum::extract::{OriginalUri, State};
-use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
+use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use futures_util::StreamExt;
 use serde::Deserialize;
@@ -32,6 +32,7 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::AppState;
+use super::downloads::blob_response;
 use super::dto::{Binary, FrameDto, FramesImported, PageQuery, Paginated};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppPath, AppQuery, Auth};
@@ -586,44 +587,6 @@ impl AdjustQuery {
         }
         Ok((!a.is_identity()).then_some(a))
     }
-}
-
-/// A blob as an HTTP response with its hash as strong ETag, or 304 if the client has it.
-pub(super) async fn blob_response(
-    state: &AppState,
-    sha256: &str,
-    media_type: &str,
-    cache_control: &'static str,
-    headers: &HeaderMap,
-) -> ApiResult<Response> {
-    let etag = format!("\"{sha256}\"");
-    let hit = headers
-        .get(header::IF_NONE_MATCH)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*"));
-    let mut res = if hit {
-        StatusCode::NOT_MODIFIED.into_response()
-    } else {
-        let bytes = tokio::fs::read(state.blobs.path(sha256))
-            .await
-            .map_err(anyhow::Error::from)?;
-        let mut r = bytes.into_response();
-        r.headers_mut().insert(
-            header::CONTENT_TYPE,
-            HeaderValue::from_str(media_type).map_err(anyhow::Error::from)?,
-        );
-        r
-    };
-    let h = res.headers_mut();
-    h.insert(
-        header::ETAG,
-        HeaderValue::from_str(&etag).map_err(anyhow::Error::from)?,
-    );
-    h.insert(
-        header::CACHE_CONTROL,
-        HeaderValue::from_static(cache_control),
-    );
-    Ok(res)
 }
 
 /// One frame's image: PNG or JPEG as uploaded, TIFF and 16-bit as 8-bit PNG, or a derived PNG

@@ -17,12 +17,11 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::AppState;
+use super::downloads::blob_response;
 use super::dto::{Binary, ImageConvention, MaskDto, PageQuery, Paginated, PolygonMask};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AppPath, AppQuery, Auth, OperatorRole, parse_json};
-use super::frames::{
-    NewBlobs, blob_response, camera, check_index, content_type, frame_limit, spool,
-};
+use super::frames::{NewBlobs, camera, check_index, content_type, frame_limit, spool};
 use crate::blobs::hex;
 use crate::imaging;
 use crate::store;

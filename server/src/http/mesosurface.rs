@@ -575,7 +575,7 @@ async fn venation_png(
     let row = store::mesosurface::venation(state.db.read(), template_id)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("template {template_id} has no venation")))?;
-    super::frames::blob_response(
+    super::downloads::blob_response(
         &state,
         &row.texture_sha256,
         "image/png",
@@ -628,7 +628,7 @@ async fn mesosurface_glb(
         .map(|t| t.frame_rate_hz);
     let recipe = format!("meso-glb:L{}:{}", level.map_or(0, |l| l), meso.key);
     let blobs = state.blobs.clone();
-    super::results::derived(
+    super::downloads::derived(
         &state,
         reconstruction_id,
         &recipe,
@@ -676,7 +676,7 @@ async fn mesosurface_zip(
     let recipe = mesosurface::frame_recipe("meso-zip", &wing, q.frame, level, &meso.key);
     let blobs = state.blobs.clone();
     let frame = q.frame as usize;
-    super::results::derived(
+    super::downloads::derived(
         &state,
         reconstruction_id,
         &recipe,
@@ -714,7 +714,7 @@ pub(super) async fn fig10e(
         meso.key
     );
     let (blobs, svg_out) = (state.blobs.clone(), ext == "svg");
-    super::results::derived(
+    super::downloads::derived(
         state,
         reconstruction_id,
         &recipe,
@@ -769,7 +769,7 @@ async fn render_png(
     );
     let blobs = state.blobs.clone();
     let frame = q.frame as usize;
-    super::results::derived(
+    super::downloads::derived(
         &state,
         reconstruction_id,
         &recipe,

@@ -17,6 +17,7 @@ pub mod bundles;
 pub mod calibrations;
 pub mod cameras;
 pub mod digitizations;
+pub mod downloads;
 pub mod dto;
 pub mod error;
 pub mod exports;

@@ -15,17 +15,18 @@ use axum::http::{HeaderMap, header};
 use axum::response::{IntoResponse, Response};
 use nodus_recon::accuracy::Method;
 use nodus_recon::export::{GlbOptions, glb};
-use nodus_recon::pipeline::{self, Reconstruction, Surfaces, WingInput};
+use nodus_recon::pipeline::{self, Reconstruction, Surfaces};
 use serde::Deserialize;
 use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::AppState;
+use super::downloads::derived;
 use super::error::{ApiError, ApiResult};
 use super::extract::{AppPath, AppQuery, Auth};
 pub use crate::domain::scoring::{AccuracyDto, Table2RowDto, ViewScoreDto};
-use crate::domain::{self, Error, derived, scoring};
+use crate::domain::{Error, scoring};
 use crate::figures;
 use crate::store;
 
@@ -206,25 +207,6 @@ async fn wings_glb(
         },
     )
     .await
-}
-
-/// Serves the derived blob of `recipe` for a reconstruction, making it first with `make`
-/// (on a blocking thread, from the stored result and the templates it was made with;
-/// [`derived::of_reconstruction`]).
-pub(super) async fn derived<F>(
-    state: &AppState,
-    reconstruction_id: i64,
-    recipe: &str,
-    media: &'static str,
-    headers: &HeaderMap,
-    make: F,
-) -> ApiResult<Response>
-where
-    F: FnOnce(&Reconstruction, &[WingInput]) -> domain::Result<Vec<u8>> + Send + 'static,
-{
-    let r = super::reconstructions::get_row(state, reconstruction_id).await?;
-    let sha = derived::of_reconstruction(&state.db, &state.blobs, &r, recipe, media, make).await?;
-    super::frames::blob_response(state, &sha, media, "no-cache", headers).await
 }
 
 // ---------------------------------------------------------------------------------------------
