@@ -277,7 +277,11 @@ async fn height_map_put(
     AppJson(req): AppJson<HeightMapPut>,
 ) -> ApiResult<Response> {
     template_row(&state, template_id).await?;
-    let (desc, file) = checked_height(&req)?;
+    // Decoding a height-map PNG (up to 8192² 16-bit px) is CPU work: on a blocking thread.
+    let (desc, file, req) =
+        tokio::task::spawn_blocking(move || checked_height(&req).map(|(d, f)| (d, f, req)))
+            .await
+            .map_err(anyhow::Error::from)??;
     let json = serde_json::to_string(&desc).map_err(anyhow::Error::from)?;
     let media = if req.kind == HeightKind::Png {
         "image/png"
