@@ -20,6 +20,7 @@ use super::error::{ApiError, ApiResult};
 use super::extract::{AppPath, AppQuery, Auth, OperatorRole, parse_json};
 use super::jobs::JobDto;
 use super::results::BaselineDto;
+use crate::domain::Error;
 use crate::exports::{Entry, ExportOptions, MeshFormat, SurfaceKind};
 use crate::jobs::JobError;
 use crate::store;
@@ -136,7 +137,7 @@ async fn exports_create(
     body: Bytes,
 ) -> ApiResult<Response> {
     let req: ExportRequest = optional_json(&headers, &body)?;
-    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
     let payload = crate::jobs::export::plan(&state.db, &r, req.options())
         .await
         .map_err(|e| match e {
@@ -295,7 +296,7 @@ async fn exports_get(
     params(("export_id" = i64, Path, description = "The export's id"),
            ("If-None-Match" = Option<String>, Header, description = "An ETag the client has")),
     responses(
-        (status = 200, description = "The archive", content((Vec<u8> = "application/zip")),
+        (status = 200, description = "The archive", content((super::dto::Binary = "application/zip")),
          headers(("ETag" = String, description = "The archive's SHA-256"),
                  ("Content-Disposition" = String, description = "attachment; its file name"))),
         (status = 304, description = "The client's copy is current"),
@@ -308,7 +309,7 @@ async fn exports_download(
     headers: HeaderMap,
 ) -> ApiResult<Response> {
     let e = export_row(&state, export_id).await?;
-    let mut res = super::frames::blob_response(
+    let mut res = super::downloads::blob_response(
         &state,
         &e.zip_sha256,
         "application/zip",
@@ -334,6 +335,7 @@ async fn exports_download(
 
 /// Which frame and surfaces a mesh file holds.
 #[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
 pub struct MeshQuery {
     /// The trial frame number (1-based, as in the tables). Required for OBJ, PLY and VTK;
@@ -405,13 +407,13 @@ async fn mesh_get(
         BaselineDto::Paper => pipeline::Surfaces::Paper,
         BaselineDto::BestFit => pipeline::Surfaces::BestFit,
     };
-    let r = super::jobs::get_row(&state, reconstruction_id).await?;
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
     let rate = store::trials::get(state.db.read(), r.trial_id)
         .await?
         .map(|t| t.frame_rate_hz);
     let frame = q.frame;
     let recipe = format!("mesh:{surfaces:?}:{file}:{frame:?}");
-    super::results::derived(
+    super::downloads::derived(
         &state,
         reconstruction_id,
         &recipe,
@@ -419,7 +421,7 @@ async fn mesh_get(
         &headers,
         move |rec, wings| {
             if !rec.wings.iter().any(|w| w.name == wing) {
-                return Err(ApiError::NotFound(format!(
+                return Err(Error::NotFound(format!(
                     "reconstruction {reconstruction_id} has no wing {wing:?}"
                 )));
             }
@@ -429,7 +431,7 @@ async fn mesh_get(
                     let first = rec.first_frame as i64;
                     let last = first + rec.frames as i64 - 1;
                     if f < first || f > last {
-                        return Err(ApiError::invalid(
+                        return Err(Error::invalid(
                             "frame",
                             format!(
                                 "frame {f} is outside this reconstruction's frames {first}–{last}"
@@ -443,20 +445,20 @@ async fn mesh_get(
                 .or(rec.options.frame_rate_hz)
                 .filter(|r| *r > 0.0)
                 .unwrap_or(1.0);
-            let view = pipeline::export_view_of(rec, wings, rate, surfaces)
-                .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
+            let view =
+                pipeline::export_view_of(rec, wings, rate, surfaces).map_err(Error::internal)?;
             let mut one = view
                 .only_wing(&wing)
-                .ok_or_else(|| ApiError::NotFound(format!("no wing {wing:?}")))?;
+                .ok_or_else(|| Error::NotFound(format!("no wing {wing:?}")))?;
             if let Some(i) = index
                 && one.wings[0].frames[i].is_none()
             {
-                return Err(ApiError::NotFound(format!(
+                return Err(Error::NotFound(format!(
                     "wing {wing:?} has no {surfaces:?} surface at frame {}",
                     rec.first_frame + i
                 )));
             }
-            let internal = |e: rexport::ExportError| ApiError::Internal(anyhow::anyhow!(e));
+            let internal = |e: rexport::ExportError| Error::internal(e);
             let text = match (kind, index) {
                 (Some(MeshFormat::Obj), Some(i)) => rexport::obj_frame(&one, i),
                 (Some(MeshFormat::Ply), Some(i)) => rexport::ply_frame(&one, i),

@@ -12,19 +12,24 @@
 //!    inside 5 so that they get problem bodies too;
 //! 7. the body limit, small by default (`--body-limit`) and raised only on upload routes.
 
+pub mod aggregates;
 pub mod bundles;
 pub mod calibrations;
 pub mod cameras;
 pub mod digitizations;
+pub mod downloads;
 pub mod dto;
 pub mod error;
 pub mod exports;
 pub mod extract;
+pub mod frame_offsets;
 pub mod frames;
 pub mod health;
 pub mod jobs;
+pub mod masks;
 pub mod mesosurface;
 pub mod openapi;
+pub mod reconstructions;
 pub mod results;
 pub mod session;
 pub mod studies;
