@@ -8,7 +8,7 @@ use serde_json::json;
 use crate::support::{TestApp, json, problem};
 
 /// Without credentials, with an unknown token or a malformed header, every protected route
-/// answers 401 with a problem and `WWW-Authenticate`.
+/// answers 401 with a problem, `WWW-Authenticate` and `Connection: close`.
 #[tokio::test]
 async fn protected_routes_need_credentials() {
     let app = TestApp::spawn().await;
@@ -23,6 +23,12 @@ async fn protected_routes_need_credentials() {
     ] {
         let res = app.anon(method.clone(), path).send().await.unwrap();
         assert!(res.headers().contains_key("www-authenticate"));
+        // Refused before any body is read: the connection is closed, and says so.
+        assert_eq!(
+            res.headers().get("connection").map(|v| v.as_bytes()),
+            Some(&b"close"[..]),
+            "{method} {path}"
+        );
         problem(res, 401).await;
         let res = app
             .req(method.clone(), path, "nodus_AAAAAAAA_not-a-real-token")

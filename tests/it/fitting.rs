@@ -80,6 +80,7 @@ async fn settings_are_validated_and_part_of_the_key() {
             "sufficiency.max_click_noise_px",
         ),
         (json!({"temporal": true}), "temporal"),
+        (json!({"fit": {"temporal": "yes"}}), "fit.temporal"),
         (json!({"uncertainty_draws": 1000}), "uncertainty_draws"),
         (json!({"uncertainty_draws": -1}), "uncertainty_draws"),
     ] {
@@ -132,6 +133,15 @@ async fn settings_are_validated_and_part_of_the_key() {
     .await;
     assert_ne!(strict["id"], plain["id"], "other criteria, another job");
     assert_eq!(strict["payload"]["sufficiency"]["min_fitted_fraction"], 0.9);
+
+    // The temporal prior is a fit setting: stored in the options, another job.
+    assert_eq!(plain["payload"]["options"]["fit"]["temporal"], false);
+    let coupled = submit_with(&app, did, json!({"fit": {"temporal": true}})).await;
+    assert_ne!(
+        coupled["id"], plain["id"],
+        "the temporal prior, another job"
+    );
+    assert_eq!(coupled["payload"]["options"]["fit"]["temporal"], true);
 
     // The uncertainty's draws are settings too: stored in the options, another job.
     assert_eq!(plain["payload"]["options"]["uncertainty"]["draws"], 8);

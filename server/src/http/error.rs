@@ -200,6 +200,11 @@ impl IntoResponse for ApiError {
                 header::WWW_AUTHENTICATE,
                 HeaderValue::from_static(r#"Bearer realm="nodus""#),
             );
+            // The refusal comes before the body is read, and hyper then closes the connection
+            // rather than drain an upload nobody may send: say so, so that the client does not
+            // send its next request into a closed socket (issue 19, item 9).
+            res.headers_mut()
+                .insert(header::CONNECTION, HeaderValue::from_static("close"));
         }
         res.extensions_mut().insert(problem);
         res

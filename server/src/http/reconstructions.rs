@@ -82,6 +82,11 @@ pub struct FitSettingsDto {
     pub tolerance_mm: Option<f64>,
     /// Iteration cap (≥ 1; default 100).
     pub max_iterations: Option<u32>,
+    /// Couple neighbouring frames by the temporal prior (`nodus reconstruct --temporal`;
+    /// default false): the second time difference of each wing's smooth bending components
+    /// is penalized, its weight chosen by C_p (docs/method.md, "Smoothing"; README "The
+    /// temporal prior").
+    pub temporal: Option<bool>,
 }
 
 /// When a reconstruction counts as sufficient
