@@ -1,37 +1,13 @@
 //! The temporal prior measured against the synthetic truth ([`crate::fit::temporal`]): layouts
 //! × click noise × seeds, each reconstructed with the frames independent and coupled.
 
-use super::tests::{inputs, run_points};
+use super::tests::{inputs, operator_trial as trial, run_points};
 use super::uncertainty::tests::coverage;
 use super::*;
-use crate::formats::points;
 use crate::measure::{Direction, MeasureError, WingMetrics};
-use crate::synth::bundle::digitization_path;
-use crate::synth::{self, MarkerLayout, SynthOptions};
+use crate::synth::{self, MarkerLayout};
 
 type Truth = Vec<Vec<Result<WingMetrics, MeasureError>>>;
-
-/// One operator's clicks (σ px, no bias or gross errors) on a trial of `beats` wing-beats.
-fn trial(
-    layout: MarkerLayout,
-    sigma_px: f64,
-    seed: u64,
-    beats: f64,
-) -> (crate::synth::bundle::Bundle, points::XyPoints) {
-    let b = synth::generate_bundle(&SynthOptions {
-        seed,
-        wing_beats: beats,
-        operators: 1,
-        click_sigma_px: sigma_px,
-        bias_sigma_px: 0.0,
-        gross_error_rate: 0.0,
-        marker_layout: layout,
-        ..SynthOptions::default()
-    })
-    .unwrap();
-    let (xy, _) = points::parse_xypts(b.text(&digitization_path("op1")).unwrap()).unwrap();
-    (b, xy)
-}
 
 /// RMS error of chord-wise twist (°), chord-wise camber ratio and span-wise camber ratio over
 /// the frames `keep` admits.

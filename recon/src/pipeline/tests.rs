@@ -44,6 +44,29 @@ pub(crate) fn run(b: &Bundle, xypts_path: &str) -> Reconstruction {
     run_points(&inputs(b), &xy, &PipelineOptions::default()).unwrap()
 }
 
+/// One operator's clicks (σ px, no bias or gross errors) on a synthetic trial of `beats`
+/// wing-beats with marker layout `layout`, and the bundle they belong to.
+pub(crate) fn operator_trial(
+    layout: crate::synth::MarkerLayout,
+    sigma_px: f64,
+    seed: u64,
+    beats: f64,
+) -> (Bundle, points::XyPoints) {
+    let b = synth::generate_bundle(&SynthOptions {
+        seed,
+        wing_beats: beats,
+        operators: 1,
+        click_sigma_px: sigma_px,
+        bias_sigma_px: 0.0,
+        gross_error_rate: 0.0,
+        marker_layout: layout,
+        ..SynthOptions::default()
+    })
+    .unwrap();
+    let (xy, _) = points::parse_xypts(b.text(&digitization_path("op1")).unwrap()).unwrap();
+    (b, xy)
+}
+
 /// The pipeline on `xy` with the bundle's cameras and wings `inp`.
 pub(crate) fn run_points(
     inp: &Inputs,

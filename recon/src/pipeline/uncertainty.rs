@@ -250,7 +250,7 @@ impl Sampler {
 
 #[cfg(test)]
 pub(crate) mod tests {
-    use super::super::tests::{inputs, run_points};
+    use super::super::tests::{inputs, operator_trial, run_points};
     use super::super::*;
     use crate::formats::points;
     use crate::measure::{Direction, MetricsSpread, WingMetrics};
@@ -352,18 +352,7 @@ pub(crate) mod tests {
         Reconstruction,
         Vec<Vec<Result<WingMetrics, crate::measure::MeasureError>>>,
     ) {
-        let b = synth::generate_bundle(&SynthOptions {
-            seed,
-            wing_beats: 1.0,
-            operators: 1,
-            click_sigma_px: sigma_px,
-            bias_sigma_px: 0.0,
-            gross_error_rate: 0.0,
-            marker_layout: layout,
-            ..SynthOptions::default()
-        })
-        .unwrap();
-        let (xy, _) = points::parse_xypts(b.text(&digitization_path("op1")).unwrap()).unwrap();
+        let (b, xy) = operator_trial(layout, sigma_px, seed, 1.0);
         let rec = run_points(&inputs(&b), &xy, &PipelineOptions::default()).unwrap();
         let truth = synth::truth::true_metrics(&b.trial, &rec.options.stations);
         (rec, truth)
