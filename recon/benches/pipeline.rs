@@ -1,8 +1,9 @@
 //! Deformation metrics and the whole reconstruction pipeline (issue 6 item 7, issue 7 item 7).
 //!
-//! - `metrics: one wing-frame`: [`measure_wing`] (least-squares plane + 9 chord-wise + 9
-//!   span-wise cuts) on a fitted hindwing at tessellation level 3 (target ≥ 5,000 per second on
-//!   one core).
+//! - `metrics: one wing-frame`: [`measure_wing_with`] (least-squares plane + 9 chord-wise + 9
+//!   span-wise cuts) on a fitted hindwing at tessellation level 3, its [`MeshTopology`] built
+//!   once as the pipeline does per wing (target ≥ 5,000 per second on one core); and
+//!   [`measure_wing`], which builds the topology on every call.
 //! - `pipeline: 4 wings × 200 frames`: [`pipeline::reconstruct`] of one operator's 0.7 px
 //!   clicks (triangulate 64 points × 200 frames, gap-fill, fit + both baselines + tessellate +
 //!   measure 800 wing-frames, stroke).
@@ -16,7 +17,9 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use nodus_recon::fit::{FitModel, FitOptions};
 use nodus_recon::formats::{coefs, points};
-use nodus_recon::measure::{BoundaryTags, Stations, Surface, measure_wing};
+use nodus_recon::measure::{
+    BoundaryTags, MeshTopology, Stations, Surface, measure_wing, measure_wing_with,
+};
 use nodus_recon::pipeline::{self, NoProgress, PipelineInput, PipelineOptions, WingInput};
 use nodus_recon::synth::bundle::digitization_path;
 use nodus_recon::synth::{self, SynthOptions};
@@ -67,6 +70,7 @@ fn bench(c: &mut Criterion) {
         marker(&hind.template.tip_marker),
     );
     let stations = Stations::default();
+    let topology = MeshTopology::new(&triangles);
 
     let mut g = c.benchmark_group("metrics");
     g.warm_up_time(Duration::from_secs(1))
@@ -77,8 +81,16 @@ fn bench(c: &mut Criterion) {
             "one wing-frame: plane + 18 cuts, level 3 ({} triangles)",
             triangles.len()
         ),
-        |b| b.iter(|| measure_wing(black_box(&surface), root, tip, &stations).expect("measures")),
+        |b| {
+            b.iter(|| {
+                measure_wing_with(black_box(&surface), &topology, root, tip, &stations)
+                    .expect("measures")
+            })
+        },
     );
+    g.bench_function("one wing-frame, topology built per call", |b| {
+        b.iter(|| measure_wing(black_box(&surface), root, tip, &stations).expect("measures"))
+    });
     g.finish();
 
     // The whole pipeline on one operator's clicks.

@@ -44,7 +44,7 @@ use nalgebra::Vector3;
 
 use super::boundary::{BoundaryTags, Side};
 use super::plane::{Plane, PlaneError, least_squares_plane};
-use super::section::{Curve, CutPlane, Section, Slicer, section};
+use super::section::{Curve, CutPlane, MeshTopology, Section, section};
 
 /// A triangulated wing surface with tagged boundary edges (the smooth surface, never the
 /// corrugated one).
@@ -188,6 +188,9 @@ fn v(p: [f64; 3]) -> Vector3<f64> {
 
 /// Measures one wing surface (module docs).
 ///
+/// Builds the surface's [`MeshTopology`] and calls [`measure_wing_with`]; a caller measuring
+/// many frames of one tessellation builds the topology once and calls that instead.
+///
 /// # Units
 /// `root`, `tip`: the root and tip marker positions (mm); results in mm and degrees.
 ///
@@ -200,6 +203,30 @@ pub fn measure_wing(
     tip: [f64; 3],
     stations: &Stations,
 ) -> Result<WingMetrics, MeasureError> {
+    let topology = MeshTopology::new(surface.triangles);
+    measure_wing_with(surface, &topology, root, tip, stations)
+}
+
+/// [`measure_wing`] with the surface's topology built beforehand (`topology` =
+/// [`MeshTopology::new`] of `surface.triangles`): the same result, bit for bit.
+///
+/// # Cost
+/// One pass over the triangles for Ω; each cut then walks the triangles its section crosses
+/// (≈ √ of them) from the boundary edges it crosses, so the 18 cuts together touch a small
+/// fraction of the mesh.
+///
+/// # Errors
+/// As [`measure_wing`].
+///
+/// # Panics
+/// If `topology` was built from a triangulation with another number of triangles.
+pub fn measure_wing_with(
+    surface: &Surface,
+    topology: &MeshTopology,
+    root: [f64; 3],
+    tip: [f64; 3],
+    stations: &Stations,
+) -> Result<WingMetrics, MeasureError> {
     let plane = least_squares_plane(surface.positions, surface.triangles)?
         .with_span_direction((v(tip) - v(root)).into());
     let (a, b) = (v(plane.project(root)), v(plane.project(tip)));
@@ -207,16 +234,15 @@ pub fn measure_wing(
     if ab.norm() == 0.0 {
         return Err(MeasureError::RootTipCoincide);
     }
-    // All chord-wise cuts share the normal AB, all span-wise ones L′T′: one slicer each.
-    let chord_slicer = Slicer::new(surface.positions, surface.triangles, ab.into());
+    let cut_section =
+        |cut: &CutPlane| topology.section(surface.positions, surface.triangles, cut, surface.tags);
     let chord_cut = |k: f64| {
         let cut = CutPlane::new((a + ab * k).into(), ab.into());
-        let sec = chord_slicer.section(cut.point, surface.tags);
-        section_metrics(&sec, &plane, cut, |s| {
+        section_metrics(&cut_section(&cut), &plane, cut, |s| {
             s.between(Side::Leading, Side::Trailing)
         })
     };
-    let chordwise = stations
+    let chordwise: Vec<Cut> = stations
         .chordwise
         .iter()
         .map(|&k| Cut {
@@ -226,12 +252,15 @@ pub fn measure_wing(
         })
         .collect();
 
-    let mid = chord_cut(0.5)
+    // C₅₀: the chord-wise cut at 0.5 if it is a station, else its own cut (the same value).
+    let mid_chord = match chordwise.iter().find(|c| c.station == 0.5) {
+        Some(c) => c.result.clone(),
+        None => chord_cut(0.5),
+    };
+    let mid = mid_chord
         .ok()
         .map(|c| [plane.project(c.start()), plane.project(c.end())])
         .filter(|[l, t]| l != t);
-    let span_slicer =
-        mid.map(|[l, t]| Slicer::new(surface.positions, surface.triangles, (v(t) - v(l)).into()));
     let spanwise = stations
         .spanwise
         .iter()
@@ -243,11 +272,7 @@ pub fn measure_wing(
                 Some([l, t]) => {
                     let lt = v(t) - v(l);
                     let cut = CutPlane::new((v(l) + lt * k).into(), lt.into());
-                    let sec = span_slicer
-                        .as_ref()
-                        .expect("a slicer with the mid chord")
-                        .section(cut.point, surface.tags);
-                    section_metrics(&sec, &plane, cut, |s| s.across(ab.into()))
+                    section_metrics(&cut_section(&cut), &plane, cut, |s| s.across(ab.into()))
                 }
             },
         })

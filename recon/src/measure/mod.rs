@@ -42,10 +42,10 @@ pub mod table;
 pub use boundary::{BoundaryError, BoundaryTags, Side};
 pub use metrics::{
     Cut, CutMetrics, Direction, MeasureError, Missing, Stations, Surface, WingMetrics, measure_cut,
-    measure_wing,
+    measure_wing, measure_wing_with,
 };
 pub use plane::{Plane, PlaneError, least_squares_plane};
-pub use section::{Curve, CutPlane, End, Section, section};
+pub use section::{Curve, CutPlane, End, MeshTopology, Section, section};
 pub use spread::{CutSpread, Draws, MAX_RHO, MetricsSpread, spread};
 pub use stroke::{
     HalfStroke, Reversal, ReversalKind, Stroke, StrokeError, StrokeFrame, analyse_stroke,

@@ -130,38 +130,69 @@ pub fn least_squares_plane(
     };
     let corner = |i: usize| v(positions[i]) - origin;
 
-    // One pass of raw moments about the origin: area, Σ A_l g_l, and the second moment
+    // Raw moments about the origin: area, Σ A_l g_l, and the second moment
     // Σ A_l [g_l g_lᵀ + (1/12) Σ_k (v_lk − g_l)(v_lk − g_l)ᵀ]; then M = that / A − x₀x₀ᵀ,
     // which equals the centred form since Σ A_l (g_l − x₀) = 0. The origin shift keeps the
     // cancellation harmless (coordinates within the wing's size of the origin). Per triangle
-    // Σ_k (v_k − g)(v_k − g)ᵀ = Σ_k v_k v_kᵀ − 3 g gᵀ, so the bracket is
-    // ¾ g gᵀ + (1/12) Σ_k v_k v_kᵀ; only its 6 distinct entries are summed.
-    let mut area = 0.0;
-    let mut first = Vector3::zeros();
-    let mut vector_area = Vector3::zeros();
-    // xx, yy, zz, xy, xz, yz.
+    // Σ_k (v_k − g)(v_k − g)ᵀ = Σ_k v_k v_kᵀ − 3 g gᵀ, so with s = Σ_k v_k = 3g the bracket
+    // is (1/12)(s sᵀ + Σ_k v_k v_kᵀ); only its 6 distinct entries are summed.
+    //
+    // # Cost
+    // One pass over the triangles and one over the vertices, no division in either: the
+    // triangle pass sums w = |cross| = 2A_l, w·s and w·s sᵀ and adds w to each corner's
+    // weight W_i; since Σ_l w_l Σ_k v_k v_kᵀ = Σ_i W_i v_i v_iᵀ, the vertex pass adds that
+    // term once per vertex instead of three times per triangle. The constant factors (½, ⅙,
+    // 1/24) are applied once at the end.
+    let mut twice_area = 0.0;
+    let mut first6 = Vector3::zeros(); // Σ 6 A_l g_l
+    let mut twice_vector_area = Vector3::zeros();
+    // 24 × the second moment: xx, yy, zz, xy, xz, yz.
     let mut sm = [0.0f64; 6];
-    for &[a, b, c] in triangles {
-        let (pa, pb, pc) = (corner(a), corner(b), corner(c));
-        let cross = (pb - pa).cross(&(pc - pa));
-        let a_l = 0.5 * cross.norm();
-        vector_area += cross * 0.5;
-        if a_l == 0.0 {
-            continue;
+    let add = |sm: &mut [f64; 6], ws: &Vector3<f64>, s: &Vector3<f64>| {
+        sm[0] += ws[0] * s[0];
+        sm[1] += ws[1] * s[1];
+        sm[2] += ws[2] * s[2];
+        sm[3] += ws[0] * s[1];
+        sm[4] += ws[0] * s[2];
+        sm[5] += ws[1] * s[2];
+    };
+    let mut weight = vec![0.0f64; positions.len()];
+    // In blocks of 8 triangles, so that the 8 square roots are independent of each other
+    // and of the sums (a square root's latency would otherwise stall every triangle).
+    for block in triangles.chunks(8) {
+        let mut cross = [Vector3::zeros(); 8];
+        let mut sum = [Vector3::zeros(); 8];
+        let mut norm2 = [0.0f64; 8];
+        for (k, &[a, b, c]) in block.iter().enumerate() {
+            let (pa, pb, pc) = (corner(a), corner(b), corner(c));
+            cross[k] = (pb - pa).cross(&(pc - pa));
+            norm2[k] = cross[k].norm_squared();
+            sum[k] = pa + pb + pc;
         }
-        area += a_l;
-        let g = (pa + pb + pc) / 3.0;
-        first += g * a_l;
-        let q = |i: usize, j: usize| {
-            0.75 * g[i] * g[j] + (pa[i] * pa[j] + pb[i] * pb[j] + pc[i] * pc[j]) / 12.0
-        };
-        for (acc, (i, j)) in sm
-            .iter_mut()
-            .zip([(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)])
-        {
-            *acc += a_l * q(i, j);
+        let norm = norm2.map(f64::sqrt);
+        for (k, &[a, b, c]) in block.iter().enumerate() {
+            let (w, s) = (norm[k], sum[k]);
+            twice_vector_area += cross[k];
+            twice_area += w;
+            let ws = s * w;
+            first6 += ws;
+            add(&mut sm, &ws, &s);
+            weight[a] += w;
+            weight[b] += w;
+            weight[c] += w;
         }
     }
+    for (i, &w) in weight.iter().enumerate() {
+        // Unused vertices (W = 0) are skipped: they are no part of the surface.
+        if w != 0.0 {
+            let p = corner(i);
+            add(&mut sm, &(p * w), &p);
+        }
+    }
+    let area = 0.5 * twice_area;
+    let first = first6 / 6.0;
+    let vector_area = twice_vector_area * 0.5;
+    let sm = sm.map(|x| x / 24.0);
     // Also catches a NaN area (non-finite input).
     if area.is_nan() || area <= 0.0 {
         return Err(PlaneError::NoArea);

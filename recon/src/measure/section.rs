@@ -23,12 +23,24 @@
 //! from [`BoundaryTags`]. [`Section::between`] picks the curve running from one role to
 //! another (e.g. leading → trailing) and orients it.
 //!
-//! # Many parallel cuts
-//! [`Slicer`] cuts one surface by many planes that share a normal (the chord-wise cuts of a
-//! wing, or its span-wise ones). It projects every vertex on the normal once, puts every
-//! triangle into the buckets its projected extent overlaps, and per cut runs the algorithm
-//! above on the triangles of the cut's bucket only (≈ 1/[`SLICER_BUCKETS`] of them), with the
-//! same signed distances: its sections equal [`section`]'s bit for bit.
+//! # Walking the open curves
+//! [`MeshTopology`] holds a triangulation's edge adjacency (the triangle across each edge)
+//! and its boundary edges in the order of step 5. It is built once per tessellation, since a
+//! wing's triangles stay the same from frame to frame. A cut then computes signed distances
+//! only where it goes: it tests the boundary edges for a sign change, and from each crossing
+//! boundary edge (in step 5's order, skipping those already reached) walks triangle to
+//! triangle through the other crossing edge until it reaches the boundary again. With the
+//! same signed distances and the same point formula this gives exactly step 5's open curves,
+//! in the same order.
+//!
+//! # Cost
+//! [`section`] computes every vertex's distance and visits every triangle; a walked section
+//! costs the boundary's length plus the triangles it crosses (for a wing at level 3, a few
+//! hundred of its 23 552 triangles). Closed loops, which touch no boundary edge, are not
+//! searched for when an open curve exists (no measurement uses them); when none exists the
+//! walk falls back to [`section`], whose result then tells "misses the wing" from "only
+//! loops". Meshes with an edge of three or more triangles, or a triangle that repeats a
+//! vertex, always fall back.
 //!
 //! # Units
 //! mm throughout.
@@ -178,145 +190,6 @@ pub fn section(
     section_of(positions, triangles, 0..triangles.len(), &|i| s[i], tags)
 }
 
-/// Number of buckets a [`Slicer`] sorts triangles into along its normal.
-pub const SLICER_BUCKETS: usize = 64;
-
-/// Many cuts of one surface by planes with a common normal (module docs, "Many parallel
-/// cuts").
-#[derive(Debug, Clone)]
-pub struct Slicer<'a> {
-    positions: &'a [[f64; 3]],
-    triangles: &'a [[usize; 3]],
-    normal: Vector3<f64>,
-    /// Smallest projection n̂·x over the vertices, the bucket width (mm) and its inverse.
-    low: f64,
-    width: f64,
-    inv_width: f64,
-    /// How far a cut's rounding may move a vertex across a bucket boundary (mm).
-    slack: f64,
-    /// Triangle indices of bucket k, increasing: `members[start[k]..start[k + 1]]`.
-    start: Vec<usize>,
-    members: Vec<u32>,
-}
-
-impl<'a> Slicer<'a> {
-    /// Prepares cuts normal to `normal` (any non-zero length).
-    ///
-    /// # Panics
-    /// If `normal` is zero or a triangle refers to a vertex beyond `positions`.
-    pub fn new(positions: &'a [[f64; 3]], triangles: &'a [[usize; 3]], normal: [f64; 3]) -> Self {
-        let normal = Vector3::from(CutPlane::new([0.0; 3], normal).normal);
-        let d: Vec<f64> = positions
-            .iter()
-            .map(|&p| normal.dot(&Vector3::from(p)))
-            .collect();
-        let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
-        for &x in &d {
-            low = low.min(x);
-            high = high.max(x);
-        }
-        let finite = low.is_finite() && high.is_finite();
-        let width = if finite {
-            ((high - low) / SLICER_BUCKETS as f64).max(f64::MIN_POSITIVE)
-        } else {
-            1.0
-        };
-        let inv_width = 1.0 / width;
-        // Each vertex in the bucket of its projection; a triangle in every bucket from its
-        // vertices' lowest to their highest (its projected extent).
-        let vertex_bucket: Vec<u8> = d
-            .iter()
-            .map(|&x| (((x - low) * inv_width) as usize).min(SLICER_BUCKETS - 1) as u8)
-            .collect();
-        let ranges: Vec<(u8, u8)> = if finite {
-            triangles
-                .iter()
-                .map(|t| {
-                    let (a, b, c) = (
-                        vertex_bucket[t[0]],
-                        vertex_bucket[t[1]],
-                        vertex_bucket[t[2]],
-                    );
-                    (a.min(b).min(c), a.max(b).max(c))
-                })
-                .collect()
-        } else {
-            Vec::new()
-        };
-        // Two passes (count, then fill) into one flat list.
-        let mut start = vec![0usize; SLICER_BUCKETS + 1];
-        for &(lo, hi) in &ranges {
-            for k in lo..=hi {
-                start[k as usize + 1] += 1;
-            }
-        }
-        for k in 0..SLICER_BUCKETS {
-            start[k + 1] += start[k];
-        }
-        let mut fill = start.clone();
-        let mut members = vec![0u32; start[SLICER_BUCKETS]];
-        for (t, &(lo, hi)) in ranges.iter().enumerate() {
-            for slot in &mut fill[lo as usize..=hi as usize] {
-                members[*slot] = t as u32;
-                *slot += 1;
-            }
-        }
-        // A cut's signed distances n̂·(x − p₀) and the projections n̂·x − n̂·p₀ differ by
-        // rounding only, far below 1e-9 of the surface's extent plus 1e-9 mm.
-        let slack = 1e-9 * (high - low).abs().max(1.0) + 1e-9;
-        Self {
-            positions,
-            triangles,
-            normal,
-            low,
-            width,
-            inv_width,
-            slack,
-            start,
-            members,
-        }
-    }
-
-    /// The section by the plane through `point` normal to the slicer's normal; equal to
-    /// [`section`] with that plane.
-    pub fn section(&self, point: [f64; 3], tags: &BoundaryTags) -> Section {
-        let plane = CutPlane {
-            point,
-            normal: self.normal.into(),
-        };
-        let o = self.normal.dot(&Vector3::from(point)) - self.low;
-        let f = o * self.inv_width;
-        if !(f.is_finite() && self.low.is_finite()) {
-            return section(self.positions, self.triangles, &plane, tags);
-        }
-        let k = f.floor();
-        let within = k >= 0.0
-            && k < SLICER_BUCKETS as f64
-            && o - k * self.width > self.slack
-            && (k + 1.0) * self.width - o > self.slack;
-        if !within {
-            // Beyond the surface by more than the slack: nothing to cut.
-            if o < -self.slack || o > SLICER_BUCKETS as f64 * self.width + self.slack {
-                return Section::default();
-            }
-            // Within rounding of a bucket boundary (rare): every triangle.
-            return section(self.positions, self.triangles, &plane, tags);
-        }
-        // Every triangle the cut crosses has vertices on both sides of o (to rounding), so
-        // its bucket range contains k: the bucket's triangles are all the candidates.
-        let k = k as usize;
-        let list = &self.members[self.start[k]..self.start[k + 1]];
-        let positions = self.positions;
-        section_of(
-            positions,
-            self.triangles,
-            list.iter().map(|&t| t as usize),
-            &|i| plane.signed_distance(positions[i]),
-            tags,
-        )
-    }
-}
-
 /// [`section`]'s steps 2–5 over the triangles `candidates` (in increasing order; every
 /// triangle with mixed signs must be among them), with signed distances `s`.
 fn section_of(
@@ -457,4 +330,204 @@ fn dedup(points: impl Iterator<Item = [f64; 3]>) -> Vec<[f64; 3]> {
         }
     }
     out
+}
+
+/// No triangle: the edge is on the mesh boundary.
+const NONE: u32 = u32::MAX;
+
+/// The edge adjacency of a triangulation, built once per tessellation (its triangles stay
+/// the same from frame to frame; only the positions move) and reused by every cut of every
+/// frame (module docs, "Walking the open curves").
+#[derive(Debug, Clone)]
+pub struct MeshTopology {
+    /// The number of triangles it was built from (a cheap check that it fits the surface).
+    triangle_count: usize,
+    /// For triangle t and its edge m = {t[m], t[m + 1 mod 3]}: the triangle on the other side
+    /// and that edge's index there, or [`NONE`] on the boundary.
+    across: Vec<[(u32, u8); 3]>,
+    /// The boundary edges (triangle, edge index), in increasing order of their vertex pair
+    /// (smaller index first), the order in which [`section`] starts its open curves.
+    boundary: Vec<(u32, u8)>,
+    /// The largest vertex index + 1.
+    vertex_count: usize,
+    /// Whether every edge has one or two triangles and no triangle repeats a vertex; if not,
+    /// cuts fall back to [`section`].
+    walkable: bool,
+}
+
+impl MeshTopology {
+    /// The adjacency of `triangles`.
+    ///
+    /// # Cost
+    /// O(triangles), no hashing: the triangles' edges are bucketed by their smaller vertex
+    /// (a counting sort), and the few edges of one bucket are matched by their larger vertex.
+    pub fn new(triangles: &[[usize; 3]]) -> Self {
+        let vertex_count = triangles.iter().flatten().max().map_or(0, |&m| m + 1);
+        let walkable_indices = triangles.len() < NONE as usize
+            && triangles
+                .iter()
+                .all(|&[a, b, c]| a != b && b != c && c != a);
+        let mut topology = Self {
+            triangle_count: triangles.len(),
+            across: vec![[(NONE, 0); 3]; triangles.len()],
+            boundary: Vec::new(),
+            vertex_count,
+            walkable: walkable_indices,
+        };
+        if !walkable_indices {
+            return topology;
+        }
+        let edge = |t: usize, m: usize| {
+            let tri = triangles[t];
+            let (i, j) = (tri[m], tri[(m + 1) % 3]);
+            (i.min(j), i.max(j))
+        };
+        // Half-edges (t, m) bucketed by the edge's smaller vertex.
+        let mut start = vec![0usize; vertex_count + 1];
+        for t in 0..triangles.len() {
+            for m in 0..3 {
+                start[edge(t, m).0 + 1] += 1;
+            }
+        }
+        for i in 0..vertex_count {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut half = vec![(0u32, 0u8); start[vertex_count]];
+        for t in 0..triangles.len() {
+            for m in 0..3 {
+                let slot = &mut fill[edge(t, m).0];
+                half[*slot] = (t as u32, m as u8);
+                *slot += 1;
+            }
+        }
+        // Within a bucket, order by the larger vertex; equal runs are one edge.
+        for i in 0..vertex_count {
+            let bucket = &mut half[start[i]..start[i + 1]];
+            bucket.sort_unstable_by_key(|&(t, m)| (edge(t as usize, m as usize).1, t, m));
+            let mut k = 0;
+            while k < bucket.len() {
+                let key = edge(bucket[k].0 as usize, bucket[k].1 as usize);
+                let mut n = 1;
+                while k + n < bucket.len()
+                    && edge(bucket[k + n].0 as usize, bucket[k + n].1 as usize) == key
+                {
+                    n += 1;
+                }
+                match bucket[k..k + n] {
+                    [one] => topology.boundary.push(one),
+                    [(t0, m0), (t1, m1)] => {
+                        topology.across[t0 as usize][m0 as usize] = (t1, m1);
+                        topology.across[t1 as usize][m1 as usize] = (t0, m0);
+                    }
+                    _ => topology.walkable = false,
+                }
+                k += n;
+            }
+        }
+        topology
+    }
+
+    /// The open curves of χ ∩ Π: exactly [`section`]'s open curves (same points bit for bit,
+    /// same ends, same order). Closed loops are left out when there is an open curve; when
+    /// there is none, the result is [`section`]'s (loops or nothing).
+    ///
+    /// # Panics
+    /// If `triangles` is not the triangulation the topology was built from (by count), or a
+    /// triangle refers to a vertex beyond `positions`.
+    pub fn section(
+        &self,
+        positions: &[[f64; 3]],
+        triangles: &[[usize; 3]],
+        plane: &CutPlane,
+        tags: &BoundaryTags,
+    ) -> Section {
+        assert_eq!(
+            triangles.len(),
+            self.triangle_count,
+            "the topology belongs to another triangulation"
+        );
+        assert!(
+            positions.len() >= self.vertex_count,
+            "a triangle refers to a vertex beyond the positions"
+        );
+        if !self.walkable {
+            return section(positions, triangles, plane, tags);
+        }
+        let s = |i: usize| plane.signed_distance(positions[i]);
+        // The crossing point of edge {i, j} with signed distances si, sj, computed from the
+        // smaller index as [`section`] does, so the points agree bit for bit.
+        let point = |(i, si): (usize, f64), (j, sj): (usize, f64)| -> [f64; 3] {
+            let ((i, si), (j, sj)) = if i < j {
+                ((i, si), (j, sj))
+            } else {
+                ((j, sj), (i, si))
+            };
+            if si == 0.0 {
+                return positions[i];
+            }
+            if sj == 0.0 {
+                return positions[j];
+            }
+            let t = si / (si - sj);
+            let (xi, xj) = (Vector3::from(positions[i]), Vector3::from(positions[j]));
+            (xi + (xj - xi) * t).into()
+        };
+        let end = |i: usize, j: usize| End {
+            edge: [i.min(j), i.max(j)],
+            side: tags.get(i, j),
+        };
+        const NEXT: [usize; 3] = [1, 2, 0];
+        const PREV: [usize; 3] = [2, 0, 1];
+
+        let mut ended: Vec<(u32, u8)> = Vec::new();
+        let mut curves = Vec::new();
+        for &(t0, m0) in &self.boundary {
+            let tri = triangles[t0 as usize];
+            let (i, j) = (tri[m0 as usize], tri[NEXT[m0 as usize]]);
+            let (si, sj) = (s(i), s(j));
+            if (si >= 0.0) == (sj >= 0.0) || ended.contains(&(t0, m0)) {
+                continue;
+            }
+            let mut points = vec![point((i, si), (j, sj))];
+            // The walk enters triangle t through its edge m = (u, w) and leaves through the
+            // other edge with mixed signs, (w, o) or (o, u), into the triangle across it. A
+            // manifold chain from the boundary visits a triangle at most once and ends on the
+            // boundary.
+            let (mut t, mut m) = (t0 as usize, m0 as usize);
+            let (mut u, mut w) = ((i, si), (j, sj));
+            for _ in 0..triangles.len() {
+                let o = triangles[t][PREV[m]];
+                let o = (o, s(o));
+                let (exit, a, b) = if (w.1 >= 0.0) != (o.1 >= 0.0) {
+                    (NEXT[m], w, o)
+                } else {
+                    (PREV[m], o, u)
+                };
+                let p = point(a, b);
+                if points.last() != Some(&p) {
+                    points.push(p);
+                }
+                (t, m, u, w) = (t, exit, a, b);
+                let (next, entry) = self.across[t][exit];
+                if next == NONE {
+                    break;
+                }
+                // The neighbour lists the edge's vertices in its own order.
+                (t, m) = (next as usize, entry as usize);
+                if triangles[t][m] != u.0 {
+                    (u, w) = (w, u);
+                }
+            }
+            ended.push((t as u32, m as u8));
+            curves.push(Curve {
+                points,
+                ends: Some([end(i, j), end(u.0, w.0)]),
+            });
+        }
+        if curves.is_empty() {
+            return section(positions, triangles, plane, tags);
+        }
+        Section { curves }
+    }
 }

@@ -119,18 +119,19 @@ fn two_pieces_longest_wins() {
     assert!(s.between(Side::Root, Side::Tip).is_none());
 }
 
-/// A [`super::super::section::Slicer`] gives exactly [`section`]'s curves (same points, bit
-/// for bit, same ends) for cuts across and along a bent, twisted grid, through vertices, at
-/// its very edges and beyond it.
+/// A [`super::super::MeshTopology`] walk gives exactly [`section`]'s open curves (same
+/// points, bit for bit, same ends, same order) for cuts across and along a bent, twisted
+/// grid, through vertices, at its very edges and beyond it, and [`section`] itself when
+/// there is no open curve.
 #[test]
-fn slicer_equals_section() {
-    use super::super::section::Slicer;
+fn walk_equals_section() {
+    use super::super::MeshTopology;
     let m = grid(41, 9, false, |u, v| {
         let (x, y) = (30.0 * u, 8.0 * (0.5 - v));
         [x, y * (0.3 * u).cos(), y * (0.3 * u).sin() + 0.002 * x * x]
     });
+    let topology = MeshTopology::new(&m.triangles);
     for normal in [[1.0, 0.0, 0.0], [0.9, 0.3, -0.1], [0.0, -1.0, 0.2]] {
-        let slicer = Slicer::new(&m.positions, &m.triangles, normal);
         let n = nalgebra::Vector3::from(normal).normalize();
         let extent: Vec<f64> = m
             .positions
@@ -148,12 +149,98 @@ fn slicer_equals_section() {
         offsets.extend([lo, hi, extent[100], extent[7]]);
         let mut nonempty = 0;
         for o in offsets {
-            let point: [f64; 3] = (n * o).into();
-            let plane = CutPlane::new(point, normal);
+            let plane = CutPlane::new((n * o).into(), normal);
             let want = section(&m.positions, &m.triangles, &plane, &m.tags);
-            assert_eq!(slicer.section(point, &m.tags), want, "offset {o}");
+            let got = topology.section(&m.positions, &m.triangles, &plane, &m.tags);
+            let open: Vec<_> = want.curves.iter().filter(|c| c.ends.is_some()).collect();
+            if open.is_empty() {
+                assert_eq!(got, want, "offset {o}");
+            } else {
+                assert_eq!(got.curves.iter().collect::<Vec<_>>(), open, "offset {o}");
+            }
             nonempty += usize::from(!want.curves.is_empty());
         }
         assert!(nonempty > 50, "{nonempty} cuts met the surface");
     }
+}
+
+/// A closed surface has no boundary: the walk falls back to [`section`]'s loop; the U-shaped
+/// planform's two pieces are walked as [`section`] lists them.
+#[test]
+fn walk_loops_and_pieces() {
+    use super::super::MeshTopology;
+    let (p, t) = octahedron();
+    let cut = CutPlane::new([0.0, 0.0, 0.5], [0.0, 0.0, 2.0]);
+    let none = BoundaryTags::default();
+    assert_eq!(
+        MeshTopology::new(&t).section(&p, &t, &cut, &none),
+        section(&p, &t, &cut, &none)
+    );
+    let (m, keep) = notched();
+    let cut = CutPlane::new([0.0, 2.0, 0.0], [0.0, 1.0, 0.0]);
+    let want = section(&m.positions, &keep, &cut, &m.tags);
+    assert_eq!(want.curves.len(), 2);
+    assert_eq!(
+        MeshTopology::new(&keep).section(&m.positions, &keep, &cut, &m.tags),
+        want
+    );
+}
+
+/// The octahedron of [`closed_loop`].
+fn octahedron() -> (Vec<[f64; 3]>, Vec<[usize; 3]>) {
+    let p = vec![
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, -1.0],
+    ];
+    let t = vec![
+        [0, 1, 4],
+        [1, 2, 4],
+        [2, 3, 4],
+        [3, 0, 4],
+        [1, 0, 5],
+        [2, 1, 5],
+        [3, 2, 5],
+        [0, 3, 5],
+    ];
+    (p, t)
+}
+
+/// The notched planform of [`two_pieces_longest_wins`].
+fn notched() -> (super::Mesh, Vec<[usize; 3]>) {
+    let m = grid(13, 9, false, plate);
+    let keep: Vec<[usize; 3]> = m
+        .triangles
+        .iter()
+        .copied()
+        .filter(|t| {
+            let c: Vec<[f64; 3]> = t.iter().map(|&i| m.positions[i]).collect();
+            let cx = (c[0][0] + c[1][0] + c[2][0]) / 3.0;
+            let cy = (c[0][1] + c[1][1] + c[2][1]) / 3.0;
+            !(cx > 7.5 && cx < 22.5 && cy > -1.0)
+        })
+        .collect();
+    (m, keep)
+}
+
+/// Three triangles on one edge (non-manifold): the walk falls back to [`section`].
+#[test]
+fn walk_falls_back_on_non_manifold_edges() {
+    use super::super::MeshTopology;
+    let p = [
+        [0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 0.5, 0.0],
+        [-1.0, 0.5, 0.0],
+        [0.0, 0.5, 1.0],
+    ];
+    let t = [[0, 1, 2], [1, 0, 3], [0, 1, 4]];
+    let cut = CutPlane::new([0.0, 0.5, 0.0], [0.0, 1.0, 0.0]);
+    let none = BoundaryTags::default();
+    let want = section(&p, &t, &cut, &none);
+    assert!(!want.curves.is_empty());
+    assert_eq!(MeshTopology::new(&t).section(&p, &t, &cut, &none), want);
 }
