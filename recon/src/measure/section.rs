@@ -377,12 +377,11 @@ impl MeshTopology {
         if !walkable_indices {
             return topology;
         }
+        // Half-edges (larger vertex, triangle, edge index) bucketed by the smaller vertex.
         let edge = |t: usize, m: usize| {
-            let tri = triangles[t];
-            let (i, j) = (tri[m], tri[(m + 1) % 3]);
+            let (i, j) = (triangles[t][m], triangles[t][(m + 1) % 3]);
             (i.min(j), i.max(j))
         };
-        // Half-edges (t, m) bucketed by the edge's smaller vertex.
         let mut start = vec![0usize; vertex_count + 1];
         for t in 0..triangles.len() {
             for m in 0..3 {
@@ -393,36 +392,27 @@ impl MeshTopology {
             start[i + 1] += start[i];
         }
         let mut fill = start.clone();
-        let mut half = vec![(0u32, 0u8); start[vertex_count]];
+        let mut half = vec![(0usize, 0u32, 0u8); start[vertex_count]];
         for t in 0..triangles.len() {
             for m in 0..3 {
-                let slot = &mut fill[edge(t, m).0];
-                half[*slot] = (t as u32, m as u8);
-                *slot += 1;
+                let (i, j) = edge(t, m);
+                half[fill[i]] = (j, t as u32, m as u8);
+                fill[i] += 1;
             }
         }
         // Within a bucket, order by the larger vertex; equal runs are one edge.
         for i in 0..vertex_count {
             let bucket = &mut half[start[i]..start[i + 1]];
-            bucket.sort_unstable_by_key(|&(t, m)| (edge(t as usize, m as usize).1, t, m));
-            let mut k = 0;
-            while k < bucket.len() {
-                let key = edge(bucket[k].0 as usize, bucket[k].1 as usize);
-                let mut n = 1;
-                while k + n < bucket.len()
-                    && edge(bucket[k + n].0 as usize, bucket[k + n].1 as usize) == key
-                {
-                    n += 1;
-                }
-                match bucket[k..k + n] {
-                    [one] => topology.boundary.push(one),
-                    [(t0, m0), (t1, m1)] => {
+            bucket.sort_unstable();
+            for run in bucket.chunk_by(|x, y| x.0 == y.0) {
+                match *run {
+                    [(_, t, m)] => topology.boundary.push((t, m)),
+                    [(_, t0, m0), (_, t1, m1)] => {
                         topology.across[t0 as usize][m0 as usize] = (t1, m1);
                         topology.across[t1 as usize][m1 as usize] = (t0, m0);
                     }
                     _ => topology.walkable = false,
                 }
-                k += n;
             }
         }
         topology

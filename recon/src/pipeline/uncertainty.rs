@@ -41,7 +41,8 @@ use rand_distr::StandardNormal;
 use crate::fit::temporal::TemporalFrame;
 use crate::fit::{FitModel, FrameFit};
 use crate::measure::{
-    BoundaryTags, Draws, MetricsSpread, Stations, Surface, WingMetrics, measure_wing, spread,
+    BoundaryTags, Draws, MeshTopology, MetricsSpread, Stations, Surface, WingMetrics,
+    measure_wing_with, spread,
 };
 use crate::subdiv::Tessellator;
 
@@ -88,6 +89,8 @@ pub(super) struct Sampler {
     tessellator: Tessellator,
     triangles: Vec<[usize; 3]>,
     tags: BoundaryTags,
+    /// The triangles' adjacency, for the metrics' cuts.
+    topology: MeshTopology,
     /// FNV-1a of the wing's name, mixed into every frame's seed.
     salt: u64,
 }
@@ -104,6 +107,7 @@ impl Sampler {
         });
         Self {
             tessellator,
+            topology: MeshTopology::new(&triangles),
             triangles,
             tags,
             salt,
@@ -122,12 +126,13 @@ impl Sampler {
         let cv: Vec<Vector3<f64>> = control.iter().map(|&p| p.into()).collect();
         let limits = model.marker_limits(&cv);
         let (r, t) = (limits[root_tip.0], limits[root_tip.1]);
-        measure_wing(
+        measure_wing_with(
             &Surface {
                 positions: &positions,
                 triangles: &self.triangles,
                 tags: &self.tags,
             },
+            &self.topology,
             [r.x, r.y, r.z],
             [t.x, t.y, t.z],
             stations,

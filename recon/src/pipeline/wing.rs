@@ -29,7 +29,8 @@ use crate::fit::temporal::{FrameTerm, TemporalChoice, TemporalFrame, smooth_in_t
 use crate::fit::{Baseline, FitModel, FrameFit, RigidFit, SmoothingChoice};
 use crate::gapfill::Provenance;
 use crate::measure::{
-    BoundaryTags, MetricsSpread, Stroke, Surface, WingMetrics, analyse_stroke, measure_wing,
+    BoundaryTags, MeshTopology, MetricsSpread, Stroke, Surface, WingMetrics, analyse_stroke,
+    measure_wing_with,
 };
 use crate::subdiv::Tessellator;
 
@@ -170,6 +171,8 @@ pub(super) struct Prepared<'a> {
     tessellator: Tessellator,
     triangles: Vec<[usize; 3]>,
     tags: BoundaryTags,
+    /// The triangles' adjacency, for the metrics' cuts.
+    topology: MeshTopology,
     point_index: Vec<usize>,
     root: usize,
     tip: usize,
@@ -295,6 +298,7 @@ impl<'a> Prepared<'a> {
         };
         Ok(Self {
             input,
+            topology: MeshTopology::new(&triangles),
             triangles,
             model,
             tessellator,
@@ -468,8 +472,9 @@ impl<'a> Prepared<'a> {
             tags: &self.tags,
         };
         let (r, t) = (fit.predicted[self.root], fit.predicted[self.tip]);
-        let (metrics, metrics_error) = match measure_wing(
+        let (metrics, metrics_error) = match measure_wing_with(
             &surface,
+            &self.topology,
             [r.x, r.y, r.z],
             [t.x, t.y, t.z],
             &options.stations,

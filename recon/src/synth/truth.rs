@@ -16,7 +16,8 @@
 
 use super::{SURFACE_NU, SURFACE_NV, Trial, surface_faces};
 use crate::measure::{
-    BoundaryTags, MeasureError, MetricsRow, Side, Stations, Surface, WingMetrics, measure_wing,
+    BoundaryTags, MeasureError, MeshTopology, MetricsRow, Side, Stations, Surface, WingMetrics,
+    measure_wing_with,
 };
 
 /// The boundary tags of the dense surface grid (module docs).
@@ -57,6 +58,7 @@ pub fn true_metrics(
                     f.swap(1, 2);
                 }
             }
+            let topology = MeshTopology::new(&faces);
             let mi = |name: &str| {
                 w.markers
                     .iter()
@@ -75,7 +77,8 @@ pub fn true_metrics(
                         triangles: &faces,
                         tags: &tags,
                     };
-                    measure_wing(&s, wf.markers[ri].into(), wf.markers[ti].into(), stations)
+                    let (root, tip) = (wf.markers[ri].into(), wf.markers[ti].into());
+                    measure_wing_with(&s, &topology, root, tip, stations)
                 })
                 .collect()
         })
