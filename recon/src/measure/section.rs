@@ -345,9 +345,10 @@ pub struct MeshTopology {
     /// For triangle t and its edge m = {t[m], t[m + 1 mod 3]}: the triangle on the other side
     /// and that edge's index there, or [`NONE`] on the boundary.
     across: Vec<[(u32, u8); 3]>,
-    /// The boundary edges (triangle, edge index), in increasing order of their vertex pair
-    /// (smaller index first), the order in which [`section`] starts its open curves.
-    boundary: Vec<(u32, u8)>,
+    /// The boundary edges (vertex i, vertex j, triangle, edge index) with (i, j) the edge's
+    /// vertices in the triangle's order, in increasing order of the vertex pair (smaller
+    /// index first), the order in which [`section`] starts its open curves.
+    boundary: Vec<(usize, usize, u32, u8)>,
     /// The largest vertex index + 1.
     vertex_count: usize,
     /// Whether every edge has one or two triangles and no triangle repeats a vertex; if not,
@@ -406,7 +407,11 @@ impl MeshTopology {
             bucket.sort_unstable();
             for run in bucket.chunk_by(|x, y| x.0 == y.0) {
                 match *run {
-                    [(_, t, m)] => topology.boundary.push((t, m)),
+                    [(_, t, m)] => {
+                        let tri = triangles[t as usize];
+                        let (i, j) = (tri[m as usize], tri[(m as usize + 1) % 3]);
+                        topology.boundary.push((i, j, t, m));
+                    }
                     [(_, t0, m0), (_, t1, m1)] => {
                         topology.across[t0 as usize][m0 as usize] = (t1, m1);
                         topology.across[t1 as usize][m1 as usize] = (t0, m0);
@@ -472,9 +477,7 @@ impl MeshTopology {
 
         let mut ended: Vec<(u32, u8)> = Vec::new();
         let mut curves = Vec::new();
-        for &(t0, m0) in &self.boundary {
-            let tri = triangles[t0 as usize];
-            let (i, j) = (tri[m0 as usize], tri[NEXT[m0 as usize]]);
+        for &(i, j, t0, m0) in &self.boundary {
             let (si, sj) = (s(i), s(j));
             if (si >= 0.0) == (sj >= 0.0) || ended.contains(&(t0, m0)) {
                 continue;
