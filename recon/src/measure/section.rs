@@ -409,8 +409,8 @@ impl MeshTopology {
                 match *run {
                     [(_, t, m)] => {
                         let tri = triangles[t as usize];
-                        let (i, j) = (tri[m as usize], tri[(m as usize + 1) % 3]);
-                        topology.boundary.push((i, j, t, m));
+                        let (a, b) = (tri[m as usize], tri[(m as usize + 1) % 3]);
+                        topology.boundary.push((a, b, t, m));
                     }
                     [(_, t0, m0), (_, t1, m1)] => {
                         topology.across[t0 as usize][m0 as usize] = (t1, m1);
