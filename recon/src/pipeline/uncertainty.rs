@@ -257,10 +257,8 @@ impl Sampler {
 pub(crate) mod tests {
     use super::super::tests::{inputs, operator_trial, run_points};
     use super::super::*;
-    use crate::formats::points;
     use crate::measure::{Direction, MetricsSpread, WingMetrics};
-    use crate::synth::bundle::digitization_path;
-    use crate::synth::{self, MarkerLayout, SynthOptions};
+    use crate::synth::{self, MarkerLayout};
 
     /// Per direction: the share of cuts with |error| ≤ 1 s.d. for twist and camber ratio,
     /// the share flagged identifiable (twist, camber), the RMS errors and the cut count.
