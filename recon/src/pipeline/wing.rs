@@ -521,10 +521,10 @@ impl<'a> Prepared<'a> {
         // The temporal prior needs the trial's noise for its C_p.
         let temporal = options.fit.temporal && self.noise_mm.is_some();
         let (frames, temporal_choice) = if temporal {
-            let fitted = par_frames(n, &mut |i| progress(i / 2), |i| {
+            let mut fitted = par_frames(n, &mut |i| progress(i / 2), |i| {
                 self.fit_at(points, i, true)
             })?;
-            let terms: Vec<_> = fitted.iter().map(|f| f.term.clone()).collect();
+            let terms: Vec<_> = fitted.iter_mut().map(|f| f.term.take()).collect();
             let smoothed =
                 smooth_in_time(&self.model, &terms, self.noise_mm.expect("checked above"));
             drop(terms);
