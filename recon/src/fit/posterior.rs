@@ -87,6 +87,15 @@ impl PriorBasis {
     pub fn rank(&self) -> usize {
         self.values.len()
     }
+
+    /// The `k` smoothest bending vectors (smallest Λ_i; all of them when there are fewer),
+    /// N × k, orthonormal: the temporal prior's basis (module `temporal`).
+    pub(crate) fn smoothest(&self, k: usize) -> DMatrix<f64> {
+        let mut order: Vec<usize> = (0..self.values.len()).collect();
+        order.sort_by(|&a, &b| self.values[a].total_cmp(&self.values[b]));
+        order.truncate(k);
+        self.vectors.select_columns(&order)
+    }
 }
 
 impl FitModel {
@@ -109,18 +118,33 @@ impl FitModel {
                 got: weights.len(),
             });
         }
+        let h = self.precision(
+            weights
+                .iter()
+                .enumerate()
+                .filter_map(|(j, w)| w.map(|w| (j, w))),
+        );
+        Ok(Posterior {
+            factor: Cholesky::new(h).ok_or(FitError::Singular)?,
+        })
+    }
+
+    /// H = Σ_j w_j a_j a_jᵀ + G over the markers `(j, w_j)` (module docs), assembled from
+    /// their sparse rows: the posterior precision of one coordinate of the displacement.
+    pub(crate) fn precision(
+        &self,
+        markers: impl IntoIterator<Item = (usize, f64)>,
+    ) -> DMatrix<f64> {
         let mut h = self.g.clone();
-        for (row, w) in self.rows.iter().zip(weights) {
-            let Some(w) = *w else { continue };
+        for (j, w) in markers {
+            let row = &self.rows[j];
             for &(c1, a1) in row {
                 for &(c2, a2) in row {
                     h[(c1, c2)] += w * a1 * a2;
                 }
             }
         }
-        Ok(Posterior {
-            factor: Cholesky::new(h).ok_or(FitError::Singular)?,
-        })
+        h
     }
 
     /// The prior's bending subspace (module docs), computed on first use and shared by every

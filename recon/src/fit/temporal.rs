@@ -14,8 +14,9 @@
 //!
 //! The temporal prior penalizes the second time difference of the wing's smooth shape
 //! components `α_t = Bᵀ δ_t`, with B (N × r) the r = [`TEMPORAL_MODES`] eigenvectors of the
-//! thin-plate matrix Q with the smallest eigenvalues (its affine null space and the
-//! smoothest bendings: twist, camber and the polynomial shapes up to fifth order):
+//! thin-plate matrix Q with the smallest positive eigenvalues (the smoothest bendings: twist,
+//! camber and the polynomial shapes up to fifth order). Q's affine null space is left out: it
+//! absorbs each frame's alignment error, and smoothing it in time made camber worse:
 //!
 //! ```text
 //! min_δ  Σ_t (δ_t − δ̂_t)ᵀ H_t (δ_t − δ̂_t)  +  μ Σ_t ‖α_{t−1} − 2 α_t + α_{t+1}‖²
@@ -70,20 +71,16 @@
 //! - Rauch, Tung & Striebel (1965), AIAA J. 3:1445 (the same posterior as a smoother).
 //! - Mallows (1973), Technometrics 15:661 (C_p).
 
-use nalgebra::{Cholesky, DMatrix, RowDVector, SymmetricEigen, Vector3};
+use nalgebra::{Cholesky, DMatrix, RowDVector, Vector3};
 
 use super::banded::BlockBanded;
 use super::model::FitModel;
 use super::rigid::RigidTransform;
 use super::{FitError, FrameFit};
 
-/// Smooth shape components the prior acts on (module docs): Q's 3 null-space vectors and its
-/// 18 smoothest bendings (as many as the polynomials of degree 2–5 on a plane).
+/// Smooth shape components the prior acts on (module docs): Q's 18 smoothest bendings (as
+/// many as the polynomials of degree 2–5 on a plane).
 pub const TEMPORAL_MODES: usize = 18;
-
-/// Eigenvalues of Q below this fraction of the largest are its affine null space (as in
-/// `posterior`).
-const NULL_EIGENVALUE: f64 = 1e-9;
 
 /// The μ grid: 1e-2 … 1e6, 2 points per decade (then golden-section refinement).
 pub const MU_GRID: (f64, f64, usize) = (1e-2, 1e6, 17);
@@ -91,18 +88,6 @@ pub const MU_GRID: (f64, f64, usize) = (1e-2, 1e6, 17);
 /// Golden-section iterations after the grid (the bracket shrinks to 0.618^8 ≈ 2 % of two grid
 /// steps in log μ).
 const GOLDEN_STEPS: usize = 8;
-
-/// The r smoothest eigenvectors of Q (N × r, orthonormal).
-pub(crate) fn smooth_basis(q: &DMatrix<f64>) -> DMatrix<f64> {
-    let eig = SymmetricEigen::new(q.clone());
-    let max = eig.eigenvalues.iter().copied().fold(0.0, f64::max);
-    let mut order: Vec<usize> = (0..eig.eigenvalues.len())
-        .filter(|&i| eig.eigenvalues[i] > NULL_EIGENVALUE * max)
-        .collect();
-    order.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    order.truncate(TEMPORAL_MODES);
-    eig.eigenvectors.select_columns(&order)
-}
 
 /// One observed marker's row in the temporal model.
 #[derive(Debug, Clone)]
@@ -218,15 +203,12 @@ impl FitModel {
     ) -> Result<FrameTerm, FitError> {
         let n = self.control_count();
         let b = self.temporal_basis();
-        let mut h = self.g.clone();
+        let h = self.precision(used.iter().map(|&(j, w, _)| (j, w)));
         let mut rhs = DMatrix::zeros(n, 3);
         for &(j, w, y) in &used {
-            for &(c1, a1) in &self.rows[j] {
-                for &(c2, a2) in &self.rows[j] {
-                    h[(c1, c2)] += w * a1 * a2;
-                }
+            for &(c, a) in &self.rows[j] {
                 for k in 0..3 {
-                    rhs[(c1, k)] += w * a1 * y[k];
+                    rhs[(c, k)] += w * a * y[k];
                 }
             }
         }
@@ -267,9 +249,12 @@ impl FitModel {
         })
     }
 
-    /// Q's smooth basis B (module docs), computed on first use.
+    /// Q's smooth basis B (module docs): the [`TEMPORAL_MODES`] smoothest vectors of the
+    /// prior's bending subspace ([`FitModel::prior_basis`], whose eigen-decomposition it
+    /// shares), selected on first use.
     pub fn temporal_basis(&self) -> &DMatrix<f64> {
-        self.temporal_basis.get_or_init(|| smooth_basis(&self.q))
+        self.temporal_basis
+            .get_or_init(|| self.prior_basis().smoothest(TEMPORAL_MODES))
     }
 }
 
@@ -569,15 +554,7 @@ mod tests {
 
     /// H_t of a term's frame: G + Σ w a aᵀ over its data rows.
     fn hessian(model: &FitModel, t: &FrameTerm, markers: &[usize]) -> DMatrix<f64> {
-        let mut h = model.g.clone();
-        for (row, &j) in t.rows.iter().zip(markers) {
-            for &(c1, a1) in &model.rows[j] {
-                for &(c2, a2) in &model.rows[j] {
-                    h[(c1, c2)] += row.weight * a1 * a2;
-                }
-            }
-        }
-        h
+        model.precision(t.rows.iter().zip(markers).map(|(r, &j)| (j, r.weight)))
     }
 
     /// The reduced solve (α by the banded system, the rest by each frame's conditional) is
