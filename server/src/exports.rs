@@ -5,8 +5,8 @@
 //! - `README.txt`: what each file is, units, the input versions and the Nodus version, and
 //!   whether the reconstruction was stale when exported (with the reasons); a list of every
 //!   file with its size closes it.
-//! - `reconstruction.json`: the whole result (`nodus-reconstruction/1`), byte for byte as
-//!   stored.
+//! - `reconstruction.json`: the whole result (`nodus-reconstruction/1`), the JSON form of
+//!   what is stored (`nodus_recon::pipeline::stored`: no camber lines, f32 per-frame numbers).
 //! - `metrics.csv`, `stroke.csv`, `planes.csv`, `markers.csv`: the pipeline's tables
 //!   (`nodus_recon::pipeline::output`).
 //! - per wing `<w>` (the name as a file-name part) and surface kind `<s>` (`deformable`,
@@ -185,7 +185,7 @@ pub struct ExportInput<'a> {
     /// The archive's title (e.g. `reconstruction 12`).
     pub title: String,
     pub rec: &'a Reconstruction,
-    /// The stored result JSON (written unchanged as `reconstruction.json`).
+    /// The result's JSON form (written unchanged as `reconstruction.json`).
     pub result_json: &'a [u8],
     /// The wing templates the reconstruction was made with; `Err(reason)` when they cannot be
     /// had (a template changed since): then no meshes, control points or figures.
@@ -678,7 +678,8 @@ Units and conventions
 
 Files
   reconstruction.json  The whole result (triangulated markers with provenance and residuals,
-                       per wing and frame the fit, rigid baselines, plane and metrics, stroke).
+                       per wing and frame the fit, rigid baselines as poses, plane and metrics,
+                       stroke); the camber lines are in the figures, not here.
   metrics.csv          Twist and camber per wing, frame, direction and cut (docs/method.md):
                        twist_deg, camber_ratio, camber_position (fraction of the cut),
                        length_mm, camber_mm; then each cut's posterior s.d.

@@ -51,7 +51,7 @@ pub use stroke::{
     HalfStroke, Reversal, ReversalKind, Stroke, StrokeError, StrokeFrame, analyse_stroke,
     flapping_angles, reversals,
 };
-pub use table::{METRICS_HEADER, MetricsRow, STROKE_HEADER, metrics_csv, stroke_csv};
+pub use table::{METRICS_HEADER, MetricsRow, STROKE_HEADER, metrics_csv, num32, stroke_csv};
 
 #[cfg(test)]
 mod tests;

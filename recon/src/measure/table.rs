@@ -32,7 +32,9 @@
 //! index from 0, t/Γ as a fraction, `downstroke`/`upstroke`, φ in degrees); missing values
 //! empty.
 //!
-//! Numbers are written in Rust's shortest round-trip form, so a reader recovers the f64s.
+//! Numbers are written in Rust's shortest round-trip form: the metrics and their s.d.s in
+//! f32's (their stored precision, `pipeline::stored`: 7–9 significant digits, a millionth of
+//! a degree of twist), the stroke in f64's, so a reader recovers the stored numbers.
 
 use super::metrics::{Cut, WingMetrics};
 use super::spread::{CutSpread, MetricsSpread};
@@ -93,6 +95,12 @@ fn num(x: Option<f64>) -> String {
     x.map(|x| format!("{}", x + 0.0)).unwrap_or_default()
 }
 
+/// A number of the stored precision (f32, `pipeline::stored`) in f32's shortest round-trip
+/// form: 7–9 significant digits, which an f32 reader recovers exactly.
+pub fn num32(x: Option<f64>) -> String {
+    x.map(|x| format!("{}", x as f32 + 0.0)).unwrap_or_default()
+}
+
 fn write(records: impl IntoIterator<Item = Vec<String>>) -> String {
     let mut w = csv::Writer::from_writer(Vec::new());
     for r in records {
@@ -123,14 +131,14 @@ pub fn metrics_csv<'a>(rows: impl IntoIterator<Item = MetricsRow<'a>>) -> String
                     row.frame.to_string(),
                     cut.direction.as_str().to_string(),
                     percent(cut.station),
-                    num(m.map(|m| m.twist_deg)),
-                    num(m.map(|m| m.camber_ratio)),
-                    num(m.map(|m| m.camber_position)),
-                    num(m.map(|m| m.length_mm)),
-                    num(m.map(|m| m.camber_mm)),
-                    num(s.map(|s| s.twist_sd_deg)),
-                    num(s.map(|s| s.camber_ratio_sd)),
-                    num(s.map(|s| s.camber_position_sd)),
+                    num32(m.map(|m| m.twist_deg)),
+                    num32(m.map(|m| m.camber_ratio)),
+                    num32(m.map(|m| m.camber_position)),
+                    num32(m.map(|m| m.length_mm)),
+                    num32(m.map(|m| m.camber_mm)),
+                    num32(s.map(|s| s.twist_sd_deg)),
+                    num32(s.map(|s| s.camber_ratio_sd)),
+                    num32(s.map(|s| s.camber_position_sd)),
                     flag(CutSpread::identifiable),
                     flag(CutSpread::twist_identifiable),
                     flag(CutSpread::camber_identifiable),

@@ -5,7 +5,7 @@
 //! # Units
 //! mm, world; the frame rate in Hz.
 
-use super::{PipelineError, Reconstruction, RigidOutcome, WingInput};
+use super::{PipelineError, Reconstruction, WingInput};
 use crate::export::{self, Faces, UpAxis, WingFrame, WingTrack};
 use crate::fit::FitModel;
 
@@ -69,15 +69,16 @@ pub fn export_view_of(
                     .frames
                     .iter()
                     .map(|f| {
+                        let rest = &input.template.vertices;
                         let control = match surfaces {
-                            Surfaces::Deformable => f.fit.fitted().map(|fit| &fit.control),
-                            Surfaces::Paper => rigid_control(&f.paper),
-                            Surfaces::BestFit => rigid_control(&f.best_fit),
+                            Surfaces::Deformable => f.fit.fitted().map(|fit| fit.control.clone()),
+                            Surfaces::Paper => f.paper.control(rest),
+                            Surfaces::BestFit => f.best_fit.control(rest),
                         };
                         control.map(|control| {
-                            let t = tess.evaluate(control).flipped_if(input.template.mirrored);
+                            let t = tess.evaluate(&control).flipped_if(input.template.mirrored);
                             quads.get_or_insert_with(|| t.quads.clone());
-                            WingFrame::from_tessellation(&t, control.clone())
+                            WingFrame::from_tessellation(&t, control)
                         })
                     })
                     .collect();
@@ -104,13 +105,6 @@ pub fn export_view_of(
         up: nearest_axis(rec.options.up),
         wings: tracks,
     })
-}
-
-fn rigid_control(r: &RigidOutcome) -> Option<&Vec<[f64; 3]>> {
-    match r {
-        RigidOutcome::Fitted { control, .. } => Some(control),
-        RigidOutcome::NotFitted { .. } => None,
-    }
 }
 
 /// The signed coordinate axis with the largest component of `up`.

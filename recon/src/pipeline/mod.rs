@@ -27,6 +27,10 @@
 //!
 //! [`export_view`] re-tessellates the fitted surfaces for the exporters ([`crate::export`]).
 //!
+//! The result is returned at its stored precision (f32 per-frame arrays, no camber lines;
+//! [`stored`]), so what a run writes and what is derived from its stored bytes agree;
+//! [`camber::with_camber_lines`] measures the lines again for the frames a figure draws.
+//!
 //! [`Progress::step`] is called between frames (fraction of the whole run in [0, 1]);
 //! returning `ControlFlow::Break(())` stops the run with [`PipelineError::Cancelled`].
 //!
@@ -36,9 +40,11 @@
 //! 1-based (row 1 of a DLTdv point file is frame 1); indices inside [`Reconstruction`] are
 //! 0-based positions (frame number = index + [`Reconstruction::first_frame`]).
 
+pub mod camber;
 pub mod markers;
 pub mod meshes;
 pub mod output;
+pub mod stored;
 pub mod sufficiency;
 pub mod uncertainty;
 pub mod wing;
@@ -61,7 +67,7 @@ pub use meshes::{Surfaces, export_view, export_view_of};
 pub use output::{Fitted, MARKERS_HEADER, PLANES_HEADER, Reconstruction, SCHEMA};
 pub use uncertainty::UncertaintyOptions;
 pub use wing::{
-    DeformableFit, FrameFitOutcome, RigidOutcome, StrokeOutcome, WingFrameResult,
+    DeformableFit, FrameFitOutcome, Pose, RigidOutcome, StrokeOutcome, WingFrameResult,
     WingReconstruction,
 };
 
@@ -420,7 +426,7 @@ pub fn reconstruct(
     if progress.step(1.0, "done").is_break() {
         return Err(PipelineError::Cancelled);
     }
-    Ok(Reconstruction::new(
+    let mut rec = Reconstruction::new(
         input.options.clone(),
         Fitted {
             noise,
@@ -430,7 +436,11 @@ pub fn reconstruct(
         frames,
         points,
         wings,
-    ))
+    );
+    // The result is what is stored ([`stored`]): every table written from it, here or from
+    // the stored bytes, is the same.
+    stored::round_to_stored(&mut rec);
+    Ok(rec)
 }
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! The result of one run, [`Reconstruction`] (serde, JSON schema [`SCHEMA`]), and its tables.
 //!
-//! # Tables (CSV, numbers in Rust's shortest round-trip form, missing values empty)
+//! # Tables (CSV, numbers in Rust's shortest round-trip form of their stored precision,
+//! [`super::stored`]: f32 for the per-frame numbers, f64 for the stroke; missing values empty)
 //! - [`Reconstruction::metrics_csv`]: the metrics table (docs/method.md, "File formats")
 //!   (`wing,frame,direction,cut,twist_deg,camber_ratio,camber_position,length_mm,camber_mm`,
 //!   [`crate::measure::METRICS_HEADER`]), one row per wing, measured frame, direction and cut.
@@ -23,7 +24,7 @@ use super::markers::PointTrack;
 use super::wing::{StrokeOutcome, WingReconstruction};
 use crate::fit::noise::NoiseEstimate;
 use crate::gapfill::{Provenance, interpolated_fraction};
-use crate::measure::{MetricsRow, metrics_csv, stroke_csv};
+use crate::measure::{MetricsRow, metrics_csv, num32, stroke_csv};
 
 /// The schema string of [`Reconstruction`]'s JSON.
 pub const SCHEMA: &str = "nodus-reconstruction/1";
@@ -243,7 +244,7 @@ impl Reconstruction {
                     .chain(&p.eigenvalues)
                     .copied()
                     .chain([p.flatness(), p.area_mm2]);
-                rec.extend(nums.map(|x| format!("{}", x + 0.0)));
+                rec.extend(nums.map(|x| num32(Some(x))));
                 w.write_record(&rec).expect("in memory");
             }
         }
@@ -255,10 +256,9 @@ impl Reconstruction {
     pub fn markers_csv(&self) -> String {
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(MARKERS_HEADER).expect("in memory");
-        let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{}", x + 0.0));
         for p in &self.points {
             for (i, s) in p.samples.iter().enumerate() {
-                let xyz = s.xyz_mm.map(|v| v.map(|c| format!("{}", c + 0.0)));
+                let xyz = s.xyz_mm.map(|v| v.map(|c| num32(Some(c))));
                 let [x, y, z] = xyz.unwrap_or_default();
                 let provenance = match s.provenance {
                     Provenance::Observed => "observed",
@@ -272,7 +272,7 @@ impl Reconstruction {
                     y,
                     z,
                     provenance.to_owned(),
-                    opt(s.residual_px),
+                    num32(s.residual_px),
                     s.cameras.to_string(),
                     s.outlier_camera.map_or(String::new(), |c| c.to_string()),
                     match (s.provenance, s.wing_frame) {

@@ -560,7 +560,15 @@ fn wing_frame_gap_filling_beats_the_world_spline() {
             {
                 assert_eq!(s.provenance, s0.provenance, "{} frame {f}", w.name);
                 if !s.wing_frame {
-                    assert_eq!(s, s0, "{} frame {f}: only re-filled samples change", w.name);
+                    // The result is at its stored precision (f32, `stored`).
+                    let mut s0 = *s0;
+                    s0.xyz_mm = s0.xyz_mm.map(|p| p.map(stored::f32r));
+                    s0.residual_px = s0.residual_px.map(stored::f32r);
+                    assert_eq!(
+                        *s, s0,
+                        "{} frame {f}: only re-filled samples change",
+                        w.name
+                    );
                     kept += (s.provenance == Provenance::Interpolated) as usize;
                     continue;
                 }

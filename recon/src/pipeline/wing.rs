@@ -73,18 +73,66 @@ impl FrameFitOutcome {
     }
 }
 
-/// A rigid baseline of one frame: control points and per-marker residuals, or why not.
+/// A rigid motion of the template, x ↦ R x + t (x and t in mm, world).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Pose {
+    /// R, by rows.
+    pub rotation: [[f64; 3]; 3],
+    pub translation: [f64; 3],
+}
+
+impl Pose {
+    fn of(t: &crate::fit::RigidTransform) -> Self {
+        let r = &t.rotation;
+        Self {
+            rotation: [0, 1, 2].map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]),
+            translation: t.translation.into(),
+        }
+    }
+
+    /// R x + t for every x of `rest` (the same arithmetic as the fit's, so the same bits).
+    pub fn apply(&self, rest: &[[f64; 3]]) -> Vec<[f64; 3]> {
+        let r = nalgebra::Matrix3::from_fn(|i, j| self.rotation[i][j]);
+        let t = nalgebra::Vector3::from(self.translation);
+        rest.iter()
+            .map(|&x| (r * nalgebra::Vector3::from(x) + t).into())
+            .collect()
+    }
+}
+
+/// A rigid baseline of one frame: the motion of the rest cage and per-marker residuals, or
+/// why not.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "status", rename_all = "kebab-case")]
 pub enum RigidOutcome {
     Fitted {
-        /// The rigidly moved rest cage, mm.
+        /// The rigid motion of the rest cage; `None` in reconstructions stored before it
+        /// was recorded, which kept `control` instead.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pose: Option<Pose>,
+        /// The moved rest cage, mm, in reconstructions stored before `pose` (empty since:
+        /// it is `pose` applied to the template, [`RigidOutcome::control`]).
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
         control: Vec<[f64; 3]>,
         residuals_mm: Vec<Option<f64>>,
     },
     NotFitted {
         reason: String,
     },
+}
+
+impl RigidOutcome {
+    /// The moved rest cage (mm, world) of a fitted baseline, given the template's rest
+    /// cage `rest` (its `vertices`).
+    pub fn control(&self, rest: &[[f64; 3]]) -> Option<Vec<[f64; 3]>> {
+        match self {
+            RigidOutcome::Fitted {
+                pose: Some(pose), ..
+            } => Some(pose.apply(rest)),
+            RigidOutcome::Fitted { control, .. } => Some(control.clone()),
+            RigidOutcome::NotFitted { .. } => None,
+        }
+    }
 }
 
 /// One wing at one frame.
@@ -193,7 +241,7 @@ fn to_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
 ///
 /// # Errors
 /// [`PipelineError::Template`], [`PipelineError::Boundary`].
-fn measured_surface(
+pub(super) fn measured_surface(
     model: &FitModel,
     input: &WingInput,
     level: usize,
@@ -220,7 +268,8 @@ fn measured_surface(
 fn rigid_outcome(r: Result<RigidFit, crate::fit::FitError>) -> RigidOutcome {
     match r {
         Ok(r) => RigidOutcome::Fitted {
-            control: to_arrays(&r.control),
+            pose: Some(Pose::of(&r.transform)),
+            control: Vec::new(),
             residuals_mm: r.residuals_mm,
         },
         Err(e) => RigidOutcome::NotFitted {

@@ -1,7 +1,7 @@
 //! A stored reconstruction as the things made from it need it: the pipeline result (a blob)
 //! and the wing templates it was made with, which must still be at the versions it used.
 
-use nodus_recon::pipeline::{Reconstruction, WingInput};
+use nodus_recon::pipeline::{Reconstruction, WingInput, stored};
 
 use super::{Error, Result};
 use crate::jobs::reconstruct::TemplateRef;
@@ -17,10 +17,53 @@ pub async fn row(
         .ok_or_else(|| Error::not_found("reconstruction", reconstruction_id))
 }
 
-/// The pipeline result stored as blob `sha256` (blocking: reads and parses a file).
+/// The pipeline result stored as blob `sha256` (blocking: reads and decodes a file, in the
+/// stored form of `nodus_recon::pipeline::stored` or, for results stored before it, JSON).
 pub fn result(blobs: &crate::blobs::Blobs, sha256: &str) -> Result<Reconstruction> {
     let bytes = blobs.get(sha256)?;
-    Ok(serde_json::from_slice(&bytes)?)
+    decode(&bytes)
+}
+
+/// The reconstruction stored as `bytes` (see [`result`]).
+pub fn decode(bytes: &[u8]) -> Result<Reconstruction> {
+    stored::decode(bytes).map_err(|e| Error::Internal(anyhow::Error::new(e)))
+}
+
+/// The stored form of a run's result (`nodus_recon::pipeline::stored`).
+pub fn encode(rec: &Reconstruction) -> Vec<u8> {
+    stored::encode(rec)
+}
+
+/// The JSON form of `rec`, sent to `chunks` in pieces of about 64 KiB as it is written
+/// (blocking: run on a blocking thread), so that a download never holds the whole text;
+/// stops early when the receiver is gone.
+pub fn stream_json(
+    rec: &Reconstruction,
+    chunks: &tokio::sync::mpsc::Sender<std::io::Result<Vec<u8>>>,
+) {
+    let mut out = std::io::BufWriter::with_capacity(64 * 1024, ChunkWriter(chunks.clone()));
+    if let Err(e) = stored::write_json(rec, &mut out).and_then(|()| std::io::Write::flush(&mut out))
+    {
+        // The client left (the channel is closed) or the JSON failed: end the body with the
+        // error; the send fails harmlessly if nobody listens.
+        let _ = chunks.blocking_send(Err(e));
+    }
+}
+
+/// An `io::Write` that sends each write as one chunk (behind a `BufWriter`: 64 KiB chunks).
+struct ChunkWriter(tokio::sync::mpsc::Sender<std::io::Result<Vec<u8>>>);
+
+impl std::io::Write for ChunkWriter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .blocking_send(Ok(buf.to_vec()))
+            .map_err(|_| std::io::Error::new(std::io::ErrorKind::BrokenPipe, "client left"))?;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// The templates a reconstruction used, as recorded with it.

@@ -6,7 +6,7 @@
 
 use nodus_recon::accuracy::{self, FrameScore, FrameSurface, Method, SegmentedView, SummaryRow};
 use nodus_recon::fit::FitModel;
-use nodus_recon::pipeline::{Reconstruction, RigidOutcome, WingInput};
+use nodus_recon::pipeline::{Reconstruction, WingInput};
 use nodus_recon::raster::Mask;
 use utoipa::ToSchema;
 
@@ -103,10 +103,14 @@ impl Inputs {
         method: Method,
     ) -> Option<Vec<nalgebra::Vector3<f64>>> {
         let f = self.rec.wing(wing)?.frames.get(frame)?;
+        let rest = || {
+            let input = self.wings.iter().find(|w| w.name == wing)?;
+            Some(&input.template.vertices)
+        };
         let control = match method {
             Method::Deformable => f.fit.fitted().map(|d| d.control.clone()),
-            Method::RigidPaper => rigid(&f.paper),
-            Method::RigidBestFit => rigid(&f.best_fit),
+            Method::RigidPaper => f.paper.control(rest()?),
+            Method::RigidBestFit => f.best_fit.control(rest()?),
         }?;
         Some(
             control
@@ -151,13 +155,6 @@ impl Inputs {
         model
             .tessellator(self.rec.options.level)
             .map_err(Error::internal)
-    }
-}
-
-fn rigid(r: &RigidOutcome) -> Option<Vec<[f64; 3]>> {
-    match r {
-        RigidOutcome::Fitted { control, .. } => Some(control.clone()),
-        RigidOutcome::NotFitted { .. } => None,
     }
 }
 

@@ -4,9 +4,11 @@
 //! at the run's tessellation level) and per wing the stroke over its longest run of fitted
 //! frames (row 0 = frame index `start`). The surfaces themselves are re-tessellated from the
 //! fitted control points by [`pipeline::export_view`], the same surfaces the metrics were
-//! measured on.
+//! measured on, and the camber lines of the stroke's frames measured again on them
+//! ([`pipeline::camber::with_camber_lines`]: the stored form does not keep them).
 
 use nodus_recon::export::Faces;
+use nodus_recon::measure::WingMetrics;
 use nodus_recon::pipeline::{self, Reconstruction, StrokeOutcome, WingInput};
 
 use super::input::{FrameInput, Metric, Sample, StrokeSeries, Window};
@@ -37,7 +39,7 @@ pub fn from_reconstruction(
         .map_err(|e| FigureError::Input(e.to_string()))?;
     let mut figures = Vec::new();
     let mut skipped = Vec::new();
-    for (w, track) in rec.wings.iter().zip(&view.wings) {
+    for (wi, (w, track)) in rec.wings.iter().zip(&view.wings).enumerate() {
         let (start, stroke) = match &w.stroke {
             StrokeOutcome::Analysed { start, stroke } => (*start, stroke),
             StrokeOutcome::NotAnalysed { reason } => {
@@ -52,18 +54,21 @@ pub fn from_reconstruction(
                 .collect(),
             Faces::Triangles(t) => t.clone(),
         };
-        let frames: Vec<FrameInput> = w
-            .frames
+        // The stroke's frames with their camber lines (Fig 6), which the stored form leaves
+        // to be measured again from the control points.
+        let measured: std::collections::BTreeMap<usize, WingMetrics> =
+            pipeline::camber::with_camber_lines(rec, wings, wi, start..start + stroke.frames.len())
+                .map_err(|e| FigureError::Input(e.to_string()))?
+                .into_iter()
+                .collect();
+        let frames: Vec<FrameInput> = measured
             .iter()
-            .zip(&track.frames)
-            .enumerate()
-            .filter_map(|(j, (result, surface))| {
-                let index = j.checked_sub(start).filter(|i| *i < stroke.frames.len())?;
+            .filter_map(|(&j, metrics)| {
                 Some(FrameInput {
-                    index,
-                    metrics: result.metrics.as_ref()?,
-                    spread: result.spread.as_ref(),
-                    positions: &surface.as_ref()?.positions,
+                    index: j - start,
+                    metrics,
+                    spread: w.frames[j].spread.as_ref(),
+                    positions: &track.frames.get(j)?.as_ref()?.positions,
                     triangles: &triangles,
                 })
             })

@@ -261,7 +261,8 @@ pub struct ReconstructionDto {
     /// verdict, …).
     #[schema(value_type = Object)]
     pub summary: serde_json::Value,
-    /// The SHA-256 of the stored result JSON.
+    /// The SHA-256 of the stored result (its stored form, `nodus_recon::pipeline::stored`;
+    /// JSON for results stored before it); `reconstruction.json` is made from it.
     pub result_sha256: String,
     pub created_at: String,
 }
@@ -494,6 +495,21 @@ async fn reconstructions_json(
     AppPath(reconstruction_id): AppPath<i64>,
 ) -> ApiResult<Response> {
     let r = get_row(&state, reconstruction_id).await?;
-    let bytes = result_bytes(&state, &r).await?;
-    Ok(([(header::CONTENT_TYPE, "application/json")], bytes).into_response())
+    let (blobs, sha) = (state.blobs.clone(), r.result_sha256.clone());
+    // A stored result that cannot be read fails here, before the first byte.
+    let rec =
+        tokio::task::spawn_blocking(move || crate::domain::reconstruction::result(&blobs, &sha))
+            .await
+            .map_err(anyhow::Error::from)??;
+    // The text is made as it is sent: a few chunks in flight, never the whole of it.
+    let (tx, rx) = tokio::sync::mpsc::channel(4);
+    tokio::task::spawn_blocking(move || crate::domain::reconstruction::stream_json(&rec, &tx));
+    let body = futures_util::stream::unfold(rx, |mut rx| async move {
+        rx.recv().await.map(|chunk| (chunk, rx))
+    });
+    Ok((
+        [(header::CONTENT_TYPE, "application/json")],
+        axum::body::Body::from_stream(body),
+    )
+        .into_response())
 }

@@ -354,9 +354,7 @@ async fn aggregate_figure(
                 "aggregate {aggregate_id} has no wing {wing:?}"
             )));
         }
-        let rec: Reconstruction =
-            serde_json::from_slice(&blobs.get(&rec_sha).map_err(anyhow::Error::from)?)
-                .map_err(anyhow::Error::from)?;
+        let rec: Reconstruction = crate::domain::reconstruction::result(&blobs, &rec_sha)?;
         let (camber, twist) = figures::adapt::aggregate_series(&agg, &rec, &wing)
             .map_err(|e| ApiError::Conflict(e.to_string()))?;
         let svg = if name == "fig7" {

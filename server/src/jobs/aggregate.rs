@@ -345,8 +345,7 @@ pub async fn run(
         let blobs = ctx.blobs.clone();
         let sha = row.result_sha256.clone();
         let rec: recon::pipeline::Reconstruction = tokio::task::spawn_blocking(move || {
-            let bytes = blobs.get(&sha)?;
-            serde_json::from_slice(&bytes).map_err(std::io::Error::other)
+            crate::domain::reconstruction::result(&blobs, &sha).map_err(std::io::Error::other)
         })
         .await
         .map_err(JobError::from_join)??;

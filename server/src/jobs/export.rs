@@ -146,9 +146,10 @@ pub async fn run(
     let stale_reasons = p.stale_reasons.clone();
     let sha_of_result = row.result_sha256.clone();
     let built = tokio::task::spawn_blocking(move || -> Result<_, JobError> {
-        let json = blobs.get(&sha_of_result)?;
-        let rec: Reconstruction = serde_json::from_slice(&json)
+        let rec: Reconstruction = crate::domain::reconstruction::result(&blobs, &sha_of_result)
             .map_err(|e| JobError::Invalid(format!("the stored result does not parse: {e}")))?;
+        let json = serde_json::to_vec(&rec)
+            .map_err(|e| JobError::Invalid(format!("the result does not serialize: {e}")))?;
         let frame_rate_hz = rate
             .or(rec.options.frame_rate_hz)
             .filter(|r| *r > 0.0 && r.is_finite())
@@ -378,9 +379,11 @@ async fn run_aggregate(
                     JobError::Invalid(format!("the stored aggregate does not parse: {e}"))
                 })?;
             let timing: Option<Reconstruction> = match &timing_sha {
-                Some(s) => Some(serde_json::from_slice(&blobs.get(s)?).map_err(|e| {
-                    JobError::Invalid(format!("a member reconstruction does not parse: {e}"))
-                })?),
+                Some(s) => Some(
+                    crate::domain::reconstruction::result(&blobs, s).map_err(|e| {
+                        JobError::Invalid(format!("a member reconstruction does not parse: {e}"))
+                    })?,
+                ),
                 None => None,
             };
             let input = crate::exports::AggregateExportInput {

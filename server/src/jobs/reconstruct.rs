@@ -538,8 +538,7 @@ fn compute(
         )));
     }
     let _ = c.step(0.96, "storing the result");
-    let json = serde_json::to_vec(&rec)
-        .map_err(|e| JobError::Invalid(format!("the result does not serialize: {e}")))?;
+    let json = crate::domain::reconstruction::encode(&rec);
     let insufficient = assessment.verdict != Verdict::Sufficient;
     let summary = serde_json::json!({
         "schema": rec.schema,
@@ -636,7 +635,13 @@ pub async fn run(
         serde_json::to_string(&criteria).map_err(|e| JobError::Transient(e.to_string()))?;
     let summary_json = computed.summary.to_string();
     let mut tx = ctx.db.begin_write().await?;
-    store::images::insert_blob(&mut tx, &sha, size, "application/json").await?;
+    store::images::insert_blob(
+        &mut tx,
+        &sha,
+        size,
+        nodus_recon::pipeline::stored::MEDIA_TYPE,
+    )
+    .await?;
     let id = store::reconstructions::insert(
         &mut tx,
         &store::reconstructions::NewReconstruction {
@@ -672,9 +677,8 @@ pub async fn run(
     Ok(())
 }
 
-/// The metrics CSV of a stored reconstruction's JSON.
-pub fn metrics_csv(json: &[u8]) -> Result<String, String> {
-    let rec: pipeline::Reconstruction = serde_json::from_slice(json)
-        .map_err(|e| format!("the stored reconstruction does not parse: {e}"))?;
+/// The metrics CSV of a stored reconstruction's bytes.
+pub fn metrics_csv(bytes: &[u8]) -> Result<String, String> {
+    let rec = crate::domain::reconstruction::decode(bytes).map_err(|e| e.to_string())?;
     Ok(rec.metrics_csv())
 }
