@@ -21,6 +21,20 @@ pub const MAX_FRAME_COUNT: i64 = 1_000_000;
 /// at most ~60 per wing; 256 leaves room for four wings and body points.
 pub const MAX_MARKERS: usize = 256;
 
+/// Most cells (rows × columns) of a dense table Nodus writes for a request: a flat point file
+/// has one row per frame of the trial (`frame_count` up to [`MAX_FRAME_COUNT`]) and two
+/// columns per marker and camera, so 10⁶ frames of 256 markers in 6 cameras would be 3·10⁹
+/// cells, tens of GB of `NaN` for a digitization with a handful of clicks (issue 19, defect 7).
+/// The bound is recon's [`MAX_TABLE_CELLS`](nodus_recon::formats::MAX_TABLE_CELLS), 2²⁵, the
+/// most a point file may declare on import, so every file Nodus writes reads back; past it a
+/// sparse form, sized by the data, is offered instead.
+pub const MAX_DENSE_CELLS: usize = nodus_recon::formats::MAX_TABLE_CELLS;
+
+/// The cells of a `rows` × `cols` dense table, if within [`MAX_DENSE_CELLS`].
+pub fn dense_cells(rows: usize, cols: usize) -> Option<usize> {
+    rows.checked_mul(cols).filter(|&n| n <= MAX_DENSE_CELLS)
+}
+
 /// The exclusive upper bound of a trial's frame indices: its `frame_count` when declared
 /// (> 0), else [`MAX_FRAME_COUNT`] (0 means "not declared yet").
 pub fn frame_limit(trial: &store::trials::Trial) -> i64 {
@@ -64,6 +78,13 @@ mod tests {
         assert!(!frame_ok(24, 24));
         assert!(!frame_ok(-1, 24));
         assert!(!frame_ok(4_611_686_018_427_387_904, MAX_FRAME_COUNT));
+    }
+
+    #[test]
+    fn dense_tables_are_bounded_by_their_cells() {
+        assert_eq!(dense_cells(10_000, 384), Some(3_840_000));
+        assert_eq!(dense_cells(1_000_000, 3072), None);
+        assert_eq!(dense_cells(usize::MAX, 2), None);
     }
 
     #[test]

@@ -18,5 +18,6 @@ mod meso;
 mod pooling;
 mod problems;
 mod results;
+mod sized_by_data;
 mod support;
 mod templates;

@@ -88,6 +88,17 @@ impl TestApp {
         }
     }
 
+    /// The server's resident memory (`VmRSS` of `/proc/<pid>/status`), in KiB; `None` where
+    /// there is no `/proc` (not Linux).
+    pub fn rss_kib(&self) -> Option<u64> {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).ok()?;
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|kib| kib.parse().ok())
+    }
+
     /// Kills the server at once (SIGKILL: no shutdown, no cleanup), as a crash would.
     pub fn kill(&mut self) {
         let _ = self.child.kill();

@@ -301,23 +301,40 @@ pub fn write_xypts(points: &XyPoints, dialect: Dialect) -> String {
 /// `header`: a long file is written block by block (the first with its header, the others
 /// without), so that no table of all its frames need exist at once.
 pub fn write_xypts_block(points: &XyPoints, dialect: Dialect, header: bool) -> String {
-    let mut names = Vec::with_capacity(points.table.cols);
-    for n in &points.names {
-        for c in 1..=points.n_cameras {
-            match dialect {
-                Dialect::Dltdv83 => {
-                    names.extend([format!("{n}_cam{c}_X"), format!("{n}_cam{c}_Y")])
-                }
-                Dialect::Dltdv84 => {
-                    names.extend([format!("{n}_cam{c}_U"), format!("{n}_cam{c}_V")])
-                }
-                Dialect::Argus => {
-                    names.extend([format!("{n}_cam_{c}_x"), format!("{n}_cam_{c}_y")])
-                }
-            }
+    let names = xypts_columns(&points.names, points.n_cameras, dialect);
+    write_dialect_with(names, &points.table, dialect, header)
+}
+
+/// The column names of an `xypts` file of points `names` in `n_cameras` cameras, in DLTdv's
+/// point-major order (point, camera, coordinate), as `dialect` spells them (unsorted, also
+/// for Argus).
+pub fn xypts_columns(names: &[String], n_cameras: usize, dialect: Dialect) -> Vec<String> {
+    let mut columns = Vec::with_capacity(names.len() * n_cameras * 2);
+    for n in names {
+        for c in 1..=n_cameras {
+            columns.extend(match dialect {
+                Dialect::Dltdv83 => [format!("{n}_cam{c}_X"), format!("{n}_cam{c}_Y")],
+                Dialect::Dltdv84 => [format!("{n}_cam{c}_U"), format!("{n}_cam{c}_V")],
+                Dialect::Argus => [format!("{n}_cam_{c}_x"), format!("{n}_cam_{c}_y")],
+            });
         }
     }
-    write_dialect_with(names, &points.table, dialect, header)
+    columns
+}
+
+/// Appends one row of a flat DLTdv file (`xypts` and the others of the ≤ 8.3 and ≥ 8.4
+/// dialects; not Argus, whose columns are sorted by name): `values` as `%.6f` separated by
+/// commas, `NaN` where missing, ending in `\n`. With the header line of
+/// [`xypts_columns`] joined by commas, the rows make the file [`write_xypts`] writes, one row
+/// at a time, so that a long file needs no table of all its frames.
+pub fn push_flat_row(out: &mut String, values: &[f64]) {
+    for (i, &v) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        push_fixed6(out, v);
+    }
+    out.push('\n');
 }
 
 /// DLTdv: as is, `%.6f`. Argus: columns sorted by header, exact decimals.
@@ -627,20 +644,32 @@ fn parse_fields<const N: usize>(line: &str, line_no: usize) -> Result<[f64; N], 
 /// Writes a DLTdv sparse TSV: title, `nrows\tncols\tnnz`, then `%d\t%d\t%.6f` entries in
 /// column-major order, skipping NaN (missing) values.
 pub fn write_sparse(table: &Table) -> String {
-    use std::fmt::Write;
     let nnz = table.data.iter().filter(|v| !v.is_nan()).count();
-    let mut out = String::with_capacity(64 + nnz * 24);
-    let _ = writeln!(out, "{SPARSE_TITLE}");
-    let _ = writeln!(out, "{}\t{}\t{}", table.rows, table.cols, nnz);
+    let mut out = sparse_head(table.rows, table.cols, nnz);
+    out.reserve(nnz * 24);
     for c in 0..table.cols {
         for r in 0..table.rows {
             let v = table.get(r, c);
             if !v.is_nan() {
-                let _ = write!(out, "{}\t{}\t", r + 1, c + 1);
-                push_fixed6(&mut out, v);
-                out.push('\n');
+                push_sparse_entry(&mut out, r, c, v);
             }
         }
     }
     out
+}
+
+/// The first two lines of a DLTdv sparse TSV of a `rows` × `cols` table holding `nnz` values:
+/// the title and `nrows\tncols\tnnz`. Followed by `nnz` [`push_sparse_entry`] lines in
+/// column-major order, they make the file [`write_sparse`] writes, from the values alone (no
+/// dense table: the file is sized by its values, whatever `rows`).
+pub fn sparse_head(rows: usize, cols: usize, nnz: usize) -> String {
+    format!("{SPARSE_TITLE}\n{rows}\t{cols}\t{nnz}\n")
+}
+
+/// Appends one entry of a sparse TSV: 0-based `row` and `col` written 1-based, `%d\t%d\t%.6f`.
+pub fn push_sparse_entry(out: &mut String, row: usize, col: usize, value: f64) {
+    use std::fmt::Write;
+    let _ = write!(out, "{}\t{}\t", row + 1, col + 1);
+    push_fixed6(out, value);
+    out.push('\n');
 }

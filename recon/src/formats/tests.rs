@@ -323,6 +323,36 @@ mod points {
         }
     }
 
+    /// The header of `xypts_columns` and one `push_flat_row` per frame make the whole file;
+    /// the sparse head and one entry per value, column-major, make `write_sparse`'s file.
+    #[test]
+    fn rows_and_entries_written_one_by_one_equal_the_whole() {
+        let xy = sample_xy(&["pt1", "pt2"]);
+        for d in [Dialect::Dltdv83, Dialect::Dltdv84] {
+            let mut text = xypts_columns(&xy.names, xy.n_cameras, d).join(",");
+            text.push('\n');
+            for f in 0..xy.frames() {
+                let row: Vec<f64> = (0..xy.table.cols).map(|c| xy.table.get(f, c)).collect();
+                push_flat_row(&mut text, &row);
+            }
+            assert_eq!(text, write_xypts(&xy, d), "{d:?}");
+        }
+        let t = &xy.table;
+        let mut values = Vec::new();
+        for c in 0..t.cols {
+            for r in 0..t.rows {
+                if !t.get(r, c).is_nan() {
+                    values.push((r, c, t.get(r, c)));
+                }
+            }
+        }
+        let mut text = sparse_head(t.rows, t.cols, values.len());
+        for (r, c, v) in values {
+            push_sparse_entry(&mut text, r, c, v);
+        }
+        assert_eq!(text, write_sparse(t));
+    }
+
     /// The DLTdv7 export of the cave-bats recording reads and writes back byte for byte.
     #[test]
     fn cave_bats_files_round_trip_byte_for_byte() {

@@ -1,20 +1,20 @@
 //! Digitizations: one operator's clicks on a trial. Imported from DLTdv / Argus point files
-//! (here), written click by click by the browser digitizer (later), exported as DLTdv 8 CSV.
+//! (here), written click by click by the browser digitizer (later), exported as DLTdv 8 CSV or
+//! DLTdv's sparse TSV (`digitizations/xypts`).
 
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::{DefaultBodyLimit, OriginalUri, State};
 use axum::http::{HeaderMap, StatusCode, header};
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
 use nodus_recon as recon;
-use recon::formats::points::Dialect;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::dto::{
     DigitizationCreate, DigitizationDto, DigitizationImportQuery, DigitizationPatch,
-    DigitizationState, EventDto, EventsQuery, ExportQuery, ImageConvention, PageQuery, Paginated,
-    PointDto, PointsPage, PointsPatch, PointsPatched, PointsQuery, timestamp,
+    DigitizationState, EventDto, EventsQuery, ImageConvention, PageQuery, Paginated, PointDto,
+    PointsPage, PointsPatch, PointsPatched, PointsQuery, timestamp,
 };
 use super::error::{ApiError, ApiResult};
 use super::extract::{
@@ -25,7 +25,7 @@ use crate::auth::Role;
 use crate::{bounds, store};
 
 mod xypts;
-use xypts::{XyptsBlocks, check_imported, parse_ids, parse_points};
+use xypts::{check_imported, parse_ids, parse_points};
 
 /// Largest point file accepted by the import route: a 10 000-frame, 3-camera recording of
 /// 64 markers in DLTdv's `%.6f` CSV is about 50 MB.
@@ -47,7 +47,8 @@ pub fn router() -> OpenApiRouter<AppState> {
         ))
         .routes(routes!(digitizations_points, digitizations_points_patch))
         .routes(routes!(digitizations_events))
-        .routes(routes!(digitizations_xypts))
+        .routes(routes!(xypts::digitizations_xypts))
+        .routes(routes!(xypts::digitizations_xypts_tsv))
 }
 
 /// Lists a trial's digitizations.
@@ -241,87 +242,6 @@ async fn digitizations_delete(
     store::digitizations::delete(&mut tx, digitization_id).await?;
     tx.commit().await?;
     Ok(StatusCode::NO_CONTENT)
-}
-
-/// The clicks as a DLTdv 8 `xypts` CSV (`%.6f`, `NaN` where not clicked), one column pair per
-/// marker and camera (cameras in id order), one row per frame, in `convention` (default the
-/// trial's; DLTdv 8 itself reads `upper-left-1`).
-#[utoipa::path(get, path = "/digitizations/{digitization_id}/xypts.csv", tag = "digitizations",
-    params(("digitization_id" = i64, Path, description = "The digitization's id"), ExportQuery),
-    responses(
-        (status = 200, description = "DLTdv 8 flat CSV", body = String, content_type = "text/csv"),
-        (status = 404, description = "No such digitization", body = super::error::Problem),
-    ))]
-async fn digitizations_xypts(
-    State(state): State<AppState>,
-    _auth: Auth,
-    AppPath(digitization_id): AppPath<i64>,
-    AppQuery(q): AppQuery<ExportQuery>,
-) -> ApiResult<Response> {
-    let db = state.db.read();
-    let d = store::digitizations::get(db, digitization_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
-    let trial = store::trials::get(db, d.trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", d.trial_id))?;
-    let trial_convention = ImageConvention::of_trial(&trial)?;
-    let cameras = store::cameras::list(db, d.trial_id, store::Window::all())
-        .await?
-        .0;
-    let markers = store::markers::list(db, d.trial_id).await?;
-    let mut clicks = store::digitizations::points(db, digitization_id).await?;
-    // Clicks stored before the bounds existed may index frames no file should hold; they are
-    // left out (and logged) rather than sizing the file by them (crate::bounds).
-    let limit = bounds::frame_limit(&trial);
-    let before = clicks.len();
-    clicks.retain(|c| bounds::frame_ok(c.frame, limit) && c.u.is_finite() && c.v.is_finite());
-    if clicks.len() < before {
-        tracing::warn!(
-            digitization_id,
-            skipped = before - clicks.len(),
-            limit,
-            "xypts export left out stored clicks outside the trial's frames or not finite"
-        );
-    }
-    let frames = clicks
-        .iter()
-        .map(|p| p.frame + 1)
-        .max()
-        .unwrap_or(0)
-        .max(trial.frame_count.min(limit)) as usize;
-    let names: Vec<String> = markers.iter().map(|m| m.name.clone()).collect();
-    let dialect = if names
-        .iter()
-        .enumerate()
-        .all(|(i, n)| *n == format!("pt{}", i + 1))
-    {
-        Dialect::Dltdv83
-    } else {
-        Dialect::Dltdv84
-    };
-    let blocks = XyptsBlocks {
-        from: trial_convention.into(),
-        to: q.convention.unwrap_or(trial_convention).into(),
-        marker_ids: markers.iter().map(|m| m.marker_id).collect(),
-        cameras: cameras
-            .iter()
-            .map(|c| (c.camera_id, c.height_px as f64))
-            .collect(),
-        names,
-        dialect,
-        clicks,
-        next_click: 0,
-        next_frame: 0,
-        frames,
-        header_done: false,
-    };
-    let stream = futures_util::stream::iter(blocks.map(Ok::<_, std::convert::Infallible>));
-    Ok((
-        [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
-        axum::body::Body::from_stream(stream),
-    )
-        .into_response())
 }
 
 /// Most clicks one batch may upsert or delete.
