@@ -37,6 +37,33 @@ pub struct Config {
     #[arg(long, env = "NODUS_UPLOAD_TIMEOUT", default_value_t = 3600)]
     pub upload_timeout_s: u64,
 
+    /// Derived files (figures, meshes, glTF, pictures, accuracy) made at once; past them a
+    /// request waits (`--derived-queue-ms`), then is answered 503 with `Retry-After`. 0: the
+    /// machine's cores.
+    #[arg(long, env = "NODUS_DERIVED_SLOTS", default_value_t = 0)]
+    pub derived_slots: usize,
+
+    /// MiB the derived files being made may reserve together (each 64 MiB to start, the
+    /// animated mesosurface ~100 B per vertex-frame); past it a request is answered 503. 0:
+    /// half the machine's memory.
+    #[arg(long, env = "NODUS_DERIVED_MEMORY_MIB", default_value_t = 0)]
+    pub derived_memory_mib: u64,
+
+    /// Milliseconds a request for a derived file waits for a free slot before it is answered
+    /// 503 with `Retry-After`.
+    #[arg(long, env = "NODUS_DERIVED_QUEUE_MS", default_value_t = 5000)]
+    pub derived_queue_ms: u64,
+
+    /// Testing only: pause this many ms at every cancellation check of a derived file's work,
+    /// so that a test can make it outlast its request. 0 (the default) never pauses.
+    #[arg(
+        long,
+        env = "NODUS_DERIVED_STEP_DELAY_MS",
+        default_value_t = 0,
+        hide = true
+    )]
+    pub derived_step_delay_ms: u64,
+
     /// Mark the session cookie `Secure` (set this when Nodus is served over HTTPS).
     #[arg(long, env = "NODUS_SECURE_COOKIES")]
     pub secure_cookies: bool,
@@ -93,6 +120,25 @@ impl Config {
             panic_job: self.test_panic_job,
             #[cfg(not(debug_assertions))]
             panic_job: None,
+        }
+    }
+
+    /// The budget of derived work (`domain::work`): the flags, 0 meaning the machine's own.
+    pub fn derived_settings(&self) -> crate::domain::work::Settings {
+        let machine = crate::domain::work::Settings::of_machine();
+        crate::domain::work::Settings {
+            slots: if self.derived_slots > 0 {
+                self.derived_slots
+            } else {
+                machine.slots
+            },
+            memory_bytes: if self.derived_memory_mib > 0 {
+                self.derived_memory_mib << 20
+            } else {
+                machine.memory_bytes
+            },
+            queue: Duration::from_millis(self.derived_queue_ms),
+            step_delay: Duration::from_millis(self.derived_step_delay_ms),
         }
     }
 

@@ -5,6 +5,7 @@ mod auth;
 mod browser;
 mod bundles;
 mod calibration;
+mod cancelled_work;
 mod cli;
 mod crud;
 mod digitizing;

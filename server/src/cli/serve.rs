@@ -62,6 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if seed_demo {
             tokio::spawn(seed_demo_trial(db.clone(), blobs.clone()));
         }
+        crate::domain::work::configure(config.derived_settings());
         let listener = TcpListener::bind(config.addr()).await?;
         let addr = listener.local_addr()?;
         println!("Nodus is serving http://{addr}/ (API docs: http://{addr}/docs/)");

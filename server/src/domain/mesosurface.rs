@@ -3,7 +3,8 @@
 //! (P′ = S + h·N̂), with template UVs and the venation texture, made as an animated binary
 //! glTF, as OBJ + MTL + PNG of one wing and frame, as Fig 10E's corrugation sections, or as a
 //! shaded picture of one frame (Figs 10F–G). [`inputs`] reads what the files are made from;
-//! the makers run on a blocking thread from the stored result (`super::derived`).
+//! the makers run on a blocking thread from the stored result (`super::derived`), checking
+//! for cancellation per wing and frame (`super::work::check`).
 
 use nodus_recon::export::UpAxis;
 use nodus_recon::fit::FitModel;
@@ -152,6 +153,7 @@ fn prepare(
     meso.wings
         .iter()
         .map(|m| {
+            super::work::check()?;
             let input = wings
                 .iter()
                 .find(|w| w.name == m.name)
@@ -225,6 +227,10 @@ pub fn frame_recipe(kind: &str, wing: &str, frame: i64, level: Option<usize>, ke
 /// default demo (4 wings, level 3, 48 frames) is ~3·10⁵; level 5 of 1000 frames was 10⁸ and
 /// took the server down at 9.4 GB (issue 19, defect 2).
 const MAX_GLB_VERTEX_FRAMES: usize = 4_000_000;
+/// Bytes one vertex-frame of an animated mesosurface costs while it is built (the displaced
+/// position and normal with the mesh around them; [`MAX_GLB_VERTEX_FRAMES`]), reserved from the
+/// derived-work budget (`super::work::reserve`).
+const GLB_BYTES_PER_VERTEX_FRAME: u64 = 100;
 
 /// 422 on `level` when an animated glTF of `vertices` (all wings' tessellations at `level`)
 /// over `frames` frames would pass [`MAX_GLB_VERTEX_FRAMES`]: checked once the tessellation
@@ -266,13 +272,18 @@ pub fn animated_glb(
     let prepared = prepare(blobs, rec, wings, meso, level)?;
     let vertices = prepared.iter().map(|w| w.uv.uv.len()).sum();
     check_glb_cost(vertices, rec.frames, level)?;
+    // What the displaced frames and the file will hold, reserved before they are made.
+    super::work::reserve((vertices * rec.frames) as u64 * GLB_BYTES_PER_VERTEX_FRAME)?;
     let tracks = prepared
         .iter()
         .map(|w| {
             Ok(MesoWingTrack {
                 name: w.name.clone(),
                 frames: (0..rec.frames)
-                    .map(|j| w.frame(rec, j))
+                    .map(|j| {
+                        super::work::check()?;
+                        w.frame(rec, j)
+                    })
                     .collect::<Result<_>>()?,
                 texture_png: w.texture_png.clone(),
             })
@@ -372,6 +383,7 @@ pub fn render(
     let prepared = prepare(blobs, rec, wings, meso, level)?;
     let mut meshes = Vec::new();
     for w in &prepared {
+        super::work::check()?;
         if let Some(m) = w.frame(rec, frame)? {
             let texture = match &w.texture_png {
                 Some(png) => {

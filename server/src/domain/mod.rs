@@ -10,7 +10,9 @@
 //! - [`derived`]: files made from a blob and a recipe, kept in the `derived_image` cache;
 //! - [`mesosurface`]: a reconstruction's wings displaced by their height maps and textured
 //!   with their venation (glTF, OBJ zip, Fig 10E sections, a shaded picture);
-//! - [`png`]: encoding and decoding the PNGs the service makes and reads.
+//! - [`png`]: encoding and decoding the PNGs the service makes and reads;
+//! - [`work`]: derived work on blocking threads, cancelled with its request and run within
+//!   the process's budget of slots and memory.
 //!
 //! Functions here return [`Error`], which says what went wrong in the domain's terms (an
 //! invalid input field, something missing, a conflict with stored data, a failure); the HTTP
@@ -24,6 +26,7 @@ pub mod mesosurface;
 pub mod png;
 pub mod reconstruction;
 pub mod scoring;
+pub mod work;
 
 /// What can go wrong in the domain layer.
 #[derive(Debug, thiserror::Error)]
@@ -39,6 +42,12 @@ pub enum Error {
     /// wing without the analysis asked for).
     #[error("{0}")]
     Conflict(String),
+    /// The budget for derived work is full ([`work`]): try again after `retry_after_s`.
+    #[error("{reason}")]
+    Busy { reason: String, retry_after_s: u64 },
+    /// The work was cancelled: its request timed out or its client left ([`work::check`]).
+    #[error("cancelled: the request timed out or its client left")]
+    Cancelled,
     /// A database error, kept as it is so that the HTTP edge can tell constraint violations
     /// (409) from failures.
     #[error(transparent)]

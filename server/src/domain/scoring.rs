@@ -227,16 +227,18 @@ pub async fn inputs(
 }
 
 /// Scores reconstruction `reconstruction_id` against every expert mask of its trial, for the
-/// deformable fit and both rigid baselines (module docs); on blocking threads.
+/// deformable fit and both rigid baselines (module docs); a derived work (`super::work`:
+/// within the budget, cancelled per wing and mask when its request is gone).
 pub async fn score(
     db: &store::Db,
     blobs: &crate::blobs::Blobs,
     reconstruction_id: i64,
 ) -> Result<AccuracyDto> {
     let inputs = inputs(db, blobs, reconstruction_id).await?;
-    tokio::task::spawn_blocking(move || -> Result<AccuracyDto> {
+    super::work::run(move || -> Result<AccuracyDto> {
         let mut scores: Vec<FrameScore> = Vec::new();
         for w in &inputs.rec.wings {
+            super::work::check()?;
             let mine = || inputs.masks.iter().filter(|(name, _, _)| *name == w.name);
             if mine().next().is_none() {
                 continue;
@@ -277,6 +279,7 @@ pub async fn score(
             scores.extend(accuracy::accuracy_for(&rec, &inputs.views, &views));
             // Masks of cameras with a sub-frame offset: the surface at their own time.
             for (_, v, mask) in mine().filter(|(_, v, _)| v.time != v.frame as f64) {
+                super::work::check()?;
                 for method in methods {
                     let Some(control) = inputs.control_for(&w.name, v, method) else {
                         continue;
@@ -334,7 +337,7 @@ pub async fn score(
             views,
         })
     })
-    .await?
+    .await
 }
 
 fn table_row(r: SummaryRow) -> Table2RowDto {

@@ -76,6 +76,10 @@ pub enum ApiError {
     /// Return `422 Unprocessable Content`: well-formed but invalid, naming each field.
     #[error("invalid request")]
     Validation(Vec<FieldError>),
+    /// Return `503 Service Unavailable` with `Retry-After`: the server is busy (its budget
+    /// for derived work is full); the same request may succeed later.
+    #[error("{reason}")]
+    Unavailable { reason: String, retry_after_s: u64 },
     /// Return `500 Internal Server Error`. The cause is logged; the client gets a generic text.
     #[error(transparent)]
     Internal(#[from] anyhow::Error),
@@ -109,6 +113,7 @@ impl ApiError {
             ApiError::PayloadTooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::Validation(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::Unavailable { .. } => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -158,6 +163,18 @@ impl From<crate::domain::Error> for ApiError {
             Error::Invalid { field, reason } => ApiError::invalid(field, reason),
             Error::NotFound(m) => ApiError::NotFound(m),
             Error::Conflict(m) => ApiError::Conflict(m),
+            Error::Busy {
+                reason,
+                retry_after_s,
+            } => ApiError::Unavailable {
+                reason,
+                retry_after_s,
+            },
+            // Seen only if the request is still there, which a cancelled work outlives.
+            Error::Cancelled => ApiError::Unavailable {
+                reason: Error::Cancelled.to_string(),
+                retry_after_s: crate::domain::work::RETRY_AFTER_S,
+            },
             Error::Database(e) => e.into(),
             Error::Internal(e) => ApiError::Internal(e),
         }
@@ -167,6 +184,10 @@ impl From<crate::domain::Error> for ApiError {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.status();
+        let retry_after = match &self {
+            ApiError::Unavailable { retry_after_s, .. } => Some(*retry_after_s),
+            _ => None,
+        };
         let detail = match &self {
             ApiError::Internal(e) => {
                 tracing::error!(error = ?e, "internal error");
@@ -195,6 +216,10 @@ impl IntoResponse for ApiError {
             },
         };
         let mut res = status.into_response();
+        if let Some(s) = retry_after {
+            res.headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(s));
+        }
         if status == StatusCode::UNAUTHORIZED {
             res.headers_mut().insert(
                 header::WWW_AUTHENTICATE,

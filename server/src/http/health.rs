@@ -18,13 +18,16 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(readyz))
 }
 
-/// Liveness: answers while the process runs, whatever the database does.
+/// Liveness: answers while the process runs, whatever the database does, with the derived
+/// work in flight.
 #[utoipa::path(get, path = "/healthz", tag = "health", security(()),
     responses((status = 200, description = "The process is alive", body = Health)))]
 async fn healthz() -> Json<Health> {
     Json(Health {
         status: "ok".into(),
         version: env!("CARGO_PKG_VERSION").into(),
+        derived_running: crate::domain::work::running(),
+        derived_slots: crate::domain::work::slots(),
     })
 }
 

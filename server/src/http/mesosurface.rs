@@ -25,6 +25,11 @@
 //! whose wings has either answers 409. The metrics never change: they are measured on the
 //! smooth surfaces when the reconstruction is made, and nothing here touches the stored
 //! result.
+//!
+//! Making one is a derived work (`domain::work`): it waits for a slot of the server's budget
+//! (503 with `Retry-After` when none frees in time, or when the animated glTF's vertices ×
+//! frames do not fit the free memory) and stops at the next frame or wing when its request
+//! times out (408) or its client leaves.
 
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
@@ -616,6 +621,7 @@ fn check_level(level: Option<usize>) -> ApiResult<Option<usize>> {
         (status = 404, description = "No such reconstruction", body = super::error::Problem),
         (status = 409, description = "No wing has a height map or venation, a template changed since, or nothing was fitted", body = super::error::Problem),
         (status = 422, description = "Bad level, or one over the budget of vertices × frames (`MAX_GLB_VERTEX_FRAMES`)", body = super::error::Problem),
+        (status = 503, description = "The budget for derived files is full; try again after `Retry-After` s", body = super::error::Problem),
     ))]
 async fn mesosurface_glb(
     State(state): State<AppState>,
@@ -654,6 +660,7 @@ async fn mesosurface_glb(
         (status = 404, description = "No such reconstruction, wing or frame", body = super::error::Problem),
         (status = 409, description = "The wing was not fitted in that frame, no height map or venation, or a template changed since", body = super::error::Problem),
         (status = 422, description = "Bad frame or level", body = super::error::Problem),
+        (status = 503, description = "The budget for derived files is full; try again after `Retry-After` s", body = super::error::Problem),
     ))]
 async fn mesosurface_zip(
     State(state): State<AppState>,
@@ -742,6 +749,7 @@ pub(super) async fn fig10e(
         (status = 404, description = "No such reconstruction, wing or frame", body = super::error::Problem),
         (status = 409, description = "Nothing fitted in that frame, no height map or venation, or a template changed since", body = super::error::Problem),
         (status = 422, description = "Bad frame or level", body = super::error::Problem),
+        (status = 503, description = "The budget for derived files is full; try again after `Retry-After` s", body = super::error::Problem),
     ))]
 async fn render_png(
     State(state): State<AppState>,

@@ -6,7 +6,9 @@
 //! zip of 1-megapixel PNGs is about 1 GB, 80 s at 100 Mbit/s before it is even decoded), and
 //! a request is abandoned as a whole, so the limit has to cover the transfer. A request over
 //! its limit is answered 408 (with a problem body, from the layer outside this one) and its
-//! handler is dropped, which removes whatever it had spooled.
+//! handler is dropped, which removes whatever it had spooled and cancels the derived work it
+//! was waiting for (`domain::work`: the blocking loop stops at its next check, per frame or
+//! wing, and gives back its slot), as a client that leaves does.
 //!
 //! The route is known here because the layer runs after routing ([`MatchedPath`]); paths are
 //! matched on their suffix, so the API prefix does not matter.

@@ -10,6 +10,11 @@ pub struct Health {
     pub status: String,
     /// The running version of Nodus.
     pub version: String,
+    /// Derived files (figures, meshes, glTF, pictures, accuracy) being made now, cancelled
+    /// ones included until they stop.
+    pub derived_running: usize,
+    /// How many may be made at once (`--derived-slots`).
+    pub derived_slots: usize,
 }
 
 /// Readiness: the database answers and its schema is current.
