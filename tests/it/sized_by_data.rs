@@ -163,3 +163,35 @@ async fn a_flat_export_past_its_budget_points_to_the_sparse_form() {
     let health = app.anon(Method::GET, "/healthz").send().await.unwrap();
     assert_eq!(health.status(), 200);
 }
+
+/// A reconstruction's clicks' table is dense (frames × markers × cameras × 2): after
+/// `frame_count` is raised to 10⁶, a trial of a few frames asked for gigabytes. The job now
+/// fails at once naming the sizes and what to do, and the server goes on.
+#[tokio::test]
+async fn a_reconstruction_past_its_table_budget_fails_with_the_reason() {
+    let app = TestApp::spawn().await;
+    let trial = crate::jobs::import_synth(&app, "long", 3, 1).await;
+    let res = app
+        .admin(Method::PATCH, &format!("/api/v1/trials/{trial}"))
+        .json(&json!({ "frame_count": 1_000_000 }))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200);
+    let d = crate::jobs::digitizations(&app, trial).await[0]["id"]
+        .as_i64()
+        .unwrap();
+    let job = crate::jobs::submit(&app, &app.admin_token, d).await["id"]
+        .as_i64()
+        .unwrap();
+    let done = crate::jobs::wait_done(&app, job, std::time::Duration::from_secs(120)).await;
+    assert_eq!(done["state"], "failed", "{done}");
+    assert_eq!(done["attempts"], 1, "refused at once: {done}");
+    let error = done["error"].as_str().unwrap();
+    assert!(
+        error.contains("1000000 frames") && error.contains("frame_count"),
+        "{error}"
+    );
+    let health = app.anon(Method::GET, "/healthz").send().await.unwrap();
+    assert_eq!(health.status(), 200);
+}

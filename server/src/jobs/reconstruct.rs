@@ -458,6 +458,19 @@ async fn load(ctx: &Context, want: &Inputs) -> Result<Loaded, JobError> {
         .max()
         .unwrap_or(0)
         .max(trial.frame_count.min(limit)) as usize;
+    // The pipeline's table is dense (frames × markers × cameras × 2), so a trial declaring 10⁶
+    // frames is refused by its size rather than allocated (crate::bounds::MAX_DENSE_CELLS).
+    let cols = names.len() * cal.cams.len() * 2;
+    if crate::bounds::dense_cells(frames, cols).is_none() {
+        return Err(JobError::Invalid(format!(
+            "the clicks' table would be {frames} frames (the trial's frame_count or last click) \
+             × {cols} columns ({} markers × {} cameras × 2), more than the {} cells a \
+             reconstruction may hold; lower the trial's frame_count to the frames digitized",
+            names.len(),
+            cal.cams.len(),
+            crate::bounds::MAX_DENSE_CELLS
+        )));
+    }
     // Columns in the calibration's camera order, the order of its DLTs; clicks in cameras the
     // calibration does not cover cannot be triangulated and are left out. Lens distortion is
     // removed here, per camera, so the pipeline sees ideal DLT coordinates.
