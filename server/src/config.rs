@@ -38,8 +38,8 @@ pub struct Config {
     pub upload_timeout_s: u64,
 
     /// Derived files (figures, meshes, glTF, pictures, accuracy) made at once; past them a
-    /// request waits (`--derived-queue-ms`), then is answered 503 with `Retry-After`. 0: the
-    /// machine's cores.
+    /// request waits in the queue (`--derived-queue`) within its time limit. 0: the machine's
+    /// cores.
     #[arg(long, env = "NODUS_DERIVED_SLOTS", default_value_t = 0)]
     pub derived_slots: usize,
 
@@ -49,10 +49,10 @@ pub struct Config {
     #[arg(long, env = "NODUS_DERIVED_MEMORY_MIB", default_value_t = 0)]
     pub derived_memory_mib: u64,
 
-    /// Milliseconds a request for a derived file waits for a free slot before it is answered
-    /// 503 with `Retry-After`.
-    #[arg(long, env = "NODUS_DERIVED_QUEUE_MS", default_value_t = 5000)]
-    pub derived_queue_ms: u64,
+    /// Requests for derived files that may wait for a slot (each within its time limit);
+    /// past them a request is answered 503 with `Retry-After` at once.
+    #[arg(long, env = "NODUS_DERIVED_QUEUE", default_value_t = 32)]
+    pub derived_queue: usize,
 
     /// Testing only: pause this many ms at every cancellation check of a derived file's work,
     /// so that a test can make it outlast its request. 0 (the default) never pauses.
@@ -137,7 +137,7 @@ impl Config {
             } else {
                 machine.memory_bytes
             },
-            queue: Duration::from_millis(self.derived_queue_ms),
+            queue: self.derived_queue,
             step_delay: Duration::from_millis(self.derived_step_delay_ms),
         }
     }

@@ -34,10 +34,10 @@ async fn until_running(app: &TestApp, want: i64, limit: Duration) -> Duration {
     }
 }
 
-/// With a 1 s request timeout, one derived slot and every cancellation check of a derived
+/// With a 1 s request timeout, one derived slot, no queue and every cancellation check of a derived
 /// work slowed to 400 ms (a test knob), the animated mesosurface of a 6-frame reconstruction
-/// takes seconds: a second derived request meanwhile waits 300 ms for the slot and is 503 with
-/// `Retry-After`; the first is 408 at 1 s, and its work stops within one check (without
+/// takes seconds: a second derived request meanwhile finds the slot taken and no room to wait
+/// (`--derived-queue 0`) and is 503 with `Retry-After`; the first is 408 at 1 s, and its work stops within one check (without
 /// cancellation it would run on for seconds, wings × frames × 400 ms). The server is then
 /// idle and serves a cheap request at once.
 #[tokio::test]
@@ -47,8 +47,8 @@ async fn a_timed_out_derived_file_stops_its_work_and_frees_its_slot() {
         "1",
         "--derived-slots",
         "1",
-        "--derived-queue-ms",
-        "300",
+        "--derived-queue",
+        "0",
         "--derived-step-delay-ms",
         "400",
     ])

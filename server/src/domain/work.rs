@@ -16,10 +16,12 @@
 //! At most `slots` works run at once (default: the machine's cores; more would only share
 //! them, each finishing later) and together they reserve at most `memory` (default: half the
 //! machine's memory): each reserves [`BASE_BYTES`] to start and more once it knows its size
-//! ([`reserve`]; the animated mesosurface reserves its vertices × frames). A request waits for
-//! a slot up to `queue` (default 5 s) and is then answered 503 with `Retry-After`; one whose
-//! reservation does not fit is answered so at once. Heavy requests therefore queue or are
-//! turned away instead of piling up threads and memory until the process dies.
+//! ([`reserve`]; the animated mesosurface reserves its vertices × frames). A request without a
+//! free slot waits in a queue of at most `queue` requests (default 32; a page asks for several
+//! figures at once) for as long as its time limit allows (then 408, and it leaves the queue);
+//! past a full queue it is answered 503 with `Retry-After` at once, as is one whose
+//! reservation does not fit. Heavy requests therefore queue or are turned away instead of
+//! piling up threads and memory until the process dies.
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -44,8 +46,8 @@ pub struct Settings {
     pub slots: usize,
     /// Bytes all running works may reserve together.
     pub memory_bytes: u64,
-    /// How long a request waits for a slot before it is answered 503.
-    pub queue: Duration,
+    /// Requests that may wait for a slot; past them a request is answered 503 at once.
+    pub queue: usize,
     /// Testing only: a pause at every [`check`], so that a test can make a work outlast its
     /// request. Zero in service.
     pub step_delay: Duration,
@@ -53,7 +55,7 @@ pub struct Settings {
 
 impl Settings {
     /// The defaults of the machine: its cores, half its memory (`MemTotal` of
-    /// `/proc/meminfo`; 4 GiB where that cannot be read), a 5 s queue.
+    /// `/proc/meminfo`; 4 GiB where that cannot be read), a queue of 32.
     pub fn of_machine() -> Self {
         let memory = std::fs::read_to_string("/proc/meminfo")
             .ok()
@@ -66,7 +68,7 @@ impl Settings {
         Settings {
             slots: std::thread::available_parallelism().map_or(2, |n| n.get()),
             memory_bytes: memory / 2,
-            queue: Duration::from_secs(5),
+            queue: 32,
             step_delay: Duration::ZERO,
         }
     }
@@ -78,6 +80,7 @@ struct Budget {
     slots: Arc<Semaphore>,
     memory_mib: Arc<Semaphore>,
     running: AtomicUsize,
+    waiting: AtomicUsize,
 }
 
 static BUDGET: OnceLock<Budget> = OnceLock::new();
@@ -94,6 +97,7 @@ impl Budget {
             slots: Arc::new(Semaphore::new(s.slots.clamp(1, 4096))),
             memory_mib: Arc::new(Semaphore::new(memory)),
             running: AtomicUsize::new(0),
+            waiting: AtomicUsize::new(0),
         }
     }
 }
@@ -244,7 +248,7 @@ pub fn reserve(bytes: u64) -> Result<()> {
 /// within the budget, and cancelled when the future of this call is dropped.
 ///
 /// # Errors
-/// [`Error::Busy`] when no slot freed within the queue time or the base memory does not
+/// [`Error::Busy`] when no slot is free and the queue is full, or the base memory does not
 /// fit; [`Error::Cancelled`] if `f` stopped at a [`check`]; and whatever `f` returns.
 pub async fn run<T, F>(f: F) -> Result<T>
 where
@@ -252,11 +256,31 @@ where
     T: Send + 'static,
 {
     let b = budget();
-    let slot = tokio::time::timeout(b.settings.queue, b.slots.clone().acquire_owned())
-        .await
-        .ok()
-        .and_then(|p| p.ok())
-        .ok_or_else(|| busy(&format!("{} works running", b.settings.slots)))?;
+    let slot = match b.slots.clone().try_acquire_owned() {
+        Ok(p) => p,
+        Err(_) => {
+            if b.waiting.fetch_add(1, Ordering::SeqCst) >= b.settings.queue {
+                b.waiting.fetch_sub(1, Ordering::SeqCst);
+                return Err(busy(&format!(
+                    "{} running, {} waiting",
+                    b.settings.slots, b.settings.queue
+                )));
+            }
+            // Leaves the queue however the wait ends (a slot, or the request dropped).
+            struct Waiting;
+            impl Drop for Waiting {
+                fn drop(&mut self) {
+                    budget().waiting.fetch_sub(1, Ordering::SeqCst);
+                }
+            }
+            let _waiting = Waiting;
+            b.slots
+                .clone()
+                .acquire_owned()
+                .await
+                .map_err(|_| busy("closed"))?
+        }
+    };
     let memory = b
         .memory_mib
         .clone()

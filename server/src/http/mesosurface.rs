@@ -27,7 +27,7 @@
 //! result.
 //!
 //! Making one is a derived work (`domain::work`): it waits for a slot of the server's budget
-//! (503 with `Retry-After` when none frees in time, or when the animated glTF's vertices ×
+//! (503 with `Retry-After` when the queue is full, or when the animated glTF's vertices ×
 //! frames do not fit the free memory) and stops at the next frame or wing when its request
 //! times out (408) or its client leaves.
 
