@@ -4,6 +4,10 @@
 //! Each module holds one idea, callable from a handler and from a job alike:
 //! - [`convention`]: the image conventions a trial's points and coefficients are written in;
 //! - [`calibration`]: loading a calibration for computing, and computing or importing one;
+//! - [`clicks`]: a digitization's stored clicks as the frames × markers × cameras table the
+//!   pipeline reads and the `xypts` export writes;
+//! - [`digitizing`]: an operator's clicks on a trial: starting a digitization, moving its
+//!   state, writing click batches and imported point files, each logged as an event;
 //! - [`reconstruction`]: a stored reconstruction's result and the templates it was made with;
 //! - [`scoring`]: a reconstruction's accuracy against the trial's expert masks (Table 2,
 //!   Fig 4) and its CSV;
@@ -18,8 +22,10 @@
 //! and a job into a job error. Nothing here imports `http` or `cli`.
 
 pub mod calibration;
+pub mod clicks;
 pub mod convention;
 pub mod derived;
+pub mod digitizing;
 pub mod mesosurface;
 pub mod png;
 pub mod reconstruction;
@@ -39,6 +45,10 @@ pub enum Error {
     /// wing without the analysis asked for).
     #[error("{0}")]
     Conflict(String),
+    /// A change was made against a version of the resource that is no longer current (a
+    /// [`Precondition`] failed): what was expected and what is stored.
+    #[error("{0}")]
+    PreconditionFailed(String),
     /// A database error, kept as it is so that the HTTP edge can tell constraint violations
     /// (409) from failures.
     #[error(transparent)]
@@ -46,6 +56,15 @@ pub enum Error {
     /// Anything else: a failure, not the request's fault.
     #[error(transparent)]
     Internal(#[from] anyhow::Error),
+}
+
+/// A condition on a versioned resource's stored version, checked inside the write
+/// transaction that changes it, so that a change made against a stale read is refused rather
+/// than overwriting newer work (the HTTP edge's `If-Match`).
+pub trait Precondition {
+    /// `Ok` if the resource, now at `version`, may be changed; otherwise
+    /// [`Error::PreconditionFailed`].
+    fn check_version(&self, version: i64) -> Result<()>;
 }
 
 /// `Result` with [`Error`].

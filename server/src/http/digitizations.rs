@@ -12,9 +12,9 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::dto::{
-    DigitizationCreate, DigitizationDto, DigitizationImportQuery, DigitizationPatch,
-    DigitizationState, EventDto, EventsQuery, ExportQuery, ImageConvention, PageQuery, Paginated,
-    PointDto, PointsPage, PointsPatch, PointsPatched, PointsQuery, timestamp,
+    DigitizationCreate, DigitizationDto, DigitizationImportQuery, DigitizationPatch, EventDto,
+    EventsQuery, ExportQuery, ImageConvention, PageQuery, Paginated, PointDto, PointsPage,
+    PointsPatch, PointsPatched, PointsQuery, timestamp,
 };
 use super::error::{ApiError, ApiResult};
 use super::extract::{
@@ -22,7 +22,8 @@ use super::extract::{
 };
 use super::{AppState, created, with_etag};
 use crate::auth::Role;
-use crate::{bounds, store};
+use crate::domain::{clicks, digitizing};
+use crate::store;
 
 mod xypts;
 use xypts::{XyptsBlocks, check_imported, parse_ids, parse_points};
@@ -99,6 +100,41 @@ async fn digitizations_import(
     headers: HeaderMap,
     body: Bytes,
 ) -> ApiResult<Response> {
+    let text = text_body(&headers, &body)?;
+    let operator_id = acting_for(&auth.user, q.operator_id)?;
+    let camera_ids = parse_ids(&q.cameras)?;
+    let trial = store::trials::get(state.db.read(), trial_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
+    let trial_convention = ImageConvention::of_trial(&trial)?;
+    let sizes = digitizing::camera_sizes(&state.db, trial_id, &camera_ids).await?;
+    let points = parse_points(text, camera_ids.len())?;
+    digitizing::check_operator(&state.db, operator_id).await?;
+    let convention = q.convention.unwrap_or(ImageConvention::UpperLeft1);
+    let from: recon::camera::ImageConvention = convention.into();
+    let to: recon::camera::ImageConvention = trial_convention.into();
+    let heights: Vec<f64> = sizes.iter().map(|s| s.1 as f64).collect();
+    let convert = |k: usize, uv| from.convert_point(to, heights[k], &uv);
+    check_imported(&points, &trial, &sizes, convert)?;
+    let file = digitizing::Import {
+        trial_id,
+        operator_id,
+        actor_id: auth.user.user_id,
+        points: &points,
+        camera_ids: &camera_ids,
+        convention,
+    };
+    let row = digitizing::import(&state.db, file, convert).await?;
+    Ok(created(
+        format!("/api/v1/digitizations/{}", row.digitization_id),
+        Some(row.version),
+        DigitizationDto::from(row),
+    ))
+}
+
+/// The body of an import as text: 415 unless its `Content-Type` is `text/…`, 422 on `body`
+/// unless it is UTF-8.
+fn text_body<'a>(headers: &HeaderMap, body: &'a Bytes) -> ApiResult<&'a str> {
     let is_text = headers
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
@@ -108,95 +144,18 @@ async fn digitizations_import(
             "send the point file with Content-Type: text/csv".into(),
         ));
     }
-    let text = std::str::from_utf8(&body)
-        .map_err(|e| ApiError::invalid("body", format!("not UTF-8 text: {e}")))?;
-    let operator_id = q.operator_id.unwrap_or(auth.user.user_id);
-    if operator_id != auth.user.user_id && auth.user.role < Role::Admin {
+    std::str::from_utf8(body).map_err(|e| ApiError::invalid("body", format!("not UTF-8 text: {e}")))
+}
+
+/// The operator an import is for: `requested`, or the caller; only admins import for others.
+fn acting_for(user: &CurrentUser, requested: Option<i64>) -> ApiResult<i64> {
+    let operator_id = requested.unwrap_or(user.user_id);
+    if operator_id != user.user_id && user.role < Role::Admin {
         return Err(ApiError::Forbidden(
             "only admins import for other operators".into(),
         ));
     }
-    let camera_ids = parse_ids(&q.cameras)?;
-    let trial = store::trials::get(state.db.read(), trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
-    let trial_convention = ImageConvention::of_trial(&trial)?;
-    let mut sizes = Vec::with_capacity(camera_ids.len());
-    for id in &camera_ids {
-        match store::cameras::get(state.db.read(), *id).await? {
-            Some(c) if c.trial_id == trial_id => sizes.push((c.width_px, c.height_px)),
-            _ => {
-                return Err(ApiError::invalid(
-                    "cameras",
-                    format!("camera {id} is not a camera of trial {trial_id}"),
-                ));
-            }
-        }
-    }
-    let points = parse_points(text, camera_ids.len())?;
-    check_operator(&state, operator_id).await?;
-    let from: recon::camera::ImageConvention =
-        q.convention.unwrap_or(ImageConvention::UpperLeft1).into();
-    let to: recon::camera::ImageConvention = trial_convention.into();
-    let heights: Vec<f64> = sizes.iter().map(|s| s.1 as f64).collect();
-    check_imported(&points, &trial, &sizes, |k, uv| {
-        from.convert_point(to, heights[k], &uv)
-    })?;
-    let known = store::markers::list(state.db.read(), trial_id).await?;
-    let added = points
-        .names
-        .iter()
-        .filter(|n| !known.iter().any(|m| &m.name == *n))
-        .count();
-    if known.len() + added > bounds::MAX_MARKERS {
-        return Err(ApiError::invalid(
-            "body",
-            format!(
-                "the trial would have {} markers; at most {}",
-                known.len() + added,
-                bounds::MAX_MARKERS
-            ),
-        ));
-    }
-
-    let mut tx = state.db.begin_write().await?;
-    if store::digitizations::of_operator(&mut *tx, trial_id, operator_id)
-        .await?
-        .is_some()
-    {
-        return Err(ApiError::Conflict(format!(
-            "user {operator_id} already has a digitization of trial {trial_id}; delete it first"
-        )));
-    }
-    let id =
-        store::digitizations::insert(&mut tx, trial_id, operator_id, "completed", "import").await?;
-    store::digitizations::insert_xypoints(&mut tx, trial_id, id, &points, &camera_ids, |k, uv| {
-        from.convert_point(to, heights[k], &uv)
-    })
-    .await?;
-    let payload = serde_json::json!({
-        "file_frames": points.frames(), "markers": points.names, "cameras": camera_ids,
-        "convention": q.convention.unwrap_or(ImageConvention::UpperLeft1),
-    });
-    store::digitizations::append_event(
-        &mut tx,
-        id,
-        auth.user.user_id,
-        1,
-        "import",
-        &payload.to_string(),
-    )
-    .await?;
-    let row = store::digitizations::get(&mut *tx, id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", id))?;
-    tx.commit().await?;
-    let version = row.version;
-    Ok(created(
-        format!("/api/v1/digitizations/{id}"),
-        Some(version),
-        DigitizationDto::from(row),
-    ))
+    Ok(operator_id)
 }
 
 /// One digitization.
@@ -258,39 +217,10 @@ async fn digitizations_xypts(
     AppPath(digitization_id): AppPath<i64>,
     AppQuery(q): AppQuery<ExportQuery>,
 ) -> ApiResult<Response> {
-    let db = state.db.read();
-    let d = store::digitizations::get(db, digitization_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
-    let trial = store::trials::get(db, d.trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", d.trial_id))?;
-    let trial_convention = ImageConvention::of_trial(&trial)?;
-    let cameras = store::cameras::list(db, d.trial_id, store::Window::all())
-        .await?
-        .0;
-    let markers = store::markers::list(db, d.trial_id).await?;
-    let mut clicks = store::digitizations::points(db, digitization_id).await?;
-    // Clicks stored before the bounds existed may index frames no file should hold; they are
-    // left out (and logged) rather than sizing the file by them (crate::bounds).
-    let limit = bounds::frame_limit(&trial);
-    let before = clicks.len();
-    clicks.retain(|c| bounds::frame_ok(c.frame, limit) && c.u.is_finite() && c.v.is_finite());
-    if clicks.len() < before {
-        tracing::warn!(
-            digitization_id,
-            skipped = before - clicks.len(),
-            limit,
-            "xypts export left out stored clicks outside the trial's frames or not finite"
-        );
-    }
-    let frames = clicks
-        .iter()
-        .map(|p| p.frame + 1)
-        .max()
-        .unwrap_or(0)
-        .max(trial.frame_count.min(limit)) as usize;
-    let names: Vec<String> = markers.iter().map(|m| m.name.clone()).collect();
+    let d = digitizing::get(state.db.read(), digitization_id).await?;
+    let stored = clicks::stored(&state.db, d.trial_id, digitization_id).await?;
+    let trial_convention = ImageConvention::of_trial(&stored.trial)?;
+    let names: Vec<String> = stored.markers.iter().map(|m| m.name.clone()).collect();
     let dialect = if names
         .iter()
         .enumerate()
@@ -303,17 +233,16 @@ async fn digitizations_xypts(
     let blocks = XyptsBlocks {
         from: trial_convention.into(),
         to: q.convention.unwrap_or(trial_convention).into(),
-        marker_ids: markers.iter().map(|m| m.marker_id).collect(),
-        cameras: cameras
-            .iter()
+        marker_ids: stored.markers.iter().map(|m| m.marker_id).collect(),
+        cameras: (stored.cameras.iter())
             .map(|c| (c.camera_id, c.height_px as f64))
             .collect(),
         names,
         dialect,
-        clicks,
+        clicks: stored.clicks,
         next_click: 0,
         next_frame: 0,
-        frames,
+        frames: stored.frames,
         header_done: false,
     };
     let stream = futures_util::stream::iter(blocks.map(Ok::<_, std::convert::Infallible>));
@@ -324,31 +253,13 @@ async fn digitizations_xypts(
         .into_response())
 }
 
-/// Most clicks one batch may upsert or delete.
-const MAX_BATCH: usize = 10_000;
-
-/// The digitization's operator `operator_id` exists and may digitize (not a viewer); 422 on
-/// `operator_id` otherwise. Creation and import check the same way.
-async fn check_operator(state: &AppState, operator_id: i64) -> ApiResult<()> {
-    match store::users::get(state.db.read(), operator_id).await? {
-        Some(u) if u.role != Role::Viewer.as_str() => Ok(()),
-        Some(_) => Err(ApiError::invalid("operator_id", "viewers cannot digitize")),
-        None => Err(ApiError::invalid(
-            "operator_id",
-            format!("user {operator_id} does not exist"),
-        )),
-    }
-}
-
 /// The digitization, if the caller may write to it: its operator, or an admin.
 async fn writable(
     state: &AppState,
     user: &CurrentUser,
     digitization_id: i64,
 ) -> ApiResult<store::digitizations::Digitization> {
-    let d = store::digitizations::get(state.db.read(), digitization_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
+    let d = digitizing::get(state.db.read(), digitization_id).await?;
     if d.operator_id != user.user_id && user.role < Role::Admin {
         return Err(ApiError::Forbidden(format!(
             "digitization {digitization_id} belongs to user {}; operators write only their own",
@@ -383,32 +294,10 @@ async fn digitizations_create(
             "only admins assign digitizations to others or set blind mode".into(),
         ));
     }
-    check_operator(&state, operator_id).await?;
-    let mut tx = state.db.begin_write().await?;
-    if store::trials::get(&mut *tx, trial_id).await?.is_none() {
-        return Err(ApiError::not_found("trial", trial_id));
-    }
-    if store::digitizations::of_operator(&mut *tx, trial_id, operator_id)
-        .await?
-        .is_some()
-    {
-        return Err(ApiError::Conflict(format!(
-            "user {operator_id} already has a digitization of trial {trial_id}"
-        )));
-    }
-    let id = store::digitizations::insert(&mut tx, trial_id, operator_id, "new", "manual").await?;
-    let mut d = store::digitizations::get(&mut *tx, id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", id))?;
-    if req.blind {
-        d.version = store::digitizations::update(&mut tx, id, "new", true).await?;
-        d.blind = true;
-    }
-    tx.commit().await?;
-    let version = d.version;
+    let d = digitizing::create(&state.db, trial_id, operator_id, req.blind).await?;
     Ok(created(
-        format!("/api/v1/digitizations/{id}"),
-        Some(version),
+        format!("/api/v1/digitizations/{}", d.digitization_id),
+        Some(d.version),
         DigitizationDto::from(d),
     ))
 }
@@ -438,39 +327,19 @@ async fn digitizations_update(
     if req.blind.is_some() && !is_admin {
         return Err(ApiError::Forbidden("only admins set blind mode".into()));
     }
-    let mut tx = state.db.begin_write().await?;
-    let d = store::digitizations::get(&mut *tx, digitization_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
-    if_match.check(d.version)?;
-    let from = DigitizationState::parse(&d.state)
-        .ok_or_else(|| anyhow::anyhow!("digitization {digitization_id} has state {:?}", d.state))?;
-    let to = req.state.unwrap_or(from);
-    let forward = (to as u8) >= (from as u8);
-    if !forward && !is_admin {
-        return Err(ApiError::Conflict(format!(
-            "{} → {}: only admins reopen a digitization",
-            from.as_str(),
-            to.as_str()
-        )));
-    }
-    let blind = req.blind.unwrap_or(d.blind);
-    let version =
-        store::digitizations::update(&mut tx, digitization_id, to.as_str(), blind).await?;
-    let payload = serde_json::json!({"state": to.as_str(), "blind": blind});
-    store::digitizations::append_event(
-        &mut tx,
+    let change = digitizing::Change {
+        state: req.state,
+        blind: req.blind,
+        may_reopen: is_admin,
+    };
+    let d = digitizing::change(
+        &state.db,
         digitization_id,
+        &if_match,
         auth.user.user_id,
-        version,
-        "state",
-        &payload.to_string(),
+        change,
     )
     .await?;
-    let d = store::digitizations::get(&mut *tx, digitization_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
-    tx.commit().await?;
     Ok(with_etag(d.version, DigitizationDto::from(d)))
 }
 
@@ -535,141 +404,14 @@ async fn digitizations_points_patch(
     AppJson(req): AppJson<PointsPatch>,
 ) -> ApiResult<Response> {
     let d = writable(&state, &auth.user, digitization_id).await?;
-    if req.upserts.len() > MAX_BATCH || req.deletes.len() > MAX_BATCH {
-        return Err(ApiError::invalid(
-            "upserts",
-            format!("at most {MAX_BATCH} clicks a batch"),
-        ));
-    }
-    let cameras = store::cameras::list(state.db.read(), d.trial_id, store::Window::all())
-        .await?
-        .0;
-    let trial = store::trials::get(state.db.read(), d.trial_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("trial", d.trial_id))?;
-    let limit = bounds::frame_limit(&trial);
-    for (i, p) in req.upserts.iter().enumerate() {
-        let Some(cam) = cameras.iter().find(|c| c.camera_id == p.camera_id) else {
-            return Err(ApiError::invalid(
-                format!("upserts[{i}].camera_id"),
-                format!(
-                    "camera {} is not a camera of trial {}",
-                    p.camera_id, d.trial_id
-                ),
-            ));
-        };
-        if !bounds::frame_ok(p.frame, limit) {
-            return Err(ApiError::invalid(
-                format!("upserts[{i}].frame"),
-                format!(
-                    "must be 0 to {} (trial {} has {limit} frames)",
-                    limit - 1,
-                    d.trial_id
-                ),
-            ));
-        }
-        for (field, x, size) in [("u", p.u, cam.width_px), ("v", p.v, cam.height_px)] {
-            let range = bounds::coord_range(size);
-            if !(x.is_finite() && range.contains(&x)) {
-                return Err(ApiError::invalid(
-                    format!("upserts[{i}].{field}"),
-                    format!(
-                        "must be a finite number of px from {} to {} (camera {} is {}×{} px)",
-                        range.start(),
-                        range.end(),
-                        cam.name,
-                        cam.width_px,
-                        cam.height_px
-                    ),
-                ));
-            }
-        }
-        if p.marker.trim().is_empty() || p.marker.chars().count() > 100 {
-            return Err(ApiError::invalid(
-                format!("upserts[{i}].marker"),
-                "1 to 100 characters",
-            ));
-        }
-    }
-    let mut tx = state.db.begin_write().await?;
-    let now = store::digitizations::get(&mut *tx, digitization_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("digitization", digitization_id))?;
-    if_match.check(now.version)?;
-    if now.state == DigitizationState::Completed.as_str() {
-        return Err(ApiError::Conflict(format!(
-            "digitization {digitization_id} is completed; an admin must reopen it first"
-        )));
-    }
-    let markers = store::markers::list(&mut *tx, d.trial_id).await?;
-    let mut new_names: Vec<&str> = req
-        .upserts
-        .iter()
-        .map(|p| p.marker.as_str())
-        .filter(|n| !markers.iter().any(|m| m.name == *n))
-        .collect();
-    new_names.sort_unstable();
-    new_names.dedup();
-    if markers.len() + new_names.len() > bounds::MAX_MARKERS {
-        return Err(ApiError::invalid(
-            "upserts",
-            format!(
-                "trial {} would have {} markers; at most {}",
-                d.trial_id,
-                markers.len() + new_names.len(),
-                bounds::MAX_MARKERS
-            ),
-        ));
-    }
-    let mut deleted = 0;
-    for k in &req.deletes {
-        if let Some(m) = markers.iter().find(|m| m.name == k.marker) {
-            store::digitizations::delete_point(
-                &mut tx,
-                digitization_id,
-                m.marker_id,
-                k.camera_id,
-                k.frame,
-            )
-            .await?;
-            deleted += 1;
-        }
-    }
-    for p in &req.upserts {
-        let marker_id = store::markers::ensure(&mut tx, d.trial_id, &p.marker).await?;
-        store::digitizations::upsert_point(
-            &mut tx,
-            digitization_id,
-            marker_id,
-            p.camera_id,
-            p.frame,
-            p.u,
-            p.v,
-        )
-        .await?;
-    }
-    let version = if now.state == DigitizationState::New.as_str() {
-        store::digitizations::update(&mut tx, digitization_id, "in_progress", now.blind).await?
-    } else {
-        store::digitizations::touch(&mut tx, digitization_id).await?
-    };
-    let payload = serde_json::to_string(&req).map_err(anyhow::Error::from)?;
-    store::digitizations::append_event(
-        &mut tx,
-        digitization_id,
-        auth.user.user_id,
-        version,
-        "points",
-        &payload,
-    )
-    .await?;
-    tx.commit().await?;
+    let batch = req.into();
+    let w = digitizing::write_points(&state.db, &d, auth.user.user_id, &if_match, &batch).await?;
     let body = PointsPatched {
-        version,
-        upserted: req.upserts.len(),
-        deleted,
+        version: w.version,
+        upserted: w.upserted,
+        deleted: w.deleted,
     };
-    Ok(with_etag(version, body))
+    Ok(with_etag(w.version, body))
 }
 
 /// The digitization's append-only log of changes, oldest first.

@@ -151,13 +151,14 @@ impl From<sqlx::Error> for ApiError {
 
 impl From<crate::domain::Error> for ApiError {
     /// The HTTP edge of the domain layer: an invalid field is a 422 naming it, a missing thing
-    /// 404, a clash 409; database errors map as [`ApiError::from`] a `sqlx::Error` does.
+    /// 404, a clash 409, a stale version 412; database errors map as [`ApiError::from`] a `sqlx::Error` does.
     fn from(e: crate::domain::Error) -> Self {
         use crate::domain::Error;
         match e {
             Error::Invalid { field, reason } => ApiError::invalid(field, reason),
             Error::NotFound(m) => ApiError::NotFound(m),
             Error::Conflict(m) => ApiError::Conflict(m),
+            Error::PreconditionFailed(m) => ApiError::PreconditionFailed(m),
             Error::Database(e) => e.into(),
             Error::Internal(e) => ApiError::Internal(e),
         }

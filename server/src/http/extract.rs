@@ -155,16 +155,30 @@ impl IfMatch {
     /// Passes when no `If-Match` was sent, when it is `*`, or when one of its entity tags is
     /// the current one (RFC 9110 §13.1.1, strong comparison); otherwise 412.
     pub fn check(&self, current_version: i64) -> Result<(), ApiError> {
-        let Some(value) = &self.0 else { return Ok(()) };
+        self.mismatch(current_version)
+            .map_or(Ok(()), |m| Err(ApiError::PreconditionFailed(m)))
+    }
+
+    /// Why the header does not match `current_version`, if it does not.
+    fn mismatch(&self, current_version: i64) -> Option<String> {
+        let value = self.0.as_ref()?;
         let current = etag(current_version);
         if value == "*" || value.split(',').any(|t| t.trim() == current) {
-            Ok(())
+            None
         } else {
-            Err(ApiError::PreconditionFailed(format!(
+            Some(format!(
                 "If-Match {value} does not match the current version {current}; fetch the \
                  resource again and reapply your change"
-            )))
+            ))
         }
+    }
+}
+
+/// The domain layer checks `If-Match` inside its write transactions, as [`IfMatch::check`].
+impl crate::domain::Precondition for IfMatch {
+    fn check_version(&self, version: i64) -> crate::domain::Result<()> {
+        self.mismatch(version)
+            .map_or(Ok(()), |m| Err(crate::domain::Error::PreconditionFailed(m)))
     }
 }
 

@@ -21,7 +21,6 @@
 
 use std::sync::Arc;
 
-use nalgebra::Vector2;
 use nodus_recon as recon;
 use recon::formats::points::XyPoints;
 use recon::pipeline::sufficiency::{self, Criteria, Verdict};
@@ -32,7 +31,7 @@ use serde::{Deserialize, Serialize};
 use sqlx::SqliteConnection;
 
 use super::{Context, Control, JobError};
-use crate::store;
+use crate::{domain, store};
 
 /// A wing template as used: id, name and version.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -438,9 +437,7 @@ async fn load(ctx: &Context, want: &Inputs) -> Result<Loaded, JobError> {
     let limit = crate::bounds::frame_limit(&trial);
     let bad: Vec<&store::digitizations::Point> = clicks
         .iter()
-        .filter(|c| {
-            !(crate::bounds::frame_ok(c.frame, limit) && c.u.is_finite() && c.v.is_finite())
-        })
+        .filter(|c| !domain::clicks::in_bounds(c, limit))
         .collect();
     if let Some(first) = bad.first() {
         return Err(JobError::Invalid(format!(
@@ -452,26 +449,19 @@ async fn load(ctx: &Context, want: &Inputs) -> Result<Loaded, JobError> {
             first.frame
         )));
     }
-    let frames = clicks
-        .iter()
-        .map(|p| p.frame + 1)
-        .max()
-        .unwrap_or(0)
-        .max(trial.frame_count.min(limit)) as usize;
     // Columns in the calibration's camera order, the order of its DLTs; clicks in cameras the
     // calibration does not cover cannot be triangulated and are left out. Lens distortion is
     // removed here, per camera, so the pipeline sees ideal DLT coordinates.
-    let mut points = XyPoints::new(names, cal.cams.len(), frames);
-    for c in &clicks {
-        let (Some(p), Some(k)) = (
-            markers.iter().position(|m| m.marker_id == c.marker_id),
-            cal.cams.iter().position(|cam| cam.camera_id == c.camera_id),
-        ) else {
-            continue;
-        };
-        let uv = cal.undistorted(k, Vector2::new(c.u, c.v));
-        points.set(c.frame as usize, p, k, Some(uv));
-    }
+    let marker_ids: Vec<i64> = markers.iter().map(|m| m.marker_id).collect();
+    let camera_ids: Vec<i64> = cal.cams.iter().map(|c| c.camera_id).collect();
+    let columns = domain::clicks::Columns {
+        marker_ids: &marker_ids,
+        camera_ids: &camera_ids,
+    };
+    let frames = domain::clicks::frame_count(&trial, &clicks);
+    let points = domain::clicks::table(names, &columns, frames, &clicks, |k, uv| {
+        cal.undistorted(k, uv)
+    });
     Ok(Loaded {
         dlts: cal.dlts,
         points,

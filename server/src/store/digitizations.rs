@@ -1,8 +1,39 @@
 //! The `digitization` and `point2d` tables.
 
+use serde::{Deserialize, Serialize};
 use sqlx::{SqliteConnection, SqlitePool};
+use utoipa::ToSchema;
 
 use super::{Window, now_ms};
+
+/// Where a digitization stands. Operators move their own forward (`new` → `in_progress` →
+/// `completed`); admins may also reopen a completed one. Stored by its snake-case name; the
+/// same enum is the wire form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum DigitizationState {
+    New,
+    InProgress,
+    Completed,
+}
+
+impl DigitizationState {
+    /// The stored name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::New => "new",
+            Self::InProgress => "in_progress",
+            Self::Completed => "completed",
+        }
+    }
+
+    /// Parses the stored name.
+    pub fn parse(s: &str) -> Option<Self> {
+        [Self::New, Self::InProgress, Self::Completed]
+            .into_iter()
+            .find(|x| x.as_str() == s)
+    }
+}
 
 /// A row of `digitization`, with its number of clicks.
 #[derive(Debug, Clone)]

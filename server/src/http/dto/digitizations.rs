@@ -5,6 +5,7 @@ use utoipa::{IntoParams, ToSchema};
 
 use super::{ImageConvention, timestamp};
 use crate::store;
+pub use crate::store::digitizations::DigitizationState;
 
 /// One operator's clicks on a trial.
 #[derive(Debug, Serialize, ToSchema)]
@@ -60,34 +61,6 @@ pub struct DigitizationImportQuery {
 pub struct ExportQuery {
     /// Default: the trial's own.
     pub convention: Option<ImageConvention>,
-}
-
-/// Where a digitization stands. Operators move their own forward (`new` → `in_progress` →
-/// `completed`); admins may also reopen a completed one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum DigitizationState {
-    New,
-    InProgress,
-    Completed,
-}
-
-impl DigitizationState {
-    /// The stored name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::New => "new",
-            Self::InProgress => "in_progress",
-            Self::Completed => "completed",
-        }
-    }
-
-    /// Parses the stored name.
-    pub fn parse(s: &str) -> Option<Self> {
-        [Self::New, Self::InProgress, Self::Completed]
-            .into_iter()
-            .find(|x| x.as_str() == s)
-    }
 }
 
 /// A new, empty digitization: an assignment (admins, for any operator) or an operator's own.
@@ -149,6 +122,30 @@ pub struct PointsPatch {
     #[serde(default)]
     #[schema(max_items = 10000)]
     pub deletes: Vec<PointKey>,
+}
+
+impl From<PointsPatch> for crate::domain::digitizing::Batch {
+    fn from(p: PointsPatch) -> Self {
+        use crate::domain::digitizing::{Click, ClickKey};
+        Self {
+            upserts: (p.upserts.into_iter())
+                .map(|c| Click {
+                    marker: c.marker,
+                    camera_id: c.camera_id,
+                    frame: c.frame,
+                    u: c.u,
+                    v: c.v,
+                })
+                .collect(),
+            deletes: (p.deletes.into_iter())
+                .map(|k| ClickKey {
+                    marker: k.marker,
+                    camera_id: k.camera_id,
+                    frame: k.frame,
+                })
+                .collect(),
+        }
+    }
 }
 
 /// What a batch did.
