@@ -467,3 +467,76 @@ fn compute(
         report: Some(CalibrationReportDto::new(&calibration.report, &ids)),
     })
 }
+
+/// Most points one triangulation may carry.
+pub const MAX_TRIANGULATE_POINTS: usize = 1000;
+
+/// Why a point has no position, and how many cameras it was clicked in.
+pub struct Untriangulated {
+    pub camera_count: usize,
+    pub reason: String,
+}
+
+/// Points triangulated through a calibration, in request order, with its cameras' ids (the
+/// camera indices of the results index these).
+pub struct Triangulated {
+    pub camera_ids: Vec<i64>,
+    pub points: Vec<std::result::Result<recon::triangulate::Triangulation, Untriangulated>>,
+}
+
+/// Triangulates up to [`MAX_TRIANGULATE_POINTS`] points through calibration
+/// `calibration_id`, each given as its clicks `(camera_id, uv)` (px, trial convention; lens
+/// distortion removed first), on a blocking thread (up to 1000 nonlinear refinements).
+///
+/// # Errors
+/// Invalid `points` if there are none or too many; not found without the calibration;
+/// invalid `points[i][j].camera_id` for a camera the calibration lacks or one that appears
+/// twice in a point.
+pub async fn triangulate(
+    db: &store::Db,
+    calibration_id: i64,
+    points: Vec<Vec<(i64, Vector2<f64>)>>,
+    mode: recon::triangulate::Mode,
+) -> Result<Triangulated> {
+    if points.is_empty() || points.len() > MAX_TRIANGULATE_POINTS {
+        return Err(Error::invalid(
+            "points",
+            format!("must hold 1 to {MAX_TRIANGULATE_POINTS} points"),
+        ));
+    }
+    let cal = load(db, calibration_id).await?;
+    tokio::task::spawn_blocking(move || {
+        let points = (points.iter().enumerate())
+            .map(|(i, clicks)| triangulate_one(&cal, i, clicks, mode))
+            .collect::<Result<_>>()?;
+        let camera_ids = cal.cams.iter().map(|c| c.camera_id).collect();
+        Ok(Triangulated { camera_ids, points })
+    })
+    .await?
+}
+
+/// Point `i` of a triangulation, from its clicks.
+fn triangulate_one(
+    cal: &Calibration,
+    i: usize,
+    clicks: &[(i64, Vector2<f64>)],
+    mode: recon::triangulate::Mode,
+) -> Result<std::result::Result<recon::triangulate::Triangulation, Untriangulated>> {
+    let mut uvs = vec![None; cal.dlts.len()];
+    for (j, (camera_id, uv)) in clicks.iter().enumerate() {
+        let field = format!("points[{i}][{j}].camera_id");
+        let k = cal.index_of(*camera_id, &field)?;
+        if uvs[k].replace(cal.undistorted(k, *uv)).is_some() {
+            return Err(Error::invalid(
+                field,
+                "the same camera appears twice in a point",
+            ));
+        }
+    }
+    Ok(
+        recon::triangulate::triangulate_point(&cal.dlts, &uvs, mode).map_err(|e| Untriangulated {
+            camera_count: uvs.iter().flatten().count(),
+            reason: e.to_string(),
+        }),
+    )
+}

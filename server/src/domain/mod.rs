@@ -12,6 +12,10 @@
 //! - [`scoring`]: a reconstruction's accuracy against the trial's expert masks (Table 2,
 //!   Fig 4) and its CSV;
 //! - [`derived`]: files made from a blob and a recipe, kept in the `derived_image` cache;
+//! - [`figures`]: the paper's figures of a reconstruction's wing (Figs 6–9) or an aggregate's
+//!   (Figs 7–8 with error bars), as SVG or PNG;
+//! - [`meshes`]: a reconstruction's surfaces as files (one wing's OBJ, PLY or VTK of a frame,
+//!   its control points, every wing as glTF);
 //! - [`mesosurface`]: a reconstruction's wings displaced by their height maps and textured
 //!   with their venation (glTF, OBJ zip, Fig 10E sections, a shaded picture);
 //! - [`png`]: encoding and decoding the PNGs the service makes and reads.
@@ -26,6 +30,8 @@ pub mod clicks;
 pub mod convention;
 pub mod derived;
 pub mod digitizing;
+pub mod figures;
+pub mod meshes;
 pub mod mesosurface;
 pub mod png;
 pub mod reconstruction;

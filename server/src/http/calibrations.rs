@@ -15,7 +15,7 @@ use utoipa_axum::routes;
 use super::dto::{
     CalibrationCameraDto, CalibrationCreate, CalibrationDto, CalibrationReportDto, Checks,
     EpipolarLineDto, EpipolarRequest, EpipolarResponse, ImageConvention, PageQuery, Paginated,
-    ReprojectionDto, TriangulateRequest, TriangulateResponse, TriangulatedPoint, timestamp,
+    TriangulateRequest, TriangulateResponse, TriangulatedPoint, timestamp,
 };
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppJson, AppPath, AppQuery, Auth, IfMatch};
@@ -32,9 +32,6 @@ pub fn router() -> OpenApiRouter<AppState> {
         .routes(routes!(calibrations_triangulate))
         .routes(routes!(calibrations_epipolar))
 }
-
-/// Most points one triangulate request may carry.
-const MAX_TRIANGULATE_POINTS: usize = 1000;
 
 /// Loads a calibration with its cameras' coefficients and lens profiles (404 if absent).
 pub(super) async fn load(state: &AppState, calibration_id: i64) -> ApiResult<Calibration> {
@@ -251,67 +248,14 @@ async fn calibrations_triangulate(
     AppPath(calibration_id): AppPath<i64>,
     AppJson(req): AppJson<TriangulateRequest>,
 ) -> ApiResult<Json<TriangulateResponse>> {
-    if req.points.is_empty() || req.points.len() > MAX_TRIANGULATE_POINTS {
-        return Err(ApiError::invalid(
-            "points",
-            format!("must hold 1 to {MAX_TRIANGULATE_POINTS} points"),
-        ));
-    }
-    let loaded = load(&state, calibration_id).await?;
-    // Up to 1000 nonlinear refinements: on a blocking thread.
-    let results = tokio::task::spawn_blocking(move || -> ApiResult<Vec<TriangulatedPoint>> {
-        let mode = req.mode.unwrap_or_default().into();
-        let mut uvs = vec![None; loaded.dlts.len()];
-        let mut results = Vec::with_capacity(req.points.len());
-        for (i, clicks) in req.points.iter().enumerate() {
-            uvs.iter_mut().for_each(|u| *u = None);
-            for (j, c) in clicks.iter().enumerate() {
-                let field = format!("points[{i}][{j}].camera_id");
-                let k = loaded.index_of(c.camera_id, &field)?;
-                let uv = loaded.undistorted(k, Vector2::new(c.u, c.v));
-                if uvs[k].replace(uv).is_some() {
-                    return Err(ApiError::invalid(
-                        field,
-                        "the same camera appears twice in a point",
-                    ));
-                }
-            }
-            results.push(
-                match recon::triangulate::triangulate_point(&loaded.dlts, &uvs, mode) {
-                    Ok(t) => TriangulatedPoint {
-                        xyz_mm: Some(t.xyz_mm),
-                        residual_px: t.residual_px.is_finite().then_some(t.residual_px),
-                        camera_count: t.camera_count,
-                        reprojections: t
-                            .reprojections
-                            .iter()
-                            .map(|r| ReprojectionDto {
-                                camera_id: loaded.cams[r.camera].camera_id,
-                                u: r.uv_px[0],
-                                v: r.uv_px[1],
-                                error_px: r.error_px,
-                            })
-                            .collect(),
-                        outlier_camera_id: t.outlier.map(|o| loaded.cams[o.camera].camera_id),
-                        residual_without_outlier_px: t.outlier.map(|o| o.residual_without_px),
-                        error: None,
-                    },
-                    Err(e) => TriangulatedPoint {
-                        xyz_mm: None,
-                        residual_px: None,
-                        camera_count: uvs.iter().flatten().count(),
-                        reprojections: Vec::new(),
-                        outlier_camera_id: None,
-                        residual_without_outlier_px: None,
-                        error: Some(e.to_string()),
-                    },
-                },
-            );
-        }
-        Ok(results)
-    })
-    .await
-    .map_err(anyhow::Error::from)??;
+    let points = (req.points.iter())
+        .map(|p| (p.iter().map(|c| (c.camera_id, Vector2::new(c.u, c.v)))).collect())
+        .collect();
+    let mode = req.mode.unwrap_or_default().into();
+    let t = calibration::triangulate(&state.db, calibration_id, points, mode).await?;
+    let results = (t.points.into_iter())
+        .map(|p| TriangulatedPoint::new(p, &t.camera_ids))
+        .collect();
     Ok(Json(TriangulateResponse { results }))
 }
 

@@ -7,7 +7,6 @@ use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::{HeaderMap, HeaderValue, header};
 use axum::response::Response;
-use nodus_recon::export as rexport;
 use nodus_recon::pipeline;
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
@@ -20,7 +19,7 @@ use super::error::{ApiError, ApiResult};
 use super::extract::{AppPath, AppQuery, Auth, OperatorRole, parse_json};
 use super::jobs::JobDto;
 use super::results::BaselineDto;
-use crate::domain::Error;
+use crate::domain::meshes::{self, MeshFile, MeshRequest};
 use crate::exports::{Entry, ExportOptions, MeshFormat, SurfaceKind};
 use crate::jobs::JobError;
 use crate::store;
@@ -373,108 +372,31 @@ async fn mesh_get(
     AppQuery(q): AppQuery<MeshQuery>,
     headers: HeaderMap,
 ) -> ApiResult<Response> {
-    let (wing, kind) = if let Some(w) = file.strip_suffix("-control.csv") {
-        (w.to_owned(), None)
-    } else {
-        let (w, ext) = file.rsplit_once('.').unwrap_or((&file, ""));
-        let kind = match ext {
-            "obj" => MeshFormat::Obj,
-            "ply" => MeshFormat::Ply,
-            "vtk" => MeshFormat::Vtk,
-            _ => {
-                return Err(ApiError::NotFound(format!(
-                    "no mesh file {file:?}: the files are {{wing}}.obj, {{wing}}.ply, \
-                     {{wing}}.vtk and {{wing}}-control.csv"
-                )));
-            }
-        };
-        (w.to_owned(), Some(kind))
-    };
-    if kind.is_some() && q.frame.is_none() {
+    let mesh = MeshFile::parse(&file)?;
+    if mesh.format.is_some() && q.frame.is_none() {
         return Err(ApiError::invalid(
             "frame",
             "a single-frame mesh needs ?frame= (the trial frame number, 1-based)",
         ));
     }
-    let media = match kind {
-        Some(MeshFormat::Obj) => "model/obj",
-        Some(MeshFormat::Ply) => "application/x-ply",
-        Some(MeshFormat::Vtk) => "application/x-vtk",
-        _ => "text/csv; charset=utf-8",
-    };
-    let surfaces = match q.surfaces.unwrap_or_default() {
-        BaselineDto::Deformable => pipeline::Surfaces::Deformable,
-        BaselineDto::Paper => pipeline::Surfaces::Paper,
-        BaselineDto::BestFit => pipeline::Surfaces::BestFit,
-    };
+    let surfaces: pipeline::Surfaces = q.surfaces.unwrap_or_default().into();
     let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
-    let rate = store::trials::get(state.db.read(), r.trial_id)
-        .await?
-        .map(|t| t.frame_rate_hz);
-    let frame = q.frame;
-    let recipe = format!("mesh:{surfaces:?}:{file}:{frame:?}");
+    let recipe = format!("mesh:{surfaces:?}:{file}:{:?}", q.frame);
+    let media = mesh.media();
+    let req = MeshRequest {
+        reconstruction_id,
+        file: mesh,
+        frame: q.frame,
+        surfaces,
+        trial_rate: meshes::trial_rate(&state.db, &r).await?,
+    };
     super::downloads::derived(
         &state,
         reconstruction_id,
         &recipe,
         media,
         &headers,
-        move |rec, wings| {
-            if !rec.wings.iter().any(|w| w.name == wing) {
-                return Err(Error::NotFound(format!(
-                    "reconstruction {reconstruction_id} has no wing {wing:?}"
-                )));
-            }
-            let index = match frame {
-                None => None,
-                Some(f) => {
-                    let first = rec.first_frame as i64;
-                    let last = first + rec.frames as i64 - 1;
-                    if f < first || f > last {
-                        return Err(Error::invalid(
-                            "frame",
-                            format!(
-                                "frame {f} is outside this reconstruction's frames {first}–{last}"
-                            ),
-                        ));
-                    }
-                    Some((f - first) as usize)
-                }
-            };
-            let rate = rate
-                .or(rec.options.frame_rate_hz)
-                .filter(|r| *r > 0.0)
-                .unwrap_or(1.0);
-            let view =
-                pipeline::export_view_of(rec, wings, rate, surfaces).map_err(Error::internal)?;
-            let mut one = view
-                .only_wing(&wing)
-                .ok_or_else(|| Error::NotFound(format!("no wing {wing:?}")))?;
-            if let Some(i) = index
-                && one.wings[0].frames[i].is_none()
-            {
-                return Err(Error::NotFound(format!(
-                    "wing {wing:?} has no {surfaces:?} surface at frame {}",
-                    rec.first_frame + i
-                )));
-            }
-            let internal = |e: rexport::ExportError| Error::internal(e);
-            let text = match (kind, index) {
-                (Some(MeshFormat::Obj), Some(i)) => rexport::obj_frame(&one, i),
-                (Some(MeshFormat::Ply), Some(i)) => rexport::ply_frame(&one, i),
-                (Some(MeshFormat::Vtk), Some(i)) => rexport::vtk_frame(&one, i),
-                (_, Some(i)) => {
-                    // Only that frame, keeping its trial number.
-                    let track = &mut one.wings[0];
-                    track.frames = vec![track.frames[i].take()];
-                    one.first_frame += i;
-                    rexport::control_points_csv(&one)
-                }
-                (_, None) => rexport::control_points_csv(&one),
-            }
-            .map_err(internal)?;
-            Ok(text.into_bytes())
-        },
+        move |rec, wings| meshes::mesh(rec, wings, &req),
     )
     .await
 }

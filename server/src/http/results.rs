@@ -14,8 +14,7 @@ use axum::extract::State;
 use axum::http::{HeaderMap, header};
 use axum::response::{IntoResponse, Response};
 use nodus_recon::accuracy::Method;
-use nodus_recon::export::{GlbOptions, glb};
-use nodus_recon::pipeline::{self, Reconstruction, Surfaces};
+use nodus_recon::pipeline::Surfaces;
 use serde::Deserialize;
 use utoipa::{IntoParams, ToSchema};
 use utoipa_axum::router::OpenApiRouter;
@@ -25,10 +24,9 @@ use super::AppState;
 use super::downloads::derived;
 use super::error::{ApiError, ApiResult};
 use super::extract::{AppPath, AppQuery, Auth};
+use crate::domain::figures::{self, FigureFile};
 pub use crate::domain::scoring::{AccuracyDto, Table2RowDto, ViewScoreDto};
-use crate::domain::{Error, scoring};
-use crate::figures;
-use crate::store;
+use crate::domain::{meshes, scoring};
 
 /// The routes of this module.
 pub fn router() -> OpenApiRouter<AppState> {
@@ -97,63 +95,37 @@ async fn figure_get(
     AppQuery(q): AppQuery<FigureQuery>,
     headers: HeaderMap,
 ) -> ApiResult<Response> {
-    let (name, ext) = file
-        .rsplit_once('.')
-        .filter(|(n, e)| {
-            ["fig6", "fig7", "fig8", "fig9", "fig10e"].contains(n) && ["svg", "png"].contains(e)
-        })
-        .ok_or_else(|| {
+    let fig =
+        FigureFile::parse(&file, &["fig6", "fig7", "fig8", "fig9", "fig10e"]).ok_or_else(|| {
             ApiError::NotFound(format!(
                 "no figure {file:?}: the figures are fig6 … fig9 and fig10e, as .svg or .png"
             ))
         })?;
-    if name == "fig10e" {
+    if fig.name == "fig10e" {
+        let ext = &fig.ext;
         return super::mesosurface::fig10e(&state, reconstruction_id, ext, q.wing, &headers).await;
     }
-    let media = if ext == "svg" {
-        "image/svg+xml"
-    } else {
-        "image/png"
-    };
-    let recipe = format!("figure:{name}.{ext}:{}", q.wing);
-    let (name, ext, wing) = (name.to_owned(), ext.to_owned(), q.wing.clone());
+    let recipe = format!("figure:{}.{}:{}", fig.name, fig.ext, q.wing);
+    let media = fig.media();
     derived(
         &state,
         reconstruction_id,
         &recipe,
         media,
         &headers,
-        move |rec, wings| {
-            if !rec.wings.iter().any(|w| w.name == wing) {
-                return Err(Error::NotFound(format!(
-                    "reconstruction {reconstruction_id} has no wing {wing:?}"
-                )));
-            }
-            let made = figures::adapt::from_reconstruction(rec, wings).map_err(Error::internal)?;
-            let Some(w) = made.wings.iter().find(|w| w.wing == wing) else {
-                let reason = made
-                    .skipped
-                    .iter()
-                    .find(|(n, _)| *n == wing)
-                    .map_or("no stroke analysis", |(_, r)| r.as_str());
-                return Err(Error::Conflict(format!(
-                    "wing {wing:?} has no figures: {reason}"
-                )));
-            };
-            let fig = w
-                .render()
-                .map_err(Error::internal)?
-                .into_iter()
-                .find(|f| f.name == name)
-                .ok_or_else(|| Error::Internal(anyhow::anyhow!("figure {name} not rendered")))?;
-            Ok(if ext == "svg" {
-                fig.svg.into_bytes()
-            } else {
-                fig.png
-            })
-        },
+        move |rec, wings| figures::of_reconstruction(rec, wings, reconstruction_id, &q.wing, &fig),
     )
     .await
+}
+
+impl From<BaselineDto> for Surfaces {
+    fn from(b: BaselineDto) -> Self {
+        match b {
+            BaselineDto::Deformable => Surfaces::Deformable,
+            BaselineDto::Paper => Surfaces::Paper,
+            BaselineDto::BestFit => Surfaces::BestFit,
+        }
+    }
 }
 
 /// The reconstruction's wings as binary glTF 2.0: one mesh per wing, one morph target per
@@ -176,35 +148,18 @@ async fn wings_glb(
     AppQuery(q): AppQuery<GlbQuery>,
     headers: HeaderMap,
 ) -> ApiResult<Response> {
-    let baseline = q.baseline.unwrap_or_default();
-    let surfaces = match baseline {
-        BaselineDto::Deformable => Surfaces::Deformable,
-        BaselineDto::Paper => Surfaces::Paper,
-        BaselineDto::BestFit => Surfaces::BestFit,
-    };
+    let surfaces: Surfaces = q.baseline.unwrap_or_default().into();
     let recipe = format!("glb:{surfaces:?}");
-    let trial_rate = {
-        let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
-        store::trials::get(state.db.read(), r.trial_id)
-            .await?
-            .map(|t| t.frame_rate_hz)
-    };
+    let r = super::reconstructions::get_row(&state, reconstruction_id).await?;
+    let rate = meshes::trial_rate(&state.db, &r).await?;
+    let media = "model/gltf-binary";
     derived(
         &state,
         reconstruction_id,
         &recipe,
-        "model/gltf-binary",
+        media,
         &headers,
-        move |rec, wings| {
-            let rate = trial_rate
-                .or(rec.options.frame_rate_hz)
-                .filter(|r| *r > 0.0)
-                .unwrap_or(1.0);
-            let view =
-                pipeline::export_view_of(rec, wings, rate, surfaces).map_err(Error::internal)?;
-            glb(&view, &GlbOptions::default())
-                .map_err(|e| Error::Conflict(format!("no surfaces to export: {e}")))
-        },
+        move |rec, wings| meshes::wings_glb(rec, wings, surfaces, rate),
     )
     .await
 }
@@ -325,59 +280,13 @@ async fn aggregate_figure(
     AppPath((aggregate_id, file)): AppPath<(i64, String)>,
     AppQuery(q): AppQuery<FigureQuery>,
 ) -> ApiResult<Response> {
-    let (name, ext) = file
-        .rsplit_once('.')
-        .filter(|(n, e)| ["fig7", "fig8"].contains(n) && ["svg", "png"].contains(e))
-        .map(|(n, e)| (n.to_owned(), e.to_owned()))
-        .ok_or_else(|| {
-            ApiError::NotFound(format!(
-                "no aggregate figure {file:?}: they are fig7 and fig8, as .svg or .png"
-            ))
-        })?;
-    let a = store::aggregates::get(state.db.read(), aggregate_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("aggregate", aggregate_id))?;
-    let first = store::aggregates::members(state.db.read(), aggregate_id)
-        .await?
-        .first()
-        .copied()
-        .ok_or_else(|| ApiError::Conflict(format!("aggregate {aggregate_id} has no members")))?;
-    let timing = super::reconstructions::get_row(&state, first).await?;
-    let (blobs, wing) = (state.blobs.clone(), q.wing);
-    let (agg_sha, rec_sha) = (a.result_sha256.clone(), timing.result_sha256.clone());
-    let bytes = tokio::task::spawn_blocking(move || -> ApiResult<Vec<u8>> {
-        let agg: nodus_recon::aggregate::Aggregate =
-            serde_json::from_slice(&blobs.get(&agg_sha).map_err(anyhow::Error::from)?)
-                .map_err(anyhow::Error::from)?;
-        if !agg.metrics.iter().any(|m| m.wing == wing) {
-            return Err(ApiError::NotFound(format!(
-                "aggregate {aggregate_id} has no wing {wing:?}"
-            )));
-        }
-        let rec: Reconstruction =
-            serde_json::from_slice(&blobs.get(&rec_sha).map_err(anyhow::Error::from)?)
-                .map_err(anyhow::Error::from)?;
-        let (camber, twist) = figures::adapt::aggregate_series(&agg, &rec, &wing)
-            .map_err(|e| ApiError::Conflict(e.to_string()))?;
-        let svg = if name == "fig7" {
-            figures::fig7::svg(&camber)
-        } else {
-            figures::fig8::svg(&twist)
-        }
-        .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
-        if ext == "svg" {
-            return Ok(svg.into_bytes());
-        }
-        let fig = figures::Figure::from_svg("aggregate", svg)
-            .map_err(|e| ApiError::Internal(anyhow::anyhow!(e)))?;
-        Ok(fig.png)
-    })
-    .await
-    .map_err(anyhow::Error::from)??;
-    let media = if file.ends_with(".svg") {
-        "image/svg+xml"
-    } else {
-        "image/png"
-    };
+    let fig = FigureFile::parse(&file, &["fig7", "fig8"]).ok_or_else(|| {
+        ApiError::NotFound(format!(
+            "no aggregate figure {file:?}: they are fig7 and fig8, as .svg or .png"
+        ))
+    })?;
+    let media = fig.media();
+    let bytes =
+        figures::aggregate_figure(&state.db, &state.blobs, aggregate_id, q.wing, fig).await?;
     Ok(([(header::CONTENT_TYPE, media)], bytes).into_response())
 }

@@ -7,8 +7,8 @@ use utoipa::ToSchema;
 use super::{Window, now_ms};
 
 /// Where a digitization stands. Operators move their own forward (`new` → `in_progress` →
-/// `completed`); admins may also reopen a completed one. Stored by its snake-case name; the
-/// same enum is the wire form.
+/// `completed`); admins may also reopen a completed one.
+// Stored by its snake-case name; the same enum is the wire form.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum DigitizationState {

@@ -217,6 +217,46 @@ pub struct TriangulatedPoint {
     pub error: Option<String>,
 }
 
+impl TriangulatedPoint {
+    /// A point of [`crate::domain::calibration::Triangulated`], whose camera indices index
+    /// `camera_ids`.
+    pub fn new(
+        p: Result<
+            nodus_recon::triangulate::Triangulation,
+            crate::domain::calibration::Untriangulated,
+        >,
+        camera_ids: &[i64],
+    ) -> Self {
+        match p {
+            Ok(t) => Self {
+                xyz_mm: Some(t.xyz_mm),
+                residual_px: t.residual_px.is_finite().then_some(t.residual_px),
+                camera_count: t.camera_count,
+                reprojections: (t.reprojections.iter())
+                    .map(|r| ReprojectionDto {
+                        camera_id: camera_ids[r.camera],
+                        u: r.uv_px[0],
+                        v: r.uv_px[1],
+                        error_px: r.error_px,
+                    })
+                    .collect(),
+                outlier_camera_id: t.outlier.map(|o| camera_ids[o.camera]),
+                residual_without_outlier_px: t.outlier.map(|o| o.residual_without_px),
+                error: None,
+            },
+            Err(e) => Self {
+                xyz_mm: None,
+                residual_px: None,
+                camera_count: e.camera_count,
+                reprojections: Vec::new(),
+                outlier_camera_id: None,
+                residual_without_outlier_px: None,
+                error: Some(e.reason),
+            },
+        }
+    }
+}
+
 /// The triangulated points, in request order.
 #[derive(Debug, Serialize, ToSchema)]
 pub struct TriangulateResponse {
