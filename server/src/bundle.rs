@@ -468,8 +468,14 @@ pub async fn store(
                 .await?
             }
         };
-        let d =
-            store::digitizations::insert(&mut tx, trial_id, user_id, "completed", "import").await?;
+        let d = store::digitizations::insert(
+            &mut tx,
+            trial_id,
+            user_id,
+            store::digitizations::DigitizationState::Completed,
+            "import",
+        )
+        .await?;
         // The bundle's clicks are in its convention, which the trial was given.
         store::digitizations::insert_xypoints(
             &mut tx,

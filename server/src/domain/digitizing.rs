@@ -13,7 +13,8 @@ use super::{Error, Precondition, Result};
 use crate::auth::Role;
 use crate::bounds;
 use crate::store::{self, Db};
-use store::digitizations::{Digitization, DigitizationState};
+use store::digitizations::Digitization;
+use store::digitizations::DigitizationState::{self, Completed, New};
 
 /// Most clicks one batch may upsert or delete.
 pub const MAX_BATCH: usize = 10_000;
@@ -63,10 +64,10 @@ pub async fn create(db: &Db, trial_id: i64, operator_id: i64, blind: bool) -> Re
             "user {operator_id} already has a digitization of trial {trial_id}"
         )));
     }
-    let id = store::digitizations::insert(&mut tx, trial_id, operator_id, "new", "manual").await?;
+    let id = store::digitizations::insert(&mut tx, trial_id, operator_id, New, "manual").await?;
     let mut d = get(&mut *tx, id).await?;
     if blind {
-        d.version = store::digitizations::update(&mut tx, id, "new", true).await?;
+        d.version = store::digitizations::update(&mut tx, id, New, true).await?;
         d.blind = true;
     }
     tx.commit().await?;
@@ -97,8 +98,7 @@ pub async fn change(
     let mut tx = db.begin_write().await?;
     let d = get(&mut *tx, digitization_id).await?;
     precondition.check_version(d.version)?;
-    let from = DigitizationState::parse(&d.state)
-        .ok_or_else(|| anyhow::anyhow!("digitization {digitization_id} has state {:?}", d.state))?;
+    let from = d.state;
     let to = change.state.unwrap_or(from);
     let forward = (to as u8) >= (from as u8);
     if !forward && !change.may_reopen {
@@ -109,8 +109,7 @@ pub async fn change(
         )));
     }
     let blind = change.blind.unwrap_or(d.blind);
-    let version =
-        store::digitizations::update(&mut tx, digitization_id, to.as_str(), blind).await?;
+    let version = store::digitizations::update(&mut tx, digitization_id, to, blind).await?;
     let payload = serde_json::json!({"state": to.as_str(), "blind": blind});
     store::digitizations::append_event(
         &mut tx,
@@ -187,7 +186,7 @@ pub async fn write_points(
     let mut tx = db.begin_write().await?;
     let now = get(&mut *tx, digitization_id).await?;
     precondition.check_version(now.version)?;
-    if now.state == DigitizationState::Completed.as_str() {
+    if now.state == DigitizationState::Completed {
         return Err(Error::Conflict(format!(
             "digitization {digitization_id} is completed; an admin must reopen it first"
         )));
@@ -221,8 +220,9 @@ pub async fn write_points(
         )
         .await?;
     }
-    let version = if now.state == DigitizationState::New.as_str() {
-        store::digitizations::update(&mut tx, digitization_id, "in_progress", now.blind).await?
+    let version = if now.state == DigitizationState::New {
+        let in_progress = DigitizationState::InProgress;
+        store::digitizations::update(&mut tx, digitization_id, in_progress, now.blind).await?
     } else {
         store::digitizations::touch(&mut tx, digitization_id).await?
     };
@@ -401,7 +401,7 @@ pub async fn import(
         )));
     }
     let id =
-        store::digitizations::insert(&mut tx, trial_id, operator_id, "completed", "import").await?;
+        store::digitizations::insert(&mut tx, trial_id, operator_id, Completed, "import").await?;
     store::digitizations::insert_xypoints(&mut tx, trial_id, id, points, camera_ids, convert)
         .await?;
     let payload = serde_json::json!({

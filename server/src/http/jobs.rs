@@ -36,28 +36,7 @@ pub fn router() -> OpenApiRouter<AppState> {
         .merge(super::aggregates::router())
 }
 
-/// A job's state.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "lowercase")]
-pub enum JobState {
-    Queued,
-    Running,
-    Succeeded,
-    Failed,
-    Cancelled,
-}
-
-impl JobState {
-    fn as_str(self) -> &'static str {
-        match self {
-            JobState::Queued => "queued",
-            JobState::Running => "running",
-            JobState::Succeeded => "succeeded",
-            JobState::Failed => "failed",
-            JobState::Cancelled => "cancelled",
-        }
-    }
-}
+pub use crate::store::jobs::JobState;
 
 /// A background job.
 #[derive(Debug, Serialize, ToSchema)]
@@ -118,7 +97,7 @@ impl TryFrom<store::jobs::Job> for JobDto {
         Ok(JobDto {
             id: j.job_id,
             kind: j.kind,
-            state: j.state,
+            state: j.state.as_str().to_owned(),
             progress: j.progress,
             message: j.message,
             attempts: j.attempts,
@@ -182,13 +161,8 @@ async fn jobs_list(
     AppQuery(page): AppQuery<PageQuery>,
     OriginalUri(uri): OriginalUri,
 ) -> ApiResult<Json<Paginated<JobDto>>> {
-    let (rows, count) = store::jobs::list(
-        state.db.read(),
-        f.trial_id,
-        f.state.map(JobState::as_str),
-        page.window()?,
-    )
-    .await?;
+    let (rows, count) =
+        store::jobs::list(state.db.read(), f.trial_id, f.state, page.window()?).await?;
     let results = rows
         .into_iter()
         .map(JobDto::try_from)
@@ -234,10 +208,10 @@ async fn jobs_cancel(
         .await?
         .ok_or_else(|| ApiError::not_found("job", job_id))?;
     may_manage(&auth.user, &job)?;
-    if !matches!(job.state.as_str(), "queued" | "running") {
+    if job.state.is_final() {
         return Err(ApiError::Conflict(format!(
             "job {job_id} has finished ({}); only queued or running jobs can be cancelled",
-            job.state
+            job.state.as_str()
         )));
     }
     let job = store::jobs::request_cancel(&mut tx, job_id)
@@ -286,7 +260,7 @@ async fn jobs_events(
     }
     struct S {
         state: AppState,
-        last: Option<(String, f64, String, Option<String>)>,
+        last: Option<(JobState, f64, String, Option<String>)>,
         done: bool,
     }
     let start = S {
@@ -305,13 +279,13 @@ async fn jobs_events(
                 Ok(None) | Err(_) => return None,
             };
             let seen = (
-                job.state.clone(),
+                job.state,
                 job.progress,
                 job.message.clone(),
                 job.error.clone(),
             );
             if s.last.as_ref() != Some(&seen) {
-                s.done = matches!(job.state.as_str(), "succeeded" | "failed" | "cancelled");
+                s.done = job.state.is_final();
                 s.last = Some(seen);
                 let event = match JobDto::try_from(job)
                     .ok()

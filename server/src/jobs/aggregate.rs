@@ -32,6 +32,7 @@ use sqlx::SqliteConnection;
 use super::reconstruct::{self, Inputs, Judged};
 use super::{Context, Control, JobError};
 use crate::store;
+use crate::store::digitizations::DigitizationState;
 
 /// A pooled reconstruction and whose it is.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -148,7 +149,7 @@ async fn username(conn: &mut SqliteConnection, user_id: i64) -> Result<String, s
 async fn candidates(
     conn: &mut SqliteConnection,
     trial_id: i64,
-    states: &[(i64, i64, String)],
+    states: &[(i64, i64, DigitizationState)],
 ) -> Result<Vec<Candidate>, sqlx::Error> {
     let (rows, _) =
         store::reconstructions::list_in(&mut *conn, trial_id, store::Window::all()).await?;
@@ -158,9 +159,10 @@ async fn candidates(
         let state = states
             .iter()
             .find(|d| d.0 == row.digitization_id)
-            .map_or("deleted", |d| d.2.as_str());
+            .map(|d| d.2);
         let mut problems = Vec::new();
-        if state != "completed" {
+        if state != Some(DigitizationState::Completed) {
+            let state = state.map_or("deleted", DigitizationState::as_str);
             problems.push((
                 LeftOutReason::DigitizationNotCompleted,
                 format!("digitization {} is {state}", row.digitization_id),
@@ -274,7 +276,10 @@ pub async fn plan(
                 operator_id: *operator_id,
                 operator: username(conn, *operator_id).await?,
                 reason: LeftOutReason::NotReconstructed,
-                detail: format!("digitization {digitization_id} ({state}) has no reconstruction"),
+                detail: format!(
+                    "digitization {digitization_id} ({}) has no reconstruction",
+                    state.as_str()
+                ),
             });
         }
     }

@@ -47,6 +47,7 @@ use tokio::sync::{Notify, watch};
 use tokio::task::JoinHandle;
 
 use crate::blobs::Blobs;
+use crate::store::jobs::JobState;
 use crate::store::{self, Db};
 
 /// Worker settings (from `nodus serve` flags).
@@ -402,18 +403,24 @@ async fn run_one(ctx: &Context, handle: &Handle, owner: &str, job: store::jobs::
             Ok(()) => {}
             Err(JobError::LeaseLost) => {}
             Err(JobError::Cancelled) => {
-                store::jobs::finish(&mut tx, id, owner, "cancelled", "cancelled on request")
-                    .await?;
+                store::jobs::finish(
+                    &mut tx,
+                    id,
+                    owner,
+                    JobState::Cancelled,
+                    "cancelled on request",
+                )
+                .await?;
             }
             Err(JobError::Shutdown) => {
                 store::jobs::requeue(&mut tx, id, owner, store::now_ms(), None, true).await?;
             }
             Err(JobError::Invalid(msg)) => {
-                store::jobs::finish(&mut tx, id, owner, "failed", msg).await?;
+                store::jobs::finish(&mut tx, id, owner, JobState::Failed, msg).await?;
             }
             Err(e @ JobError::Panicked(_)) => {
                 tracing::error!(job_id = id, error = %e, "a job panicked; failed at once");
-                store::jobs::finish(&mut tx, id, owner, "failed", &e.to_string()).await?;
+                store::jobs::finish(&mut tx, id, owner, JobState::Failed, &e.to_string()).await?;
             }
             Err(JobError::Transient(msg)) if job.attempts < job.max_attempts => {
                 let after = store::now_ms() + backoff(job.attempts).as_millis() as i64;
@@ -421,7 +428,7 @@ async fn run_one(ctx: &Context, handle: &Handle, owner: &str, job: store::jobs::
             }
             Err(JobError::Transient(msg)) => {
                 let msg = format!("{msg} (after {} attempts)", job.attempts);
-                store::jobs::finish(&mut tx, id, owner, "failed", &msg).await?;
+                store::jobs::finish(&mut tx, id, owner, JobState::Failed, &msg).await?;
             }
         }
         tx.commit().await?;

@@ -8,9 +8,10 @@ use super::{Window, now_ms};
 
 /// Where a digitization stands. Operators move their own forward (`new` → `in_progress` →
 /// `completed`); admins may also reopen a completed one.
-// Stored by its snake-case name; the same enum is the wire form.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+// Stored by its snake-case name (`sqlx::Type`); the same enum is the wire form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, sqlx::Type)]
 #[serde(rename_all = "snake_case")]
+#[sqlx(rename_all = "snake_case")]
 pub enum DigitizationState {
     New,
     InProgress,
@@ -18,20 +19,13 @@ pub enum DigitizationState {
 }
 
 impl DigitizationState {
-    /// The stored name.
+    /// The name, as stored and sent.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::New => "new",
             Self::InProgress => "in_progress",
             Self::Completed => "completed",
         }
-    }
-
-    /// Parses the stored name.
-    pub fn parse(s: &str) -> Option<Self> {
-        [Self::New, Self::InProgress, Self::Completed]
-            .into_iter()
-            .find(|x| x.as_str() == s)
     }
 }
 
@@ -41,7 +35,7 @@ pub struct Digitization {
     pub digitization_id: i64,
     pub trial_id: i64,
     pub operator_id: i64,
-    pub state: String,
+    pub state: DigitizationState,
     pub blind: bool,
     pub source: String,
     pub version: i64,
@@ -66,7 +60,7 @@ pub async fn insert(
     tx: &mut SqliteConnection,
     trial_id: i64,
     operator_id: i64,
-    state: &str,
+    state: DigitizationState,
     source: &str,
 ) -> Result<i64, sqlx::Error> {
     let now = now_ms();
@@ -184,7 +178,7 @@ pub async fn get(
     sqlx::query_as!(
         Digitization,
         r#"SELECT d.digitization_id AS "digitization_id!: i64", d.trial_id, d.operator_id,
-                  d.state, d.blind AS "blind: bool", d.source, d.version, d.created_at,
+                  d.state AS "state: DigitizationState", d.blind AS "blind: bool", d.source, d.version, d.created_at,
                   d.updated_at,
                   (SELECT count(*) FROM point2d p WHERE p.digitization_id = d.digitization_id)
                       AS "points!: i64"
@@ -220,7 +214,7 @@ pub async fn list(
     let rows = sqlx::query_as!(
         Digitization,
         r#"SELECT d.digitization_id AS "digitization_id!: i64", d.trial_id, d.operator_id,
-                  d.state, d.blind AS "blind: bool", d.source, d.version, d.created_at,
+                  d.state AS "state: DigitizationState", d.blind AS "blind: bool", d.source, d.version, d.created_at,
                   d.updated_at,
                   (SELECT count(*) FROM point2d p WHERE p.digitization_id = d.digitization_id)
                       AS "points!: i64"
@@ -245,9 +239,10 @@ pub async fn list(
 pub async fn states(
     conn: &mut SqliteConnection,
     trial_id: i64,
-) -> Result<Vec<(i64, i64, String)>, sqlx::Error> {
+) -> Result<Vec<(i64, i64, DigitizationState)>, sqlx::Error> {
     let rows = sqlx::query!(
-        r#"SELECT digitization_id AS "digitization_id!: i64", operator_id, state
+        r#"SELECT digitization_id AS "digitization_id!: i64", operator_id,
+                  state AS "state: DigitizationState"
            FROM digitization WHERE trial_id = $1 ORDER BY digitization_id"#,
         trial_id
     )
@@ -312,7 +307,7 @@ pub async fn delete_point(
 pub async fn update(
     tx: &mut SqliteConnection,
     digitization_id: i64,
-    state: &str,
+    state: DigitizationState,
     blind: bool,
 ) -> Result<i64, sqlx::Error> {
     let now = now_ms();

@@ -4,9 +4,45 @@
 //! that lost its lease (its job was reaped and claimed again) cannot overwrite the new
 //! attempt's state: its update matches no row and it learns that it must stop.
 
+use serde::{Deserialize, Serialize};
 use sqlx::{SqliteConnection, SqlitePool};
+use utoipa::ToSchema;
 
 use super::{Window, now_ms};
+
+/// A job's state.
+// Stored by its lower-case name (`sqlx::Type`); the same enum is the wire form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema, sqlx::Type)]
+#[serde(rename_all = "lowercase")]
+#[sqlx(rename_all = "lowercase")]
+pub enum JobState {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl JobState {
+    /// The name, as stored and sent.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Succeeded => "succeeded",
+            JobState::Failed => "failed",
+            JobState::Cancelled => "cancelled",
+        }
+    }
+
+    /// Whether the job has finished (succeeded, failed or was cancelled): it changes no more.
+    pub fn is_final(self) -> bool {
+        matches!(
+            self,
+            JobState::Succeeded | JobState::Failed | JobState::Cancelled
+        )
+    }
+}
 
 /// A row of `job`.
 #[derive(Debug, Clone)]
@@ -15,7 +51,7 @@ pub struct Job {
     pub kind: String,
     pub payload_json: String,
     pub trial_id: Option<i64>,
-    pub state: String,
+    pub state: JobState,
     pub priority: i64,
     pub attempts: i64,
     pub max_attempts: i64,
@@ -76,7 +112,8 @@ pub async fn get(
 ) -> Result<Option<Job>, sqlx::Error> {
     sqlx::query_as!(
         Job,
-        r#"SELECT job_id AS "job_id!: i64", kind, payload_json, trial_id, state, priority,
+        r#"SELECT job_id AS "job_id!: i64", kind, payload_json, trial_id,
+                  state AS "state: JobState", priority,
                   attempts, max_attempts, run_after, lease_owner, lease_expires_at, heartbeat_at,
                   progress, message, result_json, error, idempotency_key,
                   cancel_requested AS "cancel_requested: bool", created_by, created_at,
@@ -96,7 +133,8 @@ pub async fn by_key(
 ) -> Result<Option<Job>, sqlx::Error> {
     sqlx::query_as!(
         Job,
-        r#"SELECT job_id AS "job_id!: i64", kind, payload_json, trial_id, state, priority,
+        r#"SELECT job_id AS "job_id!: i64", kind, payload_json, trial_id,
+                  state AS "state: JobState", priority,
                   attempts, max_attempts, run_after, lease_owner, lease_expires_at, heartbeat_at,
                   progress, message, result_json, error, idempotency_key,
                   cancel_requested AS "cancel_requested: bool", created_by, created_at,
@@ -114,12 +152,13 @@ pub async fn by_key(
 pub async fn list(
     pool: &SqlitePool,
     trial_id: Option<i64>,
-    state: Option<&str>,
+    state: Option<JobState>,
     w: Window,
 ) -> Result<(Vec<Job>, i64), sqlx::Error> {
     let rows = sqlx::query_as!(
         Job,
-        r#"SELECT job_id AS "job_id!: i64", kind, payload_json, trial_id, state, priority,
+        r#"SELECT job_id AS "job_id!: i64", kind, payload_json, trial_id,
+                  state AS "state: JobState", priority,
                   attempts, max_attempts, run_after, lease_owner, lease_expires_at, heartbeat_at,
                   progress, message, result_json, error, idempotency_key,
                   cancel_requested AS "cancel_requested: bool", created_by, created_at,
@@ -161,7 +200,8 @@ pub async fn claim(
            WHERE job_id = (SELECT job_id FROM job
                            WHERE state = 'queued' AND run_after <= $2
                            ORDER BY priority DESC, run_after, job_id LIMIT 1)
-           RETURNING job_id AS "job_id!: i64", kind, payload_json, trial_id, state, priority,
+           RETURNING job_id AS "job_id!: i64", kind, payload_json, trial_id,
+                  state AS "state: JobState", priority,
                   attempts, max_attempts, run_after, lease_owner, lease_expires_at, heartbeat_at,
                   progress, message, result_json, error, idempotency_key,
                   cancel_requested AS "cancel_requested: bool", created_by, created_at,
@@ -231,7 +271,7 @@ pub async fn finish(
     tx: &mut SqliteConnection,
     job_id: i64,
     owner: &str,
-    state: &str,
+    state: JobState,
     error: &str,
 ) -> Result<bool, sqlx::Error> {
     let now = now_ms();

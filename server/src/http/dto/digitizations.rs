@@ -31,7 +31,7 @@ impl From<store::digitizations::Digitization> for DigitizationDto {
             id: d.digitization_id,
             trial_id: d.trial_id,
             operator_id: d.operator_id,
-            state: d.state,
+            state: d.state.as_str().to_owned(),
             blind: d.blind,
             source: d.source,
             points: d.points,
