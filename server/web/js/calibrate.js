@@ -9,6 +9,7 @@ import { OrbitControls } from '../vendor/three/OrbitControls.js';
 import { api, all, describe } from './api.js';
 import { el, toast, crumbs } from './ui.js';
 import { frameUrl } from './digitizer.js';
+import { centreAndAxis, convert } from './camera.js';
 
 const fmt = (x, d = 3) => (typeof x === 'number' ? x.toFixed(d) : '—');
 
@@ -101,7 +102,7 @@ function clickRig(box, trial, cameras, rig, done) {
     canvas.addEventListener('click', (e) => {
       const r = canvas.getBoundingClientRect();
       const x = (e.clientX - r.left) / v.zoom, y = (e.clientY - r.top) / v.zoom; // pixel space
-      clicks[ci][current] = toConv(trial.image_convention, cam.height_px, x, y);
+      clicks[ci][current] = convert(trial.image_convention, cam.height_px).fromP(x, y);
       current = Math.min(rig.length - 1, current + (clicks.every((c) => c[current]) ? 1 : 0));
       render();
     });
@@ -116,7 +117,7 @@ function clickRig(box, trial, cameras, rig, done) {
     if (v.img.complete && v.img.naturalWidth) ctx.drawImage(v.img, 0, 0, v.canvas.width, v.canvas.height);
     clicks[ci].forEach((uv, i) => {
       if (!uv) return;
-      const [x, y] = toP(trial.image_convention, v.cam.height_px, uv[0], uv[1]);
+      const [x, y] = convert(trial.image_convention, v.cam.height_px).toP(uv[0], uv[1]);
       ctx.strokeStyle = i === current ? '#ffe066' : '#ff5e5e';
       ctx.beginPath(); ctx.arc(x * v.zoom, y * v.zoom, 4, 0, 2 * Math.PI); ctx.stroke();
       ctx.fillStyle = ctx.strokeStyle; ctx.font = '10px system-ui'; ctx.fillText(String(i + 1), x * v.zoom + 5, y * v.zoom - 5);
@@ -133,24 +134,6 @@ function clickRig(box, trial, cameras, rig, done) {
     el('div', { style: 'display: flex; gap: 12px; align-items: flex-start' }, el('div', { style: 'display: flex; flex-wrap: wrap; gap: 6px' }, ...views.map((v) => v.canvas)), el('div', { style: 'min-width: 260px; max-height: 500px; overflow: auto' }, list))));
   load();
   render();
-}
-
-function toConv(conv, h, x, y) {
-  switch (conv) {
-    case 'upper-left-0': return [x - 0.5, y - 0.5];
-    case 'upper-left-1': return [x + 0.5, y + 0.5];
-    case 'lower-left-0': return [x - 0.5, h - y - 0.5];
-    default: return [x + 0.5, h - y + 0.5];
-  }
-}
-
-function toP(conv, h, u, v) {
-  switch (conv) {
-    case 'upper-left-0': return [u + 0.5, v + 0.5];
-    case 'upper-left-1': return [u - 0.5, v - 0.5];
-    case 'lower-left-0': return [u + 0.5, h - v - 0.5];
-    default: return [u - 0.5, h - v + 0.5];
-  }
 }
 
 /** The report of one calibration: per camera, per rig point, and the 3D layout. */
@@ -178,28 +161,10 @@ function report(cal, cameras) {
   const decomposed = new Map((rep ? rep.cameras : []).filter((c) => c.decomposition).map((c) => [c.camera_id, c.decomposition]));
   const centres = cal.cameras.map((c) => {
     const d = decomposed.get(c.camera_id);
-    return d ? { name: name(c.camera_id), centre: d.centre_mm, axis: d.rotation[2] } : { name: name(c.camera_id), ...fromDlt(c.dlt) };
+    return d ? { name: name(c.camera_id), centre: d.centre_mm, axis: d.rotation[2] } : { name: name(c.camera_id), ...centreAndAxis(c.dlt) };
   }).filter((c) => c.centre);
   if (centres.length) box.append(el('h2', {}, 'Cameras in 3D'), layout3d(centres));
   return box;
-}
-
-/**
- * Centre and optical axis from the 11 DLT coefficients: with M = [L1 L2 L3; L5 L6 L7; L9 L10 L11],
- * the centre C solves M·C = −(L4, L8, 1). The denominator w(X) = L9·X + L10·Y + L11·Z + 1 is
- * zero on the plane through C parallel to the image and grows linearly with depth; it is 1 at
- * the world origin, which a calibration puts in view, so the axis toward the scene is
- * +(L9, L10, L11).
- */
-function fromDlt(L) {
-  const M = [[L[0], L[1], L[2]], [L[4], L[5], L[6]], [L[8], L[9], L[10]]];
-  const b = [-L[3], -L[7], -1];
-  const det = (m) => m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-  const D = det(M);
-  if (!Number.isFinite(D) || Math.abs(D) < 1e-300) return { centre: null };
-  const centre = [0, 1, 2].map((k) => det(M.map((row, i) => row.map((x, j) => (j === k ? b[i] : x)))) / D);
-  const n = Math.hypot(L[8], L[9], L[10]);
-  return { centre, axis: [L[8] / n, L[9] / n, L[10] / n] };
 }
 
 /** Camera centres (spheres) with their viewing axes, and the world origin's axes, in mm. */

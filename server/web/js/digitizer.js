@@ -25,29 +25,13 @@
 
 import { api, all, describe, isNetworkError } from './api.js';
 import { el, clear, toast, crumbs } from './ui.js';
+import { convert, project } from './camera.js';
 
 const SAVE_EVERY_MS = 1500;
 const BIG_STEP = 10;
 const NEAR_PX = 9; // screen px within which a click grabs an existing point
 const NUDGE_PX = 0.5;
 const LINE_COLOURS = ['#4fa3ff', '#ff9f43', '#c56cf0', '#1dd1a1', '#feca57', '#ff6b6b'];
-
-/** Trial-convention (u, v) ↔ pixel space p, for an image `h` px high. */
-function convert(convention, h) {
-  switch (convention) {
-    case 'upper-left-0': return { toP: (u, v) => [u + 0.5, v + 0.5], fromP: (x, y) => [x - 0.5, y - 0.5] };
-    case 'upper-left-1': return { toP: (u, v) => [u - 0.5, v - 0.5], fromP: (x, y) => [x + 0.5, y + 0.5] };
-    case 'lower-left-0': return { toP: (u, v) => [u + 0.5, h - v - 0.5], fromP: (x, y) => [x - 0.5, h - y - 0.5] };
-    case 'lower-left-1': return { toP: (u, v) => [u - 0.5, h - v + 0.5], fromP: (x, y) => [x + 0.5, h - y + 0.5] };
-    default: throw new Error(`unknown image convention ${convention}`);
-  }
-}
-
-/** DLT projection of a world point (mm) to (u, v) in the calibration's convention. */
-function project(L, [x, y, z]) {
-  const w = L[8] * x + L[9] * y + L[10] * z + 1;
-  return [(L[0] * x + L[1] * y + L[2] * z + L[3]) / w, (L[4] * x + L[5] * y + L[6] * z + L[7]) / w];
-}
 
 const key = (frame, marker, cam) => `${frame}|${marker}|${cam}`;
 
