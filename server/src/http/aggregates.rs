@@ -11,11 +11,12 @@ use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::AppState;
 use super::dto::{PageQuery, Paginated, timestamp};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AppJson, AppPath, AppQuery, Auth, OperatorRole};
-use super::jobs::{JobDto, accepted};
+use super::jobs::{JobDto, submit};
+use super::{AppState, trial_page};
+use crate::jobs::Submission;
 use crate::jobs::aggregate::{LeftOut, Member};
 use crate::store;
 
@@ -160,31 +161,14 @@ async fn aggregates_create(
         .await?
         .map_err(|reason| ApiError::invalid("reconstruction_ids", reason))?;
     let key = payload.key();
-    let job_id = match store::jobs::by_key(&mut *tx, "aggregate", &key).await? {
-        Some(existing) => existing.job_id,
-        None => {
-            let json = serde_json::to_string(&payload).map_err(anyhow::Error::from)?;
-            store::jobs::insert(
-                &mut tx,
-                &store::jobs::NewJob {
-                    kind: "aggregate",
-                    payload_json: &json,
-                    trial_id: Some(trial_id),
-                    priority: 0,
-                    max_attempts: 3,
-                    idempotency_key: Some(&key),
-                    created_by: Some(auth.user.user_id),
-                },
-            )
-            .await?
-        }
+    let job = Submission {
+        kind: "aggregate",
+        key: &key,
+        payload: &payload,
+        trial_id,
+        created_by: auth.user.user_id,
     };
-    let job = store::jobs::get(&mut *tx, job_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("job", job_id))?;
-    tx.commit().await?;
-    state.jobs.wake();
-    accepted(JobDto::try_from(job)?)
+    submit(&state, tx, job).await
 }
 
 async fn aggregate_row(state: &AppState, id: i64) -> ApiResult<store::aggregates::Aggregate> {
@@ -276,21 +260,13 @@ async fn aggregates_list(
     AppQuery(page): AppQuery<PageQuery>,
     OriginalUri(uri): OriginalUri,
 ) -> ApiResult<Json<Paginated<AggregateDto>>> {
-    if store::trials::get(state.db.read(), trial_id)
-        .await?
-        .is_none()
-    {
-        return Err(ApiError::not_found("trial", trial_id));
-    }
-    let (rows, count) = {
+    let state = &state;
+    let rows = |w| async move {
         let mut conn = state.db.read().acquire().await?;
-        store::aggregates::list_in(&mut conn, trial_id, page.window()?).await?
+        Ok(store::aggregates::list_in(&mut conn, trial_id, w).await?)
     };
-    let mut results = Vec::with_capacity(rows.len());
-    for r in rows {
-        results.push(aggregate_dto(&state, r).await?);
-    }
-    Ok(Json(Paginated::new(results, count, &page, &uri)?))
+    let dto = |r| aggregate_dto(state, r);
+    trial_page(state, trial_id, &page, &uri, rows, dto).await
 }
 
 /// The pooled metrics: one row per wing, frame, direction, cut and metric with n, mean,

@@ -20,7 +20,7 @@ use super::error::{ApiError, ApiResult};
 use super::extract::{
     AdminRole, AppJson, AppPath, AppQuery, Auth, CurrentUser, IfMatch, OperatorRole,
 };
-use super::{AppState, created, with_etag};
+use super::{AppState, created, trial_page, with_etag};
 use crate::auth::Role;
 use crate::domain::{clicks, digitizing};
 use crate::store;
@@ -65,16 +65,10 @@ async fn digitizations_list(
     AppQuery(page): AppQuery<PageQuery>,
     OriginalUri(uri): OriginalUri,
 ) -> ApiResult<Json<Paginated<DigitizationDto>>> {
-    if store::trials::get(state.db.read(), trial_id)
-        .await?
-        .is_none()
-    {
-        return Err(ApiError::not_found("trial", trial_id));
-    }
-    let (rows, count) =
-        store::digitizations::list(state.db.read(), trial_id, page.window()?).await?;
-    let results = rows.into_iter().map(DigitizationDto::from).collect();
-    Ok(Json(Paginated::new(results, count, &page, &uri)?))
+    let db = state.db.read();
+    let rows = |w| async move { Ok(store::digitizations::list(db, trial_id, w).await?) };
+    let dto = |r| std::future::ready(Ok(DigitizationDto::from(r)));
+    trial_page(&state, trial_id, &page, &uri, rows, dto).await
 }
 
 /// Imports a DLTdv (≤ 8.3 or ≥ 8.4) or Argus `xypts` file, flat CSV or sparse TSV, as one

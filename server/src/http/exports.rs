@@ -21,7 +21,7 @@ use super::jobs::JobDto;
 use super::results::BaselineDto;
 use crate::domain::meshes::{self, MeshFile, MeshRequest};
 use crate::exports::{Entry, ExportOptions, MeshFormat, SurfaceKind};
-use crate::jobs::JobError;
+use crate::jobs::{JobError, Submission};
 use crate::store;
 
 /// The routes of this module.
@@ -143,8 +143,7 @@ async fn exports_create(
             JobError::Invalid(m) => ApiError::Internal(anyhow::anyhow!(m)),
             other => ApiError::Internal(anyhow::anyhow!(other.to_string())),
         })?;
-    let json = serde_json::to_string(&payload).map_err(anyhow::Error::from)?;
-    enqueue(&state, &auth, r.trial_id, &payload.key, &json).await
+    enqueue(&state, &auth, r.trial_id, &payload.key, &payload).await
 }
 
 /// A body that may be absent (or `null`): the defaults; otherwise JSON.
@@ -172,38 +171,22 @@ fn optional_json<T: serde::de::DeserializeOwned + Default>(
 }
 
 /// Enqueues an export job (or finds the one with the same key) and answers 202.
-async fn enqueue(
+async fn enqueue<P: Serialize>(
     state: &AppState,
     auth: &Auth<OperatorRole>,
     trial_id: i64,
     key: &str,
-    payload_json: &str,
+    payload: &P,
 ) -> ApiResult<Response> {
-    let mut tx = state.db.begin_write().await?;
-    let job_id = match store::jobs::by_key(&mut *tx, "export", key).await? {
-        Some(existing) => existing.job_id,
-        None => {
-            store::jobs::insert(
-                &mut tx,
-                &store::jobs::NewJob {
-                    kind: "export",
-                    payload_json,
-                    trial_id: Some(trial_id),
-                    priority: 0,
-                    max_attempts: 3,
-                    idempotency_key: Some(key),
-                    created_by: Some(auth.user.user_id),
-                },
-            )
-            .await?
-        }
+    let tx = state.db.begin_write().await?;
+    let job = Submission {
+        kind: "export",
+        key,
+        payload,
+        trial_id,
+        created_by: auth.user.user_id,
     };
-    let job = store::jobs::get(&mut *tx, job_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("job", job_id))?;
-    tx.commit().await?;
-    state.jobs.wake();
-    super::jobs::accepted(JobDto::try_from(job)?)
+    super::jobs::submit(state, tx, job).await
 }
 
 /// What an aggregate's export holds.
@@ -242,8 +225,7 @@ async fn aggregate_exports_create(
     let payload = crate::jobs::export::plan_aggregate(&state.db, &a, req.figures.unwrap_or(true))
         .await
         .map_err(|e| ApiError::Internal(anyhow::anyhow!(e.to_string())))?;
-    let json = serde_json::to_string(&payload).map_err(anyhow::Error::from)?;
-    enqueue(&state, &auth, a.trial_id, &payload.key, &json).await
+    enqueue(&state, &auth, a.trial_id, &payload.key, &payload).await
 }
 
 async fn export_row(state: &AppState, export_id: i64) -> ApiResult<store::exports::Export> {

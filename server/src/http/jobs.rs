@@ -145,6 +145,19 @@ pub(super) fn accepted(job: JobDto) -> ApiResult<Response> {
     Ok(res)
 }
 
+/// Submits a job in the write transaction `tx` ([`crate::jobs::submit`]: or finds the one with
+/// its key), commits, wakes the workers and answers `202 Accepted` with it.
+pub(super) async fn submit<P: serde::Serialize>(
+    state: &AppState,
+    mut tx: store::WriteTx,
+    s: crate::jobs::Submission<'_, P>,
+) -> ApiResult<Response> {
+    let job = crate::jobs::submit(&mut tx, s).await?;
+    tx.commit().await?;
+    state.jobs.wake();
+    accepted(JobDto::try_from(job)?)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Jobs
 

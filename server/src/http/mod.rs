@@ -129,3 +129,33 @@ fn set_etag(res: &mut Response, version: i64) {
         res.headers_mut().insert(header::ETAG, v);
     }
 }
+
+/// A page of one trial's rows as DTOs, the shape of every per-trial list: 404 without the
+/// trial, then the page's rows and their count (`rows`, given the page's window), each made a
+/// DTO by `dto`, with the page's links.
+pub(crate) async fn trial_page<R, T, Rows, Dto>(
+    state: &AppState,
+    trial_id: i64,
+    page: &dto::PageQuery,
+    uri: &axum::http::Uri,
+    rows: impl FnOnce(crate::store::Window) -> Rows,
+    dto: impl Fn(R) -> Dto,
+) -> error::ApiResult<axum::Json<dto::Paginated<T>>>
+where
+    T: utoipa::ToSchema,
+    Rows: Future<Output = error::ApiResult<(Vec<R>, i64)>>,
+    Dto: Future<Output = error::ApiResult<T>>,
+{
+    if crate::store::trials::get(state.db.read(), trial_id)
+        .await?
+        .is_none()
+    {
+        return Err(error::ApiError::not_found("trial", trial_id));
+    }
+    let (rows, count) = rows(page.window()?).await?;
+    let mut results = Vec::with_capacity(rows.len());
+    for r in rows {
+        results.push(dto(r).await?);
+    }
+    Ok(axum::Json(dto::Paginated::new(results, count, page, uri)?))
+}

@@ -14,12 +14,13 @@ use utoipa::ToSchema;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
-use super::AppState;
 use super::dto::{PageQuery, Paginated, timestamp};
 use super::error::{ApiError, ApiResult, FieldError};
 use super::extract::{AppJson, AppPath, AppQuery, Auth, OperatorRole};
-use super::jobs::{JobDto, accepted};
+use super::jobs::{JobDto, submit};
+use super::{AppState, trial_page};
 use crate::auth::Role;
+use crate::jobs::Submission;
 use crate::jobs::reconstruct::{Inputs, Judged, Settings};
 use crate::store;
 
@@ -316,31 +317,14 @@ pub(super) async fn reconstructions_create(
             }
         })?;
     let key = inputs.key();
-    let job_id = match store::jobs::by_key(&mut *tx, "reconstruct", &key).await? {
-        Some(existing) => existing.job_id,
-        None => {
-            let payload = serde_json::to_string(&inputs).map_err(anyhow::Error::from)?;
-            store::jobs::insert(
-                &mut tx,
-                &store::jobs::NewJob {
-                    kind: "reconstruct",
-                    payload_json: &payload,
-                    trial_id: Some(inputs.trial_id),
-                    priority: 0,
-                    max_attempts: 3,
-                    idempotency_key: Some(&key),
-                    created_by: Some(auth.user.user_id),
-                },
-            )
-            .await?
-        }
+    let job = Submission {
+        kind: "reconstruct",
+        key: &key,
+        payload: &inputs,
+        trial_id: inputs.trial_id,
+        created_by: auth.user.user_id,
     };
-    let job = store::jobs::get(&mut *tx, job_id)
-        .await?
-        .ok_or_else(|| ApiError::not_found("job", job_id))?;
-    tx.commit().await?;
-    state.jobs.wake();
-    accepted(JobDto::try_from(job)?)
+    submit(&state, tx, job).await
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -402,21 +386,13 @@ async fn reconstructions_list(
     AppQuery(page): AppQuery<PageQuery>,
     OriginalUri(uri): OriginalUri,
 ) -> ApiResult<Json<Paginated<ReconstructionDto>>> {
-    if store::trials::get(state.db.read(), trial_id)
-        .await?
-        .is_none()
-    {
-        return Err(ApiError::not_found("trial", trial_id));
-    }
-    let mut conn = state.db.read().acquire().await?;
-    let (rows, count) =
-        store::reconstructions::list_in(&mut conn, trial_id, page.window()?).await?;
-    drop(conn);
-    let mut results = Vec::with_capacity(rows.len());
-    for r in rows {
-        results.push(to_dto(&state, r).await?);
-    }
-    Ok(Json(Paginated::new(results, count, &page, &uri)?))
+    let state = &state;
+    let rows = |w| async move {
+        let mut conn = state.db.read().acquire().await?;
+        Ok(store::reconstructions::list_in(&mut conn, trial_id, w).await?)
+    };
+    let dto = |r| to_dto(state, r);
+    trial_page(state, trial_id, &page, &uri, rows, dto).await
 }
 
 pub(super) async fn get_row(

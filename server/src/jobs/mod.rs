@@ -65,6 +65,44 @@ pub struct Settings {
     pub panic_job: Option<i64>,
 }
 
+/// A job to enqueue from a submission route: its kind, its payload and the payload's
+/// idempotency key, the trial it concerns and who asked.
+pub struct Submission<'a, P> {
+    pub kind: &'static str,
+    pub key: &'a str,
+    pub payload: &'a P,
+    pub trial_id: i64,
+    pub created_by: i64,
+}
+
+/// Enqueues `s` in the caller's write transaction (step 1 of the lifecycle), unless a job of
+/// its kind with its key exists: the same inputs give the earlier job, which is returned
+/// instead. Every submission route (reconstruct, aggregate, export) goes through here.
+pub async fn submit<P: serde::Serialize>(
+    tx: &mut sqlx::SqliteConnection,
+    s: Submission<'_, P>,
+) -> crate::domain::Result<store::jobs::Job> {
+    let job_id = match store::jobs::by_key(&mut *tx, s.kind, s.key).await? {
+        Some(existing) => existing.job_id,
+        None => {
+            let payload_json = serde_json::to_string(s.payload)?;
+            let new = store::jobs::NewJob {
+                kind: s.kind,
+                payload_json: &payload_json,
+                trial_id: Some(s.trial_id),
+                priority: 0,
+                max_attempts: 3,
+                idempotency_key: Some(s.key),
+                created_by: Some(s.created_by),
+            };
+            store::jobs::insert(&mut *tx, &new).await?
+        }
+    };
+    store::jobs::get(&mut *tx, job_id)
+        .await?
+        .ok_or_else(|| crate::domain::Error::not_found("job", job_id))
+}
+
 /// The jobs side of the application state: wakes workers and tells streams to end.
 #[derive(Clone, Debug)]
 pub struct Handle {
