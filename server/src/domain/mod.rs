@@ -4,10 +4,18 @@
 //! Each module holds one idea, callable from a handler and from a job alike:
 //! - [`convention`]: the image conventions a trial's points and coefficients are written in;
 //! - [`calibration`]: loading a calibration for computing, and computing or importing one;
+//! - [`clicks`]: a digitization's stored clicks as the frames × markers × cameras table the
+//!   pipeline reads and the `xypts` export writes;
+//! - [`digitizing`]: an operator's clicks on a trial: starting a digitization, moving its
+//!   state, writing click batches and imported point files, each logged as an event;
 //! - [`reconstruction`]: a stored reconstruction's result and the templates it was made with;
 //! - [`scoring`]: a reconstruction's accuracy against the trial's expert masks (Table 2,
 //!   Fig 4) and its CSV;
 //! - [`derived`]: files made from a blob and a recipe, kept in the `derived_image` cache;
+//! - [`figures`]: the paper's figures of a reconstruction's wing (Figs 6–9) or an aggregate's
+//!   (Figs 7–8 with error bars), as SVG or PNG;
+//! - [`meshes`]: a reconstruction's surfaces as files (one wing's OBJ, PLY or VTK of a frame,
+//!   its control points, every wing as glTF);
 //! - [`mesosurface`]: a reconstruction's wings displaced by their height maps and textured
 //!   with their venation (glTF, OBJ zip, Fig 10E sections, a shaded picture);
 //! - [`png`]: encoding and decoding the PNGs the service makes and reads;
@@ -20,8 +28,12 @@
 //! and a job into a job error. Nothing here imports `http` or `cli`.
 
 pub mod calibration;
+pub mod clicks;
 pub mod convention;
 pub mod derived;
+pub mod digitizing;
+pub mod figures;
+pub mod meshes;
 pub mod mesosurface;
 pub mod png;
 pub mod reconstruction;
@@ -48,6 +60,10 @@ pub enum Error {
     /// The work was cancelled: its request timed out or its client left ([`work::check`]).
     #[error("cancelled: the request timed out or its client left")]
     Cancelled,
+    /// A change was made against a version of the resource that is no longer current (a
+    /// [`Precondition`] failed): what was expected and what is stored.
+    #[error("{0}")]
+    PreconditionFailed(String),
     /// A database error, kept as it is so that the HTTP edge can tell constraint violations
     /// (409) from failures.
     #[error(transparent)]
@@ -55,6 +71,15 @@ pub enum Error {
     /// Anything else: a failure, not the request's fault.
     #[error(transparent)]
     Internal(#[from] anyhow::Error),
+}
+
+/// A condition on a versioned resource's stored version, checked inside the write
+/// transaction that changes it, so that a change made against a stale read is refused rather
+/// than overwriting newer work (the HTTP edge's `If-Match`).
+pub trait Precondition {
+    /// `Ok` if the resource, now at `version`, may be changed; otherwise
+    /// [`Error::PreconditionFailed`].
+    fn check_version(&self, version: i64) -> Result<()>;
 }
 
 /// `Result` with [`Error`].

@@ -47,6 +47,7 @@ use tokio::sync::{Notify, watch};
 use tokio::task::JoinHandle;
 
 use crate::blobs::Blobs;
+use crate::store::jobs::JobState;
 use crate::store::{self, Db};
 
 /// Worker settings (from `nodus serve` flags).
@@ -62,6 +63,44 @@ pub struct Settings {
     /// Test knob (debug builds only, `--test-panic-job`): the job with this id panics in its
     /// blocking computation. Always `None` in release builds.
     pub panic_job: Option<i64>,
+}
+
+/// A job to enqueue from a submission route: its kind, its payload and the payload's
+/// idempotency key, the trial it concerns and who asked.
+pub struct Submission<'a, P> {
+    pub kind: &'static str,
+    pub key: &'a str,
+    pub payload: &'a P,
+    pub trial_id: i64,
+    pub created_by: i64,
+}
+
+/// Enqueues `s` in the caller's write transaction (step 1 of the lifecycle), unless a job of
+/// its kind with its key exists: the same inputs give the earlier job, which is returned
+/// instead. Every submission route (reconstruct, aggregate, export) goes through here.
+pub async fn submit<P: serde::Serialize>(
+    tx: &mut sqlx::SqliteConnection,
+    s: Submission<'_, P>,
+) -> crate::domain::Result<store::jobs::Job> {
+    let job_id = match store::jobs::by_key(&mut *tx, s.kind, s.key).await? {
+        Some(existing) => existing.job_id,
+        None => {
+            let payload_json = serde_json::to_string(s.payload)?;
+            let new = store::jobs::NewJob {
+                kind: s.kind,
+                payload_json: &payload_json,
+                trial_id: Some(s.trial_id),
+                priority: 0,
+                max_attempts: 3,
+                idempotency_key: Some(s.key),
+                created_by: Some(s.created_by),
+            };
+            store::jobs::insert(&mut *tx, &new).await?
+        }
+    };
+    store::jobs::get(&mut *tx, job_id)
+        .await?
+        .ok_or_else(|| crate::domain::Error::not_found("job", job_id))
 }
 
 /// The jobs side of the application state: wakes workers and tells streams to end.
@@ -402,18 +441,24 @@ async fn run_one(ctx: &Context, handle: &Handle, owner: &str, job: store::jobs::
             Ok(()) => {}
             Err(JobError::LeaseLost) => {}
             Err(JobError::Cancelled) => {
-                store::jobs::finish(&mut tx, id, owner, "cancelled", "cancelled on request")
-                    .await?;
+                store::jobs::finish(
+                    &mut tx,
+                    id,
+                    owner,
+                    JobState::Cancelled,
+                    "cancelled on request",
+                )
+                .await?;
             }
             Err(JobError::Shutdown) => {
                 store::jobs::requeue(&mut tx, id, owner, store::now_ms(), None, true).await?;
             }
             Err(JobError::Invalid(msg)) => {
-                store::jobs::finish(&mut tx, id, owner, "failed", msg).await?;
+                store::jobs::finish(&mut tx, id, owner, JobState::Failed, msg).await?;
             }
             Err(e @ JobError::Panicked(_)) => {
                 tracing::error!(job_id = id, error = %e, "a job panicked; failed at once");
-                store::jobs::finish(&mut tx, id, owner, "failed", &e.to_string()).await?;
+                store::jobs::finish(&mut tx, id, owner, JobState::Failed, &e.to_string()).await?;
             }
             Err(JobError::Transient(msg)) if job.attempts < job.max_attempts => {
                 let after = store::now_ms() + backoff(job.attempts).as_millis() as i64;
@@ -421,7 +466,7 @@ async fn run_one(ctx: &Context, handle: &Handle, owner: &str, job: store::jobs::
             }
             Err(JobError::Transient(msg)) => {
                 let msg = format!("{msg} (after {} attempts)", job.attempts);
-                store::jobs::finish(&mut tx, id, owner, "failed", &msg).await?;
+                store::jobs::finish(&mut tx, id, owner, JobState::Failed, &msg).await?;
             }
         }
         tx.commit().await?;
