@@ -47,6 +47,23 @@ use crate::stats::median;
 
 /// The schema string of [`Aggregate`]'s JSON.
 pub const SCHEMA: &str = "nodus-aggregate/1";
+
+/// The first bytes of an aggregate's stored form: `NODUSAG` and the format version.
+pub const STORED_MAGIC: &[u8; 8] = b"NODUSAG\x01";
+
+/// The stored form of `agg`: [`STORED_MAGIC`], then its serde form in CBOR, DEFLATE-compressed
+/// (as a reconstruction's, [`crate::pipeline::stored`]; every number kept at f64).
+pub fn encode(agg: &Aggregate) -> Vec<u8> {
+    crate::pipeline::stored::encode_with(STORED_MAGIC, agg)
+}
+
+/// The aggregate stored as `bytes`: [`encode`]'s form or its JSON (stored before).
+///
+/// # Errors
+/// [`crate::pipeline::stored::StoredError`] when the bytes are neither, or are damaged.
+pub fn decode(bytes: &[u8]) -> Result<Aggregate, crate::pipeline::stored::StoredError> {
+    crate::pipeline::stored::decode_with(STORED_MAGIC, bytes)
+}
 /// Metric values need this many operators to take part in outlier scoring.
 pub const OUTLIER_MIN_OPERATORS: usize = 4;
 /// Flag an operator whose median |modified z| exceeds this.

@@ -152,6 +152,26 @@ fn pooled(s: &Study) -> Aggregate {
 /// Across operators a click varies by the noise and by the operator's own bias for that
 /// camera, so σ_eff² = σ² + σ_b². Each point's spread is pooled over the frames (variances
 /// weighted by n − 1) so that its sampling error (~√(2/(3·7·24)) ≈ 6 %) is well inside 25 %.
+/// The stored form holds the whole aggregate, every number at f64, and JSON still reads.
+#[test]
+fn an_aggregate_is_stored_compactly_and_exactly() {
+    let agg = pooled(study());
+    let bytes = encode(&agg);
+    assert_eq!(decode(&bytes).unwrap(), agg);
+    let json = serde_json::to_vec(&agg).unwrap();
+    assert_eq!(decode(&json).unwrap(), agg);
+    assert!(
+        bytes.len() * 3 < json.len(),
+        "{} vs {}",
+        bytes.len(),
+        json.len()
+    );
+    assert!(
+        decode(b"NODUSRC\x01").is_err(),
+        "a reconstruction's magic is not an aggregate"
+    );
+}
+
 #[test]
 fn inter_operator_marker_spread_matches_the_click_noise() {
     let s = study();

@@ -173,11 +173,7 @@ pub fn round_to_stored(rec: &mut Reconstruction) {
 /// The stored bytes of `rec` (module docs). `rec` should be a run's result (already
 /// [`round_to_stored`]); anything else is stored as it is, at up to f64 per number.
 pub fn encode(rec: &Reconstruction) -> Vec<u8> {
-    let mut out = MAGIC.to_vec();
-    let mut z = flate2::write::DeflateEncoder::new(&mut out, flate2::Compression::new(6));
-    ciborium::into_writer(rec, &mut z).expect("writing CBOR to memory cannot fail");
-    z.finish().expect("deflating to memory cannot fail");
-    out
+    encode_with(MAGIC, rec)
 }
 
 /// The reconstruction stored as `bytes`: this module's encoding or the JSON form.
@@ -185,7 +181,24 @@ pub fn encode(rec: &Reconstruction) -> Vec<u8> {
 /// # Errors
 /// [`StoredError`] when the bytes are neither, or are damaged.
 pub fn decode(bytes: &[u8]) -> Result<Reconstruction, StoredError> {
-    if let Some(body) = bytes.strip_prefix(MAGIC.as_slice()) {
+    decode_with(MAGIC, bytes)
+}
+
+/// `magic`, then `value` as CBOR, DEFLATE-compressed (module docs, Encoding).
+pub(crate) fn encode_with<T: serde::Serialize>(magic: &[u8; 8], value: &T) -> Vec<u8> {
+    let mut out = magic.to_vec();
+    let mut z = flate2::write::DeflateEncoder::new(&mut out, flate2::Compression::new(6));
+    ciborium::into_writer(value, &mut z).expect("writing CBOR to memory cannot fail");
+    z.finish().expect("deflating to memory cannot fail");
+    out
+}
+
+/// The value [`encode_with`] stored with `magic`, or its JSON form (a leading `{`).
+pub(crate) fn decode_with<T: serde::de::DeserializeOwned>(
+    magic: &[u8; 8],
+    bytes: &[u8],
+) -> Result<T, StoredError> {
+    if let Some(body) = bytes.strip_prefix(magic.as_slice()) {
         let mut cbor = Vec::new();
         flate2::read::DeflateDecoder::new(body)
             .read_to_end(&mut cbor)

@@ -93,7 +93,7 @@ pub fn of_aggregate(
     file: &FigureFile,
 ) -> Result<Vec<u8>> {
     let agg: nodus_recon::aggregate::Aggregate =
-        serde_json::from_slice(&blobs.get(aggregate_sha256)?)?;
+        nodus_recon::aggregate::decode(&blobs.get(aggregate_sha256)?).map_err(Error::internal)?;
     if !agg.metrics.iter().any(|m| m.wing == wing) {
         return Err(Error::NotFound(format!(
             "aggregate {aggregate_id} has no wing {wing:?}"

@@ -186,7 +186,7 @@ async fn aggregate_result(
     let sha = row.result_sha256.clone();
     let agg = tokio::task::spawn_blocking(move || {
         let bytes = blobs.get(&sha)?;
-        serde_json::from_slice(&bytes).map_err(std::io::Error::other)
+        nodus_recon::aggregate::decode(&bytes).map_err(std::io::Error::other)
     })
     .await
     .map_err(anyhow::Error::from)?
@@ -317,9 +317,8 @@ async fn aggregates_json(
     AppPath(aggregate_id): AppPath<i64>,
 ) -> ApiResult<Response> {
     let row = aggregate_row(&state, aggregate_id).await?;
-    let blobs = state.blobs.clone();
-    let sha = row.result_sha256.clone();
-    let bytes = tokio::task::spawn_blocking(move || blobs.get(&sha))
+    let agg = aggregate_result(&state, &row).await?;
+    let bytes = tokio::task::spawn_blocking(move || serde_json::to_vec(&agg))
         .await
         .map_err(anyhow::Error::from)?
         .map_err(anyhow::Error::from)?;

@@ -384,11 +384,10 @@ pub async fn run(
             agg = agg.with_clicks(&named, first);
         }
         let _ = c.step(0.9, "storing the result");
-        serde_json::to_vec(&agg).map(|j| (j, agg.operators.len()))
+        (recon::aggregate::encode(&agg), agg.operators.len())
     })
     .await
-    .map_err(JobError::from_join)?
-    .map_err(|e| JobError::Invalid(format!("the aggregate does not serialize: {e}")))?;
+    .map_err(JobError::from_join)?;
     control.check()?;
     let size = json.len() as i64;
     let blobs = ctx.blobs.clone();
@@ -396,7 +395,7 @@ pub async fn run(
         .await
         .map_err(JobError::from_join)??;
     let mut tx = ctx.db.begin_write().await?;
-    store::images::insert_blob(&mut tx, &sha, size, "application/json").await?;
+    store::images::insert_blob(&mut tx, &sha, size, "application/vnd.nodus.aggregate").await?;
     let id = store::aggregates::insert(
         &mut tx,
         p.trial_id,

@@ -373,11 +373,11 @@ async fn run_aggregate(
         (p.figures, p.stale_reasons.clone(), a.result_sha256.clone());
     let (sha, size, fresh, entries) =
         tokio::task::spawn_blocking(move || -> Result<_, JobError> {
-            let json = blobs.get(&sha)?;
-            let agg: nodus_recon::aggregate::Aggregate =
-                serde_json::from_slice(&json).map_err(|e| {
-                    JobError::Invalid(format!("the stored aggregate does not parse: {e}"))
-                })?;
+            let agg = nodus_recon::aggregate::decode(&blobs.get(&sha)?).map_err(|e| {
+                JobError::Invalid(format!("the stored aggregate does not parse: {e}"))
+            })?;
+            let json = serde_json::to_vec(&agg)
+                .map_err(|e| JobError::Invalid(format!("the aggregate does not serialize: {e}")))?;
             let timing: Option<Reconstruction> = match &timing_sha {
                 Some(s) => Some(
                     crate::domain::reconstruction::result(&blobs, s).map_err(|e| {
