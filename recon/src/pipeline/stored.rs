@@ -34,9 +34,9 @@
 //! what Nodus stored before): a leading `{`.
 //!
 //! # Size
-//! A 4-wing × 1000-frame synthetic trial: ≈ 438 MB as JSON with camber lines; see the
-//! README's performance table for the stored form (`nodus reconstruct` prints nothing of
-//! it; the server's blob is this encoding).
+//! A 4-wing × 1000-frame synthetic trial (`nodus synth --seed 4 --frames 1000`, one
+//! operator): 9.7 MB stored, 60 MB as JSON, 438 MB as the JSON with camber lines that was
+//! stored before (test `stored_size_of_a_long_trial`; the README's performance table).
 
 use std::io::{Read, Write};
 
