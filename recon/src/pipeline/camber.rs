@@ -14,11 +14,10 @@
 //! synthetic wings), so callers ask only for the frames they draw.
 
 use super::output::Reconstruction;
-use super::wing::DeformableFit;
-use super::wing::measured_surface;
+use super::wing::{DeformableFit, MeasuredSurface};
 use super::{PipelineError, WingInput};
 use crate::fit::FitModel;
-use crate::measure::{MeshTopology, Surface, WingMetrics, measure_wing_with};
+use crate::measure::WingMetrics;
 
 /// The stored metrics of wing `wing` (an index into `rec.wings`) at each of `frames`
 /// (indices) that has a fit and metrics, with their camber lines: measured again where the
@@ -66,8 +65,7 @@ pub fn with_camber_lines(
             source,
         }
     })?;
-    let (tessellator, triangles, tags) = measured_surface(&model, input, rec.options.level)?;
-    let topology = MeshTopology::new(&triangles);
+    let surface = MeasuredSurface::new(&model, input, rec.options.level)?;
     let marker = |name: &str| w.markers.iter().position(|m| m == name);
     let ends = marker(&w.root_marker).zip(marker(&w.tip_marker));
     Ok(stored
@@ -75,16 +73,8 @@ pub fn with_camber_lines(
         .map(|(i, fit, m)| {
             let mut m = m.clone();
             if let (true, Some((root, tip))) = (lacks_lines(&m), ends) {
-                let positions = tessellator.stencils().positions(&fit.control);
-                let surface = Surface {
-                    positions: &positions,
-                    triangles: &triangles,
-                    tags: &tags,
-                };
                 let (a, b) = (fit.predicted[root], fit.predicted[tip]);
-                if let Ok(again) =
-                    measure_wing_with(&surface, &topology, a, b, &rec.options.stations)
-                {
+                if let Ok(again) = surface.measure(&fit.control, a, b, &rec.options.stations) {
                     let cuts = m.chordwise.iter_mut().chain(&mut m.spanwise);
                     for (cut, new) in cuts.zip(again.chordwise.into_iter().chain(again.spanwise)) {
                         if let (Ok(c), Ok(n)) = (&mut cut.result, new.result) {

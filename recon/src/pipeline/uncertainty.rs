@@ -38,13 +38,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+use super::wing::MeasuredSurface;
 use crate::fit::temporal::TemporalFrame;
 use crate::fit::{FitModel, FrameFit};
-use crate::measure::{
-    BoundaryTags, Draws, MeshTopology, MetricsSpread, Stations, Surface, WingMetrics,
-    measure_wing_with, spread,
-};
-use crate::subdiv::Tessellator;
+use crate::measure::{Draws, MetricsSpread, Stations, WingMetrics, spread};
 
 /// Largest RMS control-vertex displacement of a prior draw, mm (module docs): 0.02 mm is a
 /// tenth of a typical wing's camber (0.1–0.3 mm on 5–8 mm chords).
@@ -86,32 +83,18 @@ impl Default for UncertaintyOptions {
 
 /// What a wing needs to draw and measure surfaces, built once.
 pub(super) struct Sampler {
-    tessellator: Tessellator,
-    triangles: Vec<[usize; 3]>,
-    tags: BoundaryTags,
-    /// The triangles' adjacency, for the metrics' cuts.
-    topology: MeshTopology,
+    /// The surface the draws are measured on, at the uncertainty's level.
+    surface: MeasuredSurface,
     /// FNV-1a of the wing's name, mixed into every frame's seed.
     salt: u64,
 }
 
 impl Sampler {
-    pub(super) fn new(
-        tessellator: Tessellator,
-        triangles: Vec<[usize; 3]>,
-        tags: BoundaryTags,
-        wing: &str,
-    ) -> Self {
+    pub(super) fn new(surface: MeasuredSurface, wing: &str) -> Self {
         let salt = wing.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
             (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
         });
-        Self {
-            tessellator,
-            topology: MeshTopology::new(&triangles),
-            triangles,
-            tags,
-            salt,
-        }
+        Self { surface, salt }
     }
 
     /// The metrics of the surface with control points `control` (mm) at the sampler's level.
@@ -122,22 +105,12 @@ impl Sampler {
         model: &FitModel,
         stations: &Stations,
     ) -> Option<WingMetrics> {
-        let positions = self.tessellator.stencils().positions(control);
         let cv: Vec<Vector3<f64>> = control.iter().map(|&p| p.into()).collect();
         let limits = model.marker_limits(&cv);
         let (r, t) = (limits[root_tip.0], limits[root_tip.1]);
-        measure_wing_with(
-            &Surface {
-                positions: &positions,
-                triangles: &self.triangles,
-                tags: &self.tags,
-            },
-            &self.topology,
-            [r.x, r.y, r.z],
-            [t.x, t.y, t.z],
-            stations,
-        )
-        .ok()
+        self.surface
+            .measure(control, [r.x, r.y, r.z], [t.x, t.y, t.z], stations)
+            .ok()
     }
 
     /// The spread of every metric of frame `frame`'s fit (module docs), with the posterior of

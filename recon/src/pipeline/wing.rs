@@ -216,11 +216,8 @@ const MAX_THREADS: usize = 8;
 pub(super) struct Prepared<'a> {
     input: &'a WingInput,
     model: FitModel,
-    tessellator: Tessellator,
-    triangles: Vec<[usize; 3]>,
-    tags: BoundaryTags,
-    /// The triangles' adjacency, for the metrics' cuts.
-    topology: MeshTopology,
+    /// The surface the metrics are measured on, at the run's level.
+    surface: MeasuredSurface,
     point_index: Vec<usize>,
     root: usize,
     tip: usize,
@@ -235,13 +232,63 @@ fn to_arrays(v: &[Vector3<f64>]) -> Vec<[f64; 3]> {
     v.iter().map(|p| [p.x, p.y, p.z]).collect()
 }
 
-/// The tessellator of `model`'s limit surface at `level`, its triangles wound dorsal on both
-/// sides (a mirrored template's +z is ventral) and its boundary tags: what a surface is
-/// measured on.
+/// What a wing's surfaces are measured on at one level, built once per wing: the tessellator
+/// of the model's limit surface, its triangles wound dorsal on both sides (a mirrored
+/// template's +z is ventral), its boundary tags and the triangles' adjacency. The run's
+/// metrics, the uncertainty's draws and the camber lines measured again from stored frames
+/// ([`super::camber`]) all go through [`MeasuredSurface::measure`].
+#[derive(Clone)]
+pub(super) struct MeasuredSurface {
+    tessellator: Tessellator,
+    triangles: Vec<[usize; 3]>,
+    tags: BoundaryTags,
+    topology: MeshTopology,
+}
+
+impl MeasuredSurface {
+    /// # Errors
+    /// [`PipelineError::Template`], [`PipelineError::Boundary`].
+    pub(super) fn new(
+        model: &FitModel,
+        input: &WingInput,
+        level: usize,
+    ) -> Result<Self, PipelineError> {
+        let (tessellator, triangles, tags) = measured_surface(model, input, level)?;
+        Ok(Self {
+            topology: MeshTopology::new(&triangles),
+            tessellator,
+            triangles,
+            tags,
+        })
+    }
+
+    /// The metrics of the surface with control points `control` (mm), with `root` and `tip`
+    /// the limit points of the root and tip markers ([`measure_wing_with`]).
+    ///
+    /// # Errors
+    /// As [`measure_wing_with`].
+    pub(super) fn measure(
+        &self,
+        control: &[[f64; 3]],
+        root: [f64; 3],
+        tip: [f64; 3],
+        stations: &crate::measure::Stations,
+    ) -> Result<WingMetrics, crate::measure::MeasureError> {
+        let positions = self.tessellator.stencils().positions(control);
+        let surface = Surface {
+            positions: &positions,
+            triangles: &self.triangles,
+            tags: &self.tags,
+        };
+        measure_wing_with(&surface, &self.topology, root, tip, stations)
+    }
+}
+
+/// The tessellator, dorsal triangles and boundary tags of [`MeasuredSurface`].
 ///
 /// # Errors
 /// [`PipelineError::Template`], [`PipelineError::Boundary`].
-pub(super) fn measured_surface(
+fn measured_surface(
     model: &FitModel,
     input: &WingInput,
     level: usize,
@@ -333,25 +380,22 @@ impl<'a> Prepared<'a> {
                 })
         };
         let (root, tip) = (marker(&t.root_marker)?, marker(&t.tip_marker)?);
-        let (tessellator, triangles, tags) = measured_surface(&model, input, options.level)?;
+        let surface = MeasuredSurface::new(&model, input, options.level)?;
         let u = &options.uncertainty;
         let sampler = if u.draws == 0 {
             None
         } else {
-            let (st, triangles, tags) = if u.level >= options.level {
-                (tessellator.clone(), triangles.clone(), tags.clone())
+            let drawn = if u.level >= options.level {
+                surface.clone()
             } else {
-                measured_surface(&model, input, u.level)?
+                MeasuredSurface::new(&model, input, u.level)?
             };
-            Some(Sampler::new(st, triangles, tags, &input.name))
+            Some(Sampler::new(drawn, &input.name))
         };
         Ok(Self {
             input,
-            topology: MeshTopology::new(&triangles),
-            triangles,
+            surface,
             model,
-            tessellator,
-            tags,
             point_index,
             root,
             tip,
@@ -514,16 +558,9 @@ impl<'a> Prepared<'a> {
             retarget(&self.model, &mut fit, &t.control, &markers);
         }
         let control = to_arrays(&fit.control);
-        let positions = self.tessellator.stencils().positions(&control);
-        let surface = Surface {
-            positions: &positions,
-            triangles: &self.triangles,
-            tags: &self.tags,
-        };
         let (r, t) = (fit.predicted[self.root], fit.predicted[self.tip]);
-        let (metrics, metrics_error) = match measure_wing_with(
-            &surface,
-            &self.topology,
+        let (metrics, metrics_error) = match self.surface.measure(
+            &control,
             [r.x, r.y, r.z],
             [t.x, t.y, t.z],
             &options.stations,
