@@ -43,18 +43,7 @@ async fn absurd_frames_and_coordinates_are_refused_by_field() {
     let (_, trial) = app.study_and_trial().await;
     let cam = camera(&app, trial).await;
     let olga = app.user_with_token("olga", "operator").await;
-    let res = app
-        .req(
-            Method::POST,
-            &format!("/api/v1/trials/{trial}/digitizations"),
-            &olga,
-        )
-        .json(&json!({}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let d = res.headers()["location"].to_str().unwrap().to_string();
+    let d = app.new_digitization(trial, &olga).await;
     let patch = |click: Value| {
         app.req(Method::PATCH, &format!("{d}/points"), &olga)
             .json(&json!({ "upserts": [click] }))

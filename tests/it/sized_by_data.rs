@@ -26,18 +26,7 @@ async fn digitized(app: &TestApp, markers: usize, cameras: usize, frames: i64) -
         cams.push(json(res).await["id"].as_i64().unwrap());
     }
     let olga = app.user_with_token("olga", "operator").await;
-    let res = app
-        .req(
-            Method::POST,
-            &format!("/api/v1/trials/{trial}/digitizations"),
-            &olga,
-        )
-        .json(&json!({}))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(res.status(), 201);
-    let d = res.headers()["location"].to_str().unwrap().to_string();
+    let d = app.new_digitization(trial, &olga).await;
     // Every marker once, in camera 0 of frame 0; the first marker in every camera of frames
     // 10 and 20.
     let mut upserts: Vec<Value> = (0..markers)

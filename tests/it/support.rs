@@ -149,6 +149,22 @@ impl TestApp {
         json(token).await["token"].as_str().unwrap().to_string()
     }
 
+    /// A new digitization of trial `trial` by the user of `token` (201): its location.
+    pub async fn new_digitization(&self, trial: i64, token: &str) -> String {
+        let res = self
+            .req(
+                Method::POST,
+                &format!("/api/v1/trials/{trial}/digitizations"),
+                token,
+            )
+            .json(&serde_json::json!({}))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(res.status(), 201);
+        res.headers()["location"].to_str().unwrap().to_string()
+    }
+
     /// Creates a study, a trial in it and returns `(study_id, trial_id)`.
     pub async fn study_and_trial(&self) -> (i64, i64) {
         let study = self
