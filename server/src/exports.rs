@@ -12,14 +12,16 @@
 //! - per wing `<w>` (the name as a file-name part) and surface kind `<s>` (`deformable`,
 //!   `paper`, `best-fit`):
 //!   - `wings/<w>/control-<s>.csv`: the control points of every frame with that surface;
-//!   - `wings/<w>/<s>/<w>_NNNNNN.obj|.ply|.vtk`: the surface of trial frame NNNNNN, one file a
+//!   - `wings/<w>/<s>/<w>_NNNNNN.obj|.ply|.vtk`, only when `formats` asks for them (the
+//!     default is `glb` alone): the surface of trial frame NNNNNN, one file a
 //!     frame (frames without the surface have none), with `<w>.vtk.series` and
 //!     `<w>.ply.series` indices that ParaView opens as one time-varying dataset
 //!     (`nodus_recon::export::series`); Blender imports the numbered OBJ files as a sequence,
 //!     or better the animated glTF below;
 //!   - `wings/<w>/fig6.svg` … `fig9.svg`: the paper's figures (deformable fit only);
 //! - `wings-<s>.glb`: every wing of surface kind `<s>` over the whole trial, one morph target a
-//!   frame, animated at the trial's frame rate (metres, +Y up; Blender and three.js play it);
+//!   frame, animated at the trial's frame rate (metres, +Y up; Blender and three.js play it),
+//!   tessellated at [`GLB_LEVEL`];
 //! - `accuracy/accuracy.csv`, `accuracy/accuracy.json`: scores against the trial's expert
 //!   masks (per view, and Table 2), when the trial has masks.
 //!
@@ -28,6 +30,11 @@
 //! stored), `metrics.csv` (n, mean, s.d., min, max, 95 % CI per wing, frame, direction, cut
 //! and metric), `markers.csv` (the markers' 3D spread) and per wing `wings/<w>/fig7.svg`,
 //! `fig8.svg` (camber ratio and twist with ± s.d. error bars).
+//!
+//! # Memory
+//! The archive goes to a `Write + Seek` sink (a temporary file in the blob store for the
+//! job); `reconstruction.json` and `aggregate.json` are serialized straight into their
+//! entries, so neither the zip nor a JSON text is ever held whole.
 //!
 //! # Determinism
 //! Entries carry the zip epoch (1980-01-01) as their time and are written in a fixed order,
@@ -140,7 +147,9 @@ impl MeshFormat {
     }
 }
 
-/// What an archive holds. The default is everything.
+/// What an archive holds. The default is what a lab keeps: the tables, every surface kind's
+/// control points and animated glTF, and the figures; the per-frame OBJ, PLY and VTK files
+/// (one file per wing, frame and surface kind, tens of times the bytes) are asked for by name.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ExportOptions {
     /// Surface kinds of the meshes and control points (ascending, distinct).
@@ -155,7 +164,7 @@ impl Default for ExportOptions {
     fn default() -> Self {
         Self {
             surfaces: SurfaceKind::ALL.to_vec(),
-            formats: MeshFormat::ALL.to_vec(),
+            formats: vec![MeshFormat::Glb],
             figures: true,
         }
     }
@@ -184,9 +193,8 @@ pub struct AccuracyFiles {
 pub struct ExportInput<'a> {
     /// The archive's title (e.g. `reconstruction 12`).
     pub title: String,
+    /// The result; `reconstruction.json` is its JSON form, written straight into the archive.
     pub rec: &'a Reconstruction,
-    /// The result's JSON form (written unchanged as `reconstruction.json`).
-    pub result_json: &'a [u8],
     /// The wing templates the reconstruction was made with; `Err(reason)` when they cannot be
     /// had (a template changed since): then no meshes, control points or figures.
     pub wings: Result<&'a [WingInput], String>,
@@ -245,7 +253,9 @@ pub fn write_zip<W: Write + Seek>(
     };
     step(0.0, "tables")?;
     let rec = input.rec;
-    zip.add("reconstruction.json", input.result_json)?;
+    zip.add_streamed("reconstruction.json", |w| {
+        pipeline::stored::write_json(rec, w)
+    })?;
     zip.add("metrics.csv", rec.metrics_csv().as_bytes())?;
     zip.add("stroke.csv", rec.stroke_csv().as_bytes())?;
     zip.add("planes.csv", rec.planes_csv().as_bytes())?;
@@ -258,10 +268,23 @@ pub fn write_zip<W: Write + Seek>(
         )),
         Ok(wings) => {
             let kinds = &options.surfaces;
+            let per_frame = options.formats.iter().any(|&f| f != MeshFormat::Glb);
+            let glb_level = rec.options.level.min(GLB_LEVEL);
             for (k, &kind) in kinds.iter().enumerate() {
-                let view =
-                    pipeline::export_view_of(rec, wings, input.frame_rate_hz, kind.surfaces())
-                        .map_err(|e| ExportError::Content(e.to_string()))?;
+                let view_at = |level| {
+                    let rate = input.frame_rate_hz;
+                    pipeline::export_view_at(rec, wings, rate, kind.surfaces(), level)
+                        .map_err(|e| ExportError::Content(e.to_string()))
+                };
+                // The control points and per-frame files come from a view at the run's level,
+                // the glTF from one at GLB_LEVEL; one view serves both where they agree.
+                let light = view_at(glb_level)?;
+                let full = if per_frame && glb_level != rec.options.level {
+                    Some(view_at(rec.options.level)?)
+                } else {
+                    None
+                };
+                let view = full.as_ref().unwrap_or(&light);
                 let share = 0.8 / kinds.len().max(1) as f64;
                 for (i, track) in view.wings.iter().enumerate() {
                     let done = 0.05 + share * (k as f64 + i as f64 / view.wings.len() as f64);
@@ -274,8 +297,9 @@ pub fn write_zip<W: Write + Seek>(
                         .ok_or_else(|| ExportError::Content("a wing vanished".into()))?;
                     wing_files(&mut zip, &one, kind, &options.formats, &mut notes)?;
                 }
+                drop(full);
                 if options.formats.contains(&MeshFormat::Glb) {
-                    match rexport::glb(&view, &GlbOptions::default()) {
+                    match rexport::glb(&light, &GlbOptions::default()) {
                         Ok(bytes) => zip.add(&format!("wings-{}.glb", kind.as_str()), &bytes)?,
                         Err(e) => notes.push(format!(
                             "No wings-{}.glb: {e} (no frame has this surface).",
@@ -311,6 +335,13 @@ struct Archive<W: Write + Seek> {
     entries: Vec<Entry>,
 }
 
+/// The subdivision level of the archive's animated glTF (at most the run's): a viewing copy,
+/// a quarter of level 3's vertices, each a point of the same limit surface with its limit
+/// normal. Level 3 made the 24-frame demo's three glTF files 78 MB (45 MB deflated), most of
+/// the archive. The per-frame OBJ, PLY and VTK files keep the run's level (the surface the
+/// metrics were measured on).
+pub const GLB_LEVEL: usize = 2;
+
 /// The options of every zip entry Nodus writes: deflated, a fixed timestamp (so that an
 /// archive is a deterministic function of its contents), mode 0644, ZIP64 only when needed.
 pub(crate) fn entry_options(len: usize) -> SimpleFileOptions {
@@ -340,6 +371,48 @@ impl<W: Write + Seek> Archive<W> {
             size_bytes: bytes.len() as u64,
         });
         Ok(())
+    }
+
+    /// An entry whose bytes `write` produces straight into the archive (a result's JSON,
+    /// hundreds of MB for a long trial, is never held whole). Its size is not known before,
+    /// so the entry always carries ZIP64 sizes.
+    fn add_streamed(
+        &mut self,
+        name: &str,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), ExportError> {
+        self.w.start_file(name, entry_options(u32::MAX as usize))?;
+        let mut counted = Counted {
+            inner: std::io::BufWriter::with_capacity(1 << 16, &mut self.w),
+            bytes: 0,
+        };
+        write(&mut counted)?;
+        counted.flush()?;
+        let size_bytes = counted.bytes;
+        drop(counted);
+        self.entries.push(Entry {
+            name: name.to_owned(),
+            size_bytes,
+        });
+        Ok(())
+    }
+}
+
+/// A writer that counts what passes through it.
+struct Counted<W: Write> {
+    inner: W,
+    bytes: u64,
+}
+
+impl<W: Write> Write for Counted<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
     }
 }
 
@@ -419,9 +492,8 @@ fn figure_files<W: Write + Seek>(
 pub struct AggregateExportInput<'a> {
     /// The archive's title (e.g. `aggregate 3`).
     pub title: String,
+    /// The aggregate; `aggregate.json` is its JSON form, written straight into the archive.
     pub agg: &'a nodus_recon::aggregate::Aggregate,
-    /// The stored aggregate JSON (written unchanged as `aggregate.json`).
-    pub result_json: &'a [u8],
     /// The reconstruction whose stroke timing Figs 7–8 use (the first member), if it can be
     /// had.
     pub timing: Option<&'a Reconstruction>,
@@ -452,7 +524,9 @@ pub fn write_aggregate_zip<W: Write + Seek>(
     let mut notes = Vec::new();
     step(0.0, "tables")?;
     let agg = input.agg;
-    zip.add("aggregate.json", input.result_json)?;
+    zip.add_streamed("aggregate.json", |w| {
+        serde_json::to_writer(w, agg).map_err(std::io::Error::other)
+    })?;
     zip.add("metrics.csv", agg.metrics_csv().as_bytes())?;
     zip.add("markers.csv", agg.markers_csv().as_bytes())?;
     if figures_too {
@@ -712,7 +786,8 @@ Files
                        (Fig 7) and twist (Fig 8) through the stroke, distance to the plane
                        (Fig 9).
   wings-<surfaces>.glb Every wing over the whole trial as binary glTF 2.0: one mesh per wing,
-                       one morph target per frame, an animation at the trial's frame rate.
+                       one morph target per frame, an animation at the trial's frame rate;
+                       tessellated at subdivision level 2 (at most the run's), a viewing copy.
   accuracy/accuracy.csv, accuracy/accuracy.json
                        The surfaces against the trial's expert masks: per view TP, FP, FN (px)
                        and a_t = TP/(TP+FP+FN); the JSON adds Table 2 per wing and method.
@@ -724,7 +799,7 @@ mod tests {
     use super::*;
 
     /// A reconstruction of 3 frames and one point, no wings (built from its JSON form).
-    fn tiny() -> (Reconstruction, Vec<u8>) {
+    fn tiny() -> Reconstruction {
         let json = serde_json::json!({
             "schema": "nodus-reconstruction/1", "options": {}, "first_frame": 1, "frames": 3,
             "interpolated_fraction": 0.0, "wings": [],
@@ -732,15 +807,13 @@ mod tests {
                 "xyz_mm": [i as f64, 0.0, 1.0], "provenance": "observed", "residual_px": 0.5,
                 "cameras": 2, "outlier_camera": null})).collect::<Vec<_>>()}],
         });
-        let bytes = serde_json::to_vec(&json).unwrap();
-        (serde_json::from_slice(&bytes).unwrap(), bytes)
+        serde_json::from_value(json).unwrap()
     }
 
-    fn input<'a>(rec: &'a Reconstruction, json: &'a [u8], stale: Vec<String>) -> ExportInput<'a> {
+    fn input(rec: &Reconstruction, stale: Vec<String>) -> ExportInput<'_> {
         ExportInput {
             title: "test".into(),
             rec,
-            result_json: json,
             wings: Err("wing template 7 changed".into()),
             frame_rate_hz: 500.0,
             provenance: vec![("digitization".into(), "3 version 2".into())],
@@ -765,9 +838,9 @@ mod tests {
     /// reconstruction's README gives the reasons.
     #[test]
     fn archives_are_deterministic_and_say_what_is_missing_and_stale() {
-        let (rec, json) = tiny();
-        let (a, entries) = build(&input(&rec, &json, Vec::new()));
-        let (b, _) = build(&input(&rec, &json, Vec::new()));
+        let rec = tiny();
+        let (a, entries) = build(&input(&rec, Vec::new()));
+        let (b, _) = build(&input(&rec, Vec::new()));
         assert_eq!(a, b, "byte-identical archives");
         let mut zip = zip::ZipArchive::new(std::io::Cursor::new(a)).unwrap();
         let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
@@ -790,7 +863,19 @@ mod tests {
             std::io::Read::read_to_string(&mut zip.by_name(name).unwrap(), &mut s).unwrap();
             s
         };
-        assert_eq!(read("reconstruction.json").as_bytes(), json.as_slice());
+        let json = read("reconstruction.json");
+        assert_eq!(
+            json.as_bytes(),
+            serde_json::to_vec(&rec).unwrap().as_slice()
+        );
+        assert_eq!(
+            entries
+                .iter()
+                .find(|e| e.name == "reconstruction.json")
+                .map(|e| e.size_bytes),
+            Some(json.len() as u64),
+            "a streamed entry's listed size is its size"
+        );
         assert_eq!(
             read("markers.csv").lines().count(),
             1 + 3,
@@ -803,7 +888,7 @@ mod tests {
         assert!(readme.contains(env!("CARGO_PKG_VERSION")));
 
         let stale = vec!["digitization 3 is at version 4, was 2".to_string()];
-        let (c, _) = build(&input(&rec, &json, stale));
+        let (c, _) = build(&input(&rec, stale));
         let mut zip = zip::ZipArchive::new(std::io::Cursor::new(c)).unwrap();
         let mut readme = String::new();
         std::io::Read::read_to_string(&mut zip.by_name("README.txt").unwrap(), &mut readme)
@@ -815,8 +900,8 @@ mod tests {
     /// Progress rises to 1, and a Break stops the archive with `Cancelled`.
     #[test]
     fn progress_reports_and_cancels() {
-        let (rec, json) = tiny();
-        let inp = input(&rec, &json, Vec::new());
+        let rec = tiny();
+        let inp = input(&rec, Vec::new());
         let mut seen = Vec::new();
         let r = write_zip(
             &inp,

@@ -146,7 +146,8 @@ fn file_part(name: &str) -> String {
 }
 
 /// A synthetic trial (24 frames: one wing-beat; two operators) is reconstructed twice and
-/// pooled. One reconstruction is exported: every file the export lists is in the zip and
+/// pooled. One reconstruction is exported: by default without per-frame meshes (tables,
+/// control points, glTF, figures), and with every format: every file the export lists is in the zip and
 /// parses, row counts follow the reconstruction (markers: points × frames; control points:
 /// fitted frames × control vertices; planes: measured frames), each OBJ has the vertex count
 /// of its PLY and VTK, the glTF files are glTF; the same request again returns the same job
@@ -212,22 +213,74 @@ async fn a_reconstruction_exports_as_one_zip_and_aggregates_go_stale() {
     )
     .await;
 
-    // Everything (no body: the defaults).
+    // The default archive (no body): tables, control points, animated glTF and figures of
+    // every surface kind; no per-frame meshes.
     let started = std::time::Instant::now();
     let job = export(&app, rid, None).await;
-    let meta = finished_export(&app, &job).await;
+    let default_meta = finished_export(&app, &job).await;
     let took = started.elapsed();
-    assert_eq!(meta["reconstruction_id"], rid);
-    assert_eq!(meta["stale"], false, "{meta}");
+    assert_eq!(default_meta["reconstruction_id"], rid);
+    assert_eq!(default_meta["stale"], false, "{default_meta}");
     assert_eq!(
-        meta["options"]["surfaces"],
+        default_meta["options"]["surfaces"],
         json!(["deformable", "paper", "best-fit"])
     );
+    assert_eq!(default_meta["options"]["formats"], json!(["glb"]));
+    let default_files = download(&app, &default_meta).await;
+    eprintln!(
+        "default export: {} files, {} bytes zipped, {:.1} s from submit to done",
+        default_files.len(),
+        default_meta["size_bytes"],
+        took.as_secs_f64()
+    );
+    assert!(
+        !default_files
+            .keys()
+            .any(|k| k.ends_with(".obj") || k.ends_with(".ply") || k.ends_with(".vtk")),
+        "no per-frame meshes by default"
+    );
+    for kind in ["deformable", "paper", "best-fit"] {
+        assert!(
+            default_files.contains_key(&format!("wings-{kind}.glb")),
+            "{kind}"
+        );
+    }
+    for name in [
+        "reconstruction.json",
+        "metrics.csv",
+        "stroke.csv",
+        "README.txt",
+    ] {
+        assert!(default_files.contains_key(name), "{name}");
+    }
+    assert!(
+        default_files
+            .keys()
+            .any(|k| k.ends_with("control-deformable.csv"))
+    );
+    assert!(default_files.keys().any(|k| k.ends_with("fig8.svg")));
+
+    // Everything: the per-frame meshes too.
+    let started = std::time::Instant::now();
+    let every = json!({"formats": ["obj", "ply", "vtk", "glb"]});
+    let full_job = export(&app, rid, Some(every)).await;
+    assert_ne!(full_job["id"], job["id"]);
+    let meta = finished_export(&app, &full_job).await;
+    let took = started.elapsed();
     assert_eq!(
         meta["options"]["formats"],
         json!(["obj", "ply", "vtk", "glb"])
     );
     let files = download(&app, &meta).await;
+    for (name, bytes) in &default_files {
+        if name != "README.txt" {
+            assert_eq!(
+                files.get(name),
+                Some(bytes),
+                "{name}: the same in both archives"
+            );
+        }
+    }
     let listed: BTreeSet<String> = meta["files"]
         .as_array()
         .unwrap()

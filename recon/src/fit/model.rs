@@ -82,11 +82,7 @@ impl FitModel {
         options.validate()?;
         template.validate()?;
         let n = template.vertices.len();
-        let boundary = match template.boundary {
-            template::BoundaryMode::EdgeAndCorner => subdiv::BoundaryMode::EdgeAndCorner,
-            template::BoundaryMode::EdgeOnly => subdiv::BoundaryMode::EdgeOnly,
-        };
-        let level = Level::new(n, &template.faces, &Tags::with_boundary(boundary))?;
+        let level = cage(template)?;
         let depth = PRIOR_LEVEL.max(level.levels_for_exact_limit());
         let refiner = Refiner::new(level.clone(), depth);
         let marker_rows: Vec<usize> = template.markers.iter().map(|m| m.vertex).collect();
@@ -255,12 +251,39 @@ impl FitModel {
     /// # Errors
     /// [`FitError::Topology`] if the level cannot be tessellated.
     pub fn tessellator(&self, level: usize) -> Result<Tessellator, FitError> {
-        let depth = level.max(self.level.levels_for_exact_limit());
-        Ok(Tessellator::new(
-            &Refiner::new(self.level.clone(), depth),
-            level,
-        )?)
+        tessellator_of_cage(&self.level, level)
     }
+}
+
+/// The template's control cage as a subdivision level (its boundary rule as tagged).
+fn cage(template: &Template) -> Result<Level, FitError> {
+    let boundary = match template.boundary {
+        template::BoundaryMode::EdgeAndCorner => subdiv::BoundaryMode::EdgeAndCorner,
+        template::BoundaryMode::EdgeOnly => subdiv::BoundaryMode::EdgeOnly,
+    };
+    let n = template.vertices.len();
+    Ok(Level::new(
+        n,
+        &template.faces,
+        &Tags::with_boundary(boundary),
+    )?)
+}
+
+fn tessellator_of_cage(cage: &Level, level: usize) -> Result<Tessellator, FitError> {
+    let depth = level.max(cage.levels_for_exact_limit());
+    Ok(Tessellator::new(&Refiner::new(cage.clone(), depth), level)?)
+}
+
+/// A tessellator of `template`'s limit surface at `level`, the same as
+/// [`FitModel::tessellator`] but without building the fit (whose thin-plate prior is most
+/// of [`FitModel::new`]'s time): what exporters need to draw fitted control points.
+///
+/// # Errors
+/// [`FitError::Template`] if the template is invalid, [`FitError::Topology`] if its mesh
+/// cannot be tessellated.
+pub fn tessellator(template: &Template, level: usize) -> Result<Tessellator, FitError> {
+    template.validate()?;
+    tessellator_of_cage(&cage(template)?, level)
 }
 
 /// The λ-dependent parts of a [`FitModel`].

@@ -7,7 +7,6 @@
 
 use super::{PipelineError, Reconstruction, WingInput};
 use crate::export::{self, Faces, UpAxis, WingFrame, WingTrack};
-use crate::fit::FitModel;
 
 /// Which of a frame's surfaces to export.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,9 +44,60 @@ pub fn export_view_of(
     frame_rate_hz: f64,
     surfaces: Surfaces,
 ) -> Result<export::Reconstruction, PipelineError> {
+    export_view_at(rec, wings, frame_rate_hz, surfaces, rec.options.level)
+}
+
+/// As [`export_view_of`], tessellated at subdivision `level` instead of the run's: a lighter
+/// copy for viewing (each level has about 4× the vertices of the one before). The control
+/// points are the same at every level.
+///
+/// # Errors
+/// As [`export_view`].
+pub fn export_view_at(
+    rec: &Reconstruction,
+    wings: &[WingInput],
+    frame_rate_hz: f64,
+    surfaces: Surfaces,
+    level: usize,
+) -> Result<export::Reconstruction, PipelineError> {
+    let all = Selection {
+        wing: None,
+        frames: 0..rec.frames,
+        level,
+    };
+    export_selection(rec, wings, frame_rate_hz, surfaces, &all)
+}
+
+/// Which part of a reconstruction [`export_selection`] tessellates.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Selection<'a> {
+    /// One wing by name, or every wing.
+    pub wing: Option<&'a str>,
+    /// Indices into the reconstruction's frames; the others are `None` in the view (their
+    /// indices keep their meaning).
+    pub frames: std::ops::Range<usize>,
+    /// The subdivision level.
+    pub level: usize,
+}
+
+/// As [`export_view_at`], for a selection only: serving one wing's frame tessellates that
+/// frame, not the whole trial (4 000 tessellations and about 1 GB for 4 wings × 1000
+/// frames at level 3).
+///
+/// # Errors
+/// As [`export_view`].
+pub fn export_selection(
+    rec: &Reconstruction,
+    wings: &[WingInput],
+    frame_rate_hz: f64,
+    surfaces: Surfaces,
+    selection: &Selection,
+) -> Result<export::Reconstruction, PipelineError> {
+    let level = selection.level;
     let tracks =
         rec.wings
             .iter()
+            .filter(|w| selection.wing.is_none_or(|name| name == w.name))
             .map(|w| {
                 let input = wings.iter().find(|i| i.name == w.name).ok_or(
                     PipelineError::InvalidOption {
@@ -59,16 +109,17 @@ pub fn export_view_of(
                     wing: w.name.clone(),
                     source,
                 };
-                let model =
-                    FitModel::new(&input.template, rec.fit_options()).map_err(template_error)?;
-                let tess = model
-                    .tessellator(rec.options.level)
+                let tess = crate::fit::model::tessellator(&input.template, level)
                     .map_err(template_error)?;
                 let mut quads = None;
                 let frames = w
                     .frames
                     .iter()
-                    .map(|f| {
+                    .enumerate()
+                    .map(|(i, f)| {
+                        if !selection.frames.contains(&i) {
+                            return None;
+                        }
                         let rest = &input.template.vertices;
                         let control = match surfaces {
                             Surfaces::Deformable => f.fit.fitted().map(|fit| fit.control.clone()),
@@ -83,12 +134,7 @@ pub fn export_view_of(
                     })
                     .collect();
                 let quads = quads.unwrap_or_else(|| {
-                    let rest: Vec<[f64; 3]> = model
-                        .rest_control()
-                        .iter()
-                        .map(|p| [p.x, p.y, p.z])
-                        .collect();
-                    tess.evaluate(&rest)
+                    tess.evaluate(&input.template.vertices)
                         .flipped_if(input.template.mirrored)
                         .quads
                 });
@@ -121,5 +167,66 @@ pub fn nearest_axis(up: [f64; 3]) -> UpAxis {
         (1, false) => UpAxis::MinusY,
         (_, true) => UpAxis::PlusZ,
         (_, false) => UpAxis::MinusZ,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tests::{inputs, operator_trial, run_points};
+    use super::super::{PipelineOptions, UncertaintyOptions};
+    use super::*;
+    use crate::synth::MarkerLayout;
+
+    /// A selection tessellates its wing and frames exactly as the whole view does and leaves
+    /// the other frames out; a lower level has the same control points and about a quarter of
+    /// the vertices.
+    #[test]
+    fn a_selection_is_part_of_the_whole_view() {
+        let (b, xy) = operator_trial(MarkerLayout::Default, 0.5, 11, 0.25);
+        let inp = inputs(&b);
+        let options = PipelineOptions {
+            uncertainty: UncertaintyOptions {
+                draws: 0,
+                ..UncertaintyOptions::default()
+            },
+            ..PipelineOptions::default()
+        };
+        let rec = run_points(&inp, &xy, &options).unwrap();
+        let whole = export_view(&rec, &inp.wings, 1000.0).unwrap();
+        let w = &rec.wings[1];
+        let i = w
+            .frames
+            .iter()
+            .position(|f| f.fit.fitted().is_some())
+            .expect("a fitted frame");
+        let level = rec.options.level;
+        let selection = Selection {
+            wing: Some(&w.name),
+            frames: i..i + 1,
+            level,
+        };
+        let part =
+            export_selection(&rec, &inp.wings, 1000.0, Surfaces::Deformable, &selection).unwrap();
+        assert_eq!(part.wings.len(), 1);
+        let (track, full) = (&part.wings[0], &whole.wings[1]);
+        assert_eq!((&track.name, &full.name), (&w.name, &w.name));
+        assert_eq!(track.frames.len(), full.frames.len());
+        for (j, f) in track.frames.iter().enumerate() {
+            if j == i {
+                assert_eq!(f, &full.frames[j], "frame {j}: as in the whole view");
+            } else {
+                assert!(f.is_none(), "frame {j} is not selected");
+            }
+        }
+
+        let light =
+            export_view_at(&rec, &inp.wings, 1000.0, Surfaces::Deformable, level - 1).unwrap();
+        let (a, b) = (
+            light.wings[1].frames[i].as_ref().unwrap(),
+            full.frames[i].as_ref().unwrap(),
+        );
+        assert_eq!(a.control, b.control);
+        let ratio = b.positions.len() as f64 / a.positions.len() as f64;
+        assert!((3.0..4.5).contains(&ratio), "{ratio}");
     }
 }

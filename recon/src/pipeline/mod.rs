@@ -63,7 +63,9 @@ use crate::template::Template;
 use crate::triangulate::Mode;
 
 pub use markers::{PointSample, PointTrack};
-pub use meshes::{Surfaces, export_view, export_view_of};
+pub use meshes::{
+    Selection, Surfaces, export_selection, export_view, export_view_at, export_view_of,
+};
 pub use output::{Fitted, MARKERS_HEADER, PLANES_HEADER, Reconstruction, SCHEMA};
 pub use uncertainty::UncertaintyOptions;
 pub use wing::{

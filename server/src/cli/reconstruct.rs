@@ -262,7 +262,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     let json = serde_json::to_string(&rec)?.into_bytes();
     let archive = match &args.zip {
-        Some(_) => Some(zip_archive(&rec, &json, &wings, &args)?),
+        Some(path) => Some((path, zip_archive(&rec, &wings, &args, path)?)),
         None => None,
     };
     let mut outputs: Vec<(PathBuf, Vec<u8>)> = vec![
@@ -278,14 +278,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     std::fs::create_dir_all(args.out.join("figures"))
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut outputs: Vec<(PathBuf, &[u8])> = outputs
+    let outputs: Vec<(PathBuf, &[u8])> = outputs
         .iter()
         .map(|(p, b)| (args.out.join(p), b.as_slice()))
         .collect();
-    if let (Some(path), Some(bytes)) = (&args.zip, &archive) {
-        outputs.push((path.clone(), bytes.as_slice()));
-    }
     write_bytes_all_or_nothing(&outputs)?;
+    if let Some((path, tmp)) = archive {
+        tmp.persist(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
     for w in &rec.wings {
         eprintln!(
             "{}: {} of {} frames fitted",
@@ -322,14 +323,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The export archive of `rec` (what the server's export job writes, with the input files as
-/// provenance and no accuracy: the command line has no expert masks).
+/// The export archive of `rec` (what the server's export job writes by default, with the
+/// input files as provenance and no accuracy: the command line has no expert masks), written
+/// to a temporary file beside `path` that the caller moves into place.
 fn zip_archive(
     rec: &Reconstruction,
-    json: &[u8],
     wings: &[WingInput],
     args: &Args,
-) -> anyhow::Result<Vec<u8>> {
+    path: &std::path::Path,
+) -> anyhow::Result<tempfile::NamedTempFile> {
     use crate::exports::{ExportInput, ExportOptions, write_zip};
     let mut provenance = vec![
         (
@@ -354,20 +356,26 @@ fn zip_archive(
     let input = ExportInput {
         title: format!("the reconstruction of {}", args.xypts.display()),
         rec,
-        result_json: json,
         wings: Ok(wings),
         frame_rate_hz: args.frame_rate,
         provenance,
         stale_reasons: Vec::new(),
         accuracy: Err("`nodus reconstruct` has no expert masks to score against".into()),
     };
-    let (cursor, _) = write_zip(
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    let (sink, _) = write_zip(
         &input,
         &ExportOptions::default(),
-        std::io::Cursor::new(Vec::new()),
+        std::io::BufWriter::new(tmp.as_file_mut()),
         &mut |_, _| std::ops::ControlFlow::Continue(()),
     )?;
-    Ok(cursor.into_inner())
+    sink.into_inner().map_err(|e| e.into_error())?;
+    Ok(tmp)
 }
 
 /// The GLB of the whole trial and the requested OBJ frames (paths relative to DIR).

@@ -106,7 +106,18 @@ pub fn mesh(rec: &Reconstruction, wings: &[WingInput], req: &MeshRequest) -> Res
     }
     let index = req.frame.map(|f| frame_index(rec, f)).transpose()?;
     let rate = rate(req.trial_rate, rec);
-    let view = pipeline::export_view_of(rec, wings, rate, req.surfaces).map_err(Error::internal)?;
+    // Only what the file holds: that wing, that frame (or all of them for the control
+    // points, whose tessellation is not written, so level 0 does).
+    let selection = pipeline::Selection {
+        wing: Some(wing),
+        frames: index.map_or(0..rec.frames, |i| i..i + 1),
+        level: match req.file.format {
+            Some(_) => rec.options.level,
+            None => 0,
+        },
+    };
+    let view = pipeline::export_selection(rec, wings, rate, req.surfaces, &selection)
+        .map_err(Error::internal)?;
     let mut one = view
         .only_wing(wing)
         .ok_or_else(|| Error::NotFound(format!("no wing {wing:?}")))?;

@@ -46,14 +46,16 @@ pub enum SurfacesChoice {
     All,
 }
 
-/// What an export holds; every field is optional and the default is everything.
+/// What an export holds; every field is optional. The default is the tables, every surface
+/// kind's control points and animated glTF, and the figures.
 #[derive(Debug, Default, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ExportRequest {
     /// `deformable`, `paper`, `best-fit` or `all` (default).
     pub surfaces: Option<SurfacesChoice>,
-    /// Mesh formats: any of `obj`, `ply`, `vtk` (per frame) and `glb` (animated); default all.
-    /// An empty list leaves meshes out (control points stay).
+    /// Mesh formats: any of `obj`, `ply`, `vtk` (one file per wing, frame and surface kind)
+    /// and `glb` (the whole trial, animated); default `["glb"]`. An empty list leaves meshes
+    /// out (control points stay).
     pub formats: Option<Vec<MeshFormat>>,
     /// Figs 6–9 per wing as SVG (default true).
     pub figures: Option<bool>,

@@ -148,8 +148,6 @@ pub async fn run(
     let built = tokio::task::spawn_blocking(move || -> Result<_, JobError> {
         let rec: Reconstruction = crate::domain::reconstruction::result(&blobs, &sha_of_result)
             .map_err(|e| JobError::Invalid(format!("the stored result does not parse: {e}")))?;
-        let json = serde_json::to_vec(&rec)
-            .map_err(|e| JobError::Invalid(format!("the result does not serialize: {e}")))?;
         let frame_rate_hz = rate
             .or(rec.options.frame_rate_hz)
             .filter(|r| *r > 0.0 && r.is_finite())
@@ -157,7 +155,6 @@ pub async fn run(
         let input = ExportInput {
             title: format!("reconstruction {id}"),
             rec: &rec,
-            result_json: &json,
             wings: wings.as_deref().map_err(Clone::clone),
             frame_rate_hz,
             provenance,
@@ -166,14 +163,18 @@ pub async fn run(
         };
         let mut tmp = blobs.temp_file()?;
         let mut progress = |f: f64, m: &str| c.step(0.05 + 0.9 * f, m);
-        let (_, entries) = match write_zip(&input, &options, tmp.as_file_mut(), &mut progress) {
-            Ok(x) => x,
-            Err(ExportError::Cancelled) => {
-                return Err(c.stop_reason().unwrap_or(JobError::Cancelled));
-            }
-            Err(ExportError::Content(m)) => return Err(JobError::Invalid(m)),
-            Err(e) => return Err(JobError::Transient(e.to_string())),
-        };
+        let sink = std::io::BufWriter::with_capacity(1 << 16, tmp.as_file_mut());
+        let (_, entries) =
+            match write_zip(&input, &options, sink, &mut progress).and_then(|(sink, entries)| {
+                Ok((sink.into_inner().map_err(|e| e.into_error())?, entries))
+            }) {
+                Ok(x) => x,
+                Err(ExportError::Cancelled) => {
+                    return Err(c.stop_reason().unwrap_or(JobError::Cancelled));
+                }
+                Err(ExportError::Content(m)) => return Err(JobError::Invalid(m)),
+                Err(e) => return Err(JobError::Transient(e.to_string())),
+            };
         let (sha, size, fresh) = persist(&blobs, tmp)?;
         Ok((sha, size, fresh, entries))
     })
@@ -376,8 +377,6 @@ async fn run_aggregate(
             let agg = nodus_recon::aggregate::decode(&blobs.get(&sha)?).map_err(|e| {
                 JobError::Invalid(format!("the stored aggregate does not parse: {e}"))
             })?;
-            let json = serde_json::to_vec(&agg)
-                .map_err(|e| JobError::Invalid(format!("the aggregate does not serialize: {e}")))?;
             let timing: Option<Reconstruction> = match &timing_sha {
                 Some(s) => Some(
                     crate::domain::reconstruction::result(&blobs, s).map_err(|e| {
@@ -389,19 +388,17 @@ async fn run_aggregate(
             let input = crate::exports::AggregateExportInput {
                 title: format!("aggregate {id}"),
                 agg: &agg,
-                result_json: &json,
                 timing: timing.as_ref(),
                 provenance,
                 stale_reasons,
             };
             let mut tmp = blobs.temp_file()?;
             let mut progress = |f: f64, m: &str| c.step(0.05 + 0.9 * f, m);
-            let written = crate::exports::write_aggregate_zip(
-                &input,
-                figures,
-                tmp.as_file_mut(),
-                &mut progress,
-            );
+            let sink = std::io::BufWriter::with_capacity(1 << 16, tmp.as_file_mut());
+            let written = crate::exports::write_aggregate_zip(&input, figures, sink, &mut progress)
+                .and_then(|(sink, entries)| {
+                    Ok((sink.into_inner().map_err(|e| e.into_error())?, entries))
+                });
             let (_, entries) = match written {
                 Ok(x) => x,
                 Err(ExportError::Cancelled) => {
