@@ -4,6 +4,8 @@
 //! ([`write_points`]); every change is one write transaction that also appends an entry to
 //! the digitization's event log.
 
+use std::collections::HashMap;
+
 use nodus_recon as recon;
 use recon::formats::points::XyPoints;
 use serde::Serialize;
@@ -184,7 +186,9 @@ pub async fn write_points(
     check_clicks(db, d.trial_id, &batch.upserts).await?;
     let digitization_id = d.digitization_id;
     let mut tx = db.begin_write().await?;
-    let now = get(&mut *tx, digitization_id).await?;
+    let now = store::digitizations::head(&mut *tx, digitization_id)
+        .await?
+        .ok_or_else(|| Error::not_found("digitization", digitization_id))?;
     precondition.check_version(now.version)?;
     if now.state == DigitizationState::Completed {
         return Err(Error::Conflict(format!(
@@ -207,19 +211,24 @@ pub async fn write_points(
             deleted += 1;
         }
     }
+    // The batch's marker ids: the trial's, and new names created once each.
+    let mut ids: HashMap<&str, i64> = markers
+        .iter()
+        .map(|m| (m.name.as_str(), m.marker_id))
+        .collect();
+    let mut rows = Vec::with_capacity(batch.upserts.len());
     for p in &batch.upserts {
-        let marker_id = store::markers::ensure(&mut tx, d.trial_id, &p.marker).await?;
-        store::digitizations::upsert_point(
-            &mut tx,
-            digitization_id,
-            marker_id,
-            p.camera_id,
-            p.frame,
-            p.u,
-            p.v,
-        )
-        .await?;
+        let marker_id = match ids.get(p.marker.as_str()) {
+            Some(&id) => id,
+            None => {
+                let id = store::markers::ensure(&mut tx, d.trial_id, &p.marker).await?;
+                ids.insert(&p.marker, id);
+                id
+            }
+        };
+        rows.push((marker_id, p.camera_id, p.frame, p.u, p.v));
     }
+    store::digitizations::upsert_points(&mut tx, digitization_id, &rows).await?;
     let version = if now.state == DigitizationState::New {
         let in_progress = DigitizationState::InProgress;
         store::digitizations::update(&mut tx, digitization_id, in_progress, now.blind).await?

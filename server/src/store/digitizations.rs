@@ -77,33 +77,6 @@ pub async fn insert(
     .await
 }
 
-/// Inserts or replaces one click.
-pub async fn upsert_point(
-    tx: &mut SqliteConnection,
-    digitization_id: i64,
-    marker_id: i64,
-    camera_id: i64,
-    frame: i64,
-    u: f64,
-    v: f64,
-) -> Result<(), sqlx::Error> {
-    sqlx::query!(
-        "INSERT INTO point2d (digitization_id, marker_id, camera_id, frame, u, v)
-         VALUES ($1, $2, $3, $4, $5, $6)
-         ON CONFLICT (digitization_id, frame, marker_id, camera_id)
-         DO UPDATE SET u = excluded.u, v = excluded.v",
-        digitization_id,
-        marker_id,
-        camera_id,
-        frame,
-        u,
-        v
-    )
-    .execute(tx)
-    .await?;
-    Ok(())
-}
-
 /// Clicks per multi-row INSERT: 6 bound values each, well under SQLite's 32 766 variables per
 /// statement.
 const INSERT_BATCH: usize = 1000;
@@ -114,7 +87,7 @@ const INSERT_BATCH: usize = 1000;
 /// Clicks go in multi-row statements of [`INSERT_BATCH`]: one statement per
 /// click kept the writer for minutes on a 2-million-click file (issue 19, defect 4). The
 /// statement text is built at run time (`QueryBuilder`), since its row count varies; the
-/// columns and conflict rule are those of [`upsert_point`].
+/// columns and conflict rule are those of [`upsert_points`].
 pub async fn insert_xypoints(
     tx: &mut SqliteConnection,
     trial_id: i64,
@@ -143,6 +116,44 @@ pub async fn insert_xypoints(
         insert_batch(&mut *tx, digitization_id, &rows).await?;
     }
     Ok(())
+}
+
+/// Upserts a batch of clicks (marker, camera, frame, u, v) of a digitization in multi-row
+/// statements of [`INSERT_BATCH`] (an autosave's 50 clicks are one statement instead of 50;
+/// issue 21 item 5). A later row of the same key wins, as with one statement a click.
+pub async fn upsert_points(
+    tx: &mut SqliteConnection,
+    digitization_id: i64,
+    rows: &[(i64, i64, i64, f64, f64)],
+) -> Result<(), sqlx::Error> {
+    for chunk in rows.chunks(INSERT_BATCH) {
+        insert_batch(&mut *tx, digitization_id, chunk).await?;
+    }
+    Ok(())
+}
+
+/// A digitization's version, state and blind flag, without [`get`]'s count of its clicks (a
+/// scan of every click): what a write checks its precondition against.
+pub async fn head(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    digitization_id: i64,
+) -> Result<Option<Head>, sqlx::Error> {
+    sqlx::query_as!(
+        Head,
+        r#"SELECT version, state AS "state: DigitizationState", blind AS "blind: bool"
+           FROM digitization WHERE digitization_id = $1"#,
+        digitization_id
+    )
+    .fetch_optional(conn)
+    .await
+}
+
+/// What [`head`] reads.
+#[derive(Debug, Clone, Copy)]
+pub struct Head {
+    pub version: i64,
+    pub state: DigitizationState,
+    pub blind: bool,
 }
 
 /// One multi-row upsert of clicks (marker, camera, frame, u, v) of a digitization.
