@@ -28,7 +28,13 @@ impl TrueCamera {
 
 /// A camera at `distance` mm from the origin along direction (azimuth, elevation) (rad),
 /// looking at the origin, with a small roll and slightly different focal lengths per axis.
-fn look_at(azimuth: f64, elevation: f64, roll: f64, f: f64, distance: f64) -> TrueCamera {
+pub(crate) fn look_at(
+    azimuth: f64,
+    elevation: f64,
+    roll: f64,
+    f: f64,
+    distance: f64,
+) -> TrueCamera {
     let dir = Vector3::new(
         elevation.cos() * azimuth.cos(),
         elevation.cos() * azimuth.sin(),

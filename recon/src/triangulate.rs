@@ -1,5 +1,6 @@
 //! Triangulation of one marker from its clicks in two or more DLT cameras, the DLTdv residual,
-//! the outlier camera, and epipolar lines.
+//! the outlier camera (the candidate here; [`significance`] tests it against the trial's
+//! noise), and epipolar lines.
 //!
 //! # Model
 //! Camera j (11-parameter DLT, [`crate::camera`]) sees world point X (mm) at (u_j, v_j) px.
@@ -37,6 +38,9 @@
 use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::camera::Dlt;
+
+pub mod significance;
+pub use significance::OutlierTest;
 
 /// How a point is triangulated.
 #[derive(
@@ -111,7 +115,8 @@ pub struct Reprojection {
     pub error_px: f64,
 }
 
-/// The camera whose removal lowers the residual most (only with ≥ 3 cameras).
+/// The camera whose removal lowers the residual most (only with ≥ 3 cameras): a candidate,
+/// an outlier only if [`OutlierTest`] finds the drop significant.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OutlierCamera {
     /// 0-based camera index.

@@ -32,7 +32,9 @@ pub struct PointSample {
     pub residual_px: Option<f64>,
     /// Cameras that clicked the point (0 when none).
     pub cameras: usize,
-    /// With ≥ 3 cameras: the 0-based camera whose removal lowers the residual most.
+    /// With ≥ 3 cameras: the 0-based camera whose removal lowers the residual most, when
+    /// it lowers it significantly at the trial's click noise
+    /// ([`crate::triangulate::significance`]).
     pub outlier_camera: Option<usize>,
     /// An interpolated sample bridged in its wing's frame ([`super::wingfill`]) rather than
     /// by the world-coordinate spline.
@@ -95,6 +97,10 @@ pub(super) fn triangulate_all(
     let mut raw: Vec<Vec<PointSample>> = vec![Vec::with_capacity(frames); n_points];
     let mut views = vec![None; n_cams];
     let mut observations = Vec::new();
+    // (point, frame, triangulation) of the samples with an outlier candidate, and every
+    // triangulation's residual, for the outlier test once the trial's noise is known.
+    let mut candidates: Vec<(usize, usize, triangulate::Triangulation)> = Vec::new();
+    let mut residuals: Vec<triangulate::Triangulation> = Vec::new();
     let click_error = |f: usize, p: usize, c: usize, reason: String| PipelineError::Click {
         frame: f + 1,
         point: xy.names[p].clone(),
@@ -128,6 +134,14 @@ pub(super) fn triangulate_all(
                 match triangulate::triangulate_point(input.dlts, &views, input.options.mode) {
                     Ok(t) => {
                         observations.extend(Observation::of(input.dlts, &views, &t));
+                        let compact = triangulate::Triangulation {
+                            reprojections: Vec::new(),
+                            ..t.clone()
+                        };
+                        if t.outlier.is_some() {
+                            candidates.push((p, f, compact.clone()));
+                        }
+                        residuals.push(compact);
                         PointSample {
                             xyz_mm: Some(t.xyz_mm),
                             provenance: Provenance::Observed,
@@ -148,6 +162,16 @@ pub(super) fn triangulate_all(
                     }
                 };
             samples.push(sample);
+        }
+    }
+    // A candidate stays an outlier camera only if leaving it out lowers the error
+    // significantly at the trial's click noise (triangulate::significance).
+    let test = triangulate::significance::estimate_noise_px(&residuals)
+        .map(triangulate::OutlierTest::at_noise);
+    drop(residuals);
+    for (p, f, t) in &candidates {
+        if !test.is_some_and(|test| test.is_significant(t)) {
+            raw[*p][*f].outlier_camera = None;
         }
     }
     let tracks = raw

@@ -91,7 +91,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         table: Table::nan(frames, n_points),
     };
     let mut views = vec![None; dlts.len()];
-    let (mut done, mut outliers, mut degenerate) = (0usize, 0usize, 0usize);
+    let (mut done, mut degenerate) = (0usize, 0usize);
+    let mut candidates = Vec::new();
     for f in 0..frames {
         for p in 0..n_points {
             xy.views_into(f, p, &mut views);
@@ -100,7 +101,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     xyz.set(f, p, Some(t.xyz()));
                     res.table.set(f, p, t.residual_px);
                     done += 1;
-                    outliers += usize::from(t.outlier.is_some());
+                    // What the outlier test reads (not the reprojections).
+                    candidates.push(triangulate::Triangulation {
+                        reprojections: Vec::new(),
+                        ..t
+                    });
                 }
                 Err(TriangulateError::TooFewViews { .. }) => {}
                 Err(TriangulateError::Degenerate { .. }) => degenerate += 1,
@@ -133,9 +138,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             points::write_xyzres(&res, Dialect::Dltdv83),
         ),
     ])?;
+    // A camera is an outlier when leaving it out lowers the error significantly at the
+    // file's own noise (nodus_recon::triangulate::significance).
+    let noise = triangulate::significance::estimate_noise_px(&candidates);
+    let outliers = noise.map_or(0, |s| {
+        let test = triangulate::OutlierTest::at_noise(s);
+        candidates.iter().filter(|t| test.is_significant(t)).count()
+    });
     eprintln!(
-        "triangulated {done} point-frames ({:?} mode); {outliers} flag a camera whose removal lowers the residual; {degenerate} degenerate",
-        args.mode
+        "triangulated {done} point-frames ({:?} mode); click noise {}; {outliers} have an \
+         outlier camera (χ² test, α = {}); {degenerate} degenerate",
+        args.mode,
+        noise.map_or("unknown".to_owned(), |s| format!("{s:.3} px")),
+        triangulate::significance::DEFAULT_ALPHA
     );
     Ok(())
 }

@@ -506,13 +506,36 @@ pub async fn triangulate(
     }
     let cal = load(db, calibration_id).await?;
     tokio::task::spawn_blocking(move || {
-        let points = (points.iter().enumerate())
+        let mut points: Vec<_> = (points.iter().enumerate())
             .map(|(i, clicks)| triangulate_one(&cal, i, clicks, mode))
             .collect::<Result<_>>()?;
+        let test = recon::triangulate::OutlierTest::at_noise(request_noise_px(&points));
+        for t in points.iter_mut().flatten() {
+            test.apply(t);
+        }
         let camera_ids = cal.cams.iter().map(|c| c.camera_id).collect();
         Ok(Triangulated { camera_ids, points })
     })
     .await?
+}
+
+/// Points a request needs for its own click-noise estimate.
+const MIN_POINTS_FOR_NOISE: usize = 20;
+/// The click noise assumed for fewer points, px: on the high side of hand clicks, so that a
+/// small request flags only clear outliers.
+const SMALL_REQUEST_NOISE_PX: f64 = 1.0;
+
+/// The click noise an outlier camera is tested at (`recon::triangulate::significance`): the
+/// request's own, estimated from its points when it has [`MIN_POINTS_FOR_NOISE`], else
+/// [`SMALL_REQUEST_NOISE_PX`].
+fn request_noise_px(
+    points: &[std::result::Result<recon::triangulate::Triangulation, Untriangulated>],
+) -> f64 {
+    let ok: Vec<&recon::triangulate::Triangulation> = points.iter().flatten().collect();
+    if ok.len() < MIN_POINTS_FOR_NOISE {
+        return SMALL_REQUEST_NOISE_PX;
+    }
+    recon::triangulate::significance::estimate_noise_px(ok).unwrap_or(SMALL_REQUEST_NOISE_PX)
 }
 
 /// Point `i` of a triangulation, from its clicks.

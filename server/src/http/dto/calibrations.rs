@@ -209,8 +209,10 @@ pub struct TriangulatedPoint {
     /// Cameras used.
     pub camera_count: usize,
     pub reprojections: Vec<ReprojectionDto>,
-    /// With ≥ 3 cameras: the camera whose removal lowers the residual most (a likely
-    /// mis-click), and the residual without it.
+    /// With ≥ 3 cameras: the camera whose removal lowers the residual most, when it lowers
+    /// it significantly (a χ² test at α = 10⁻³ on the drop in squared reprojection error, at
+    /// the request's click noise: estimated from its points when it has 20 or more, else
+    /// 1 px), a likely mis-click; and the residual without it.
     pub outlier_camera_id: Option<i64>,
     pub residual_without_outlier_px: Option<f64>,
     /// Why this point has no position (e.g. fewer than 2 cameras).
