@@ -7,6 +7,7 @@ mod admin;
 pub mod calibrate;
 mod displace;
 mod files;
+pub mod footage;
 mod mesh;
 pub mod reconstruct;
 mod serve;
@@ -52,6 +53,10 @@ pub enum Command {
     Calibrate(calibrate::Args),
     /// Triangulate clicks (DLTdv/Argus xypts) into DLTdv xyzpts and xyzres files.
     Triangulate(triangulate::Args),
+    /// Camera recordings (Phantom .cine, Photron .cih/.cihx + .mraw, TIFF stacks): describe
+    /// one as JSON, or write one of its frames as a grey PNG.
+    #[command(subcommand)]
+    Footage(footage::Command),
     /// Reconstruct every wing of a digitized trial: triangulate, fit, twist and camber tables.
     Reconstruct(reconstruct::Args),
     /// Import a bundle written by `nodus synth` into the database (as POST /api/v1/bundles).
@@ -75,6 +80,7 @@ pub fn main() -> ExitCode {
         Command::Synth(args) => synth::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::Triangulate(args) => triangulate::run(args),
+        Command::Footage(cmd) => footage::run(cmd),
         Command::Reconstruct(args) => reconstruct::run(args),
         Command::ImportBundle(args) => admin::import_bundle(args),
         Command::Gc(args) => admin::gc(args),
