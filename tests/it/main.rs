@@ -11,6 +11,7 @@ mod crud;
 mod digitizing;
 mod exports;
 mod fitting;
+mod footage;
 mod frames;
 mod health;
 mod hostile;
