@@ -79,6 +79,10 @@ pub enum FootageError {
     #[error("TIFF: {0}")]
     Tiff(#[from] tiff::TiffError),
 
+    /// FFmpeg's own error (feature `video`): it cannot open, demux or decode the file.
+    #[error("FFmpeg: {0}")]
+    Video(String),
+
     #[error("I/O: {0}")]
     Io(#[from] std::io::Error),
 }

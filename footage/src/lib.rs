@@ -17,6 +17,8 @@
 //! - [`cine`]: Vision Research Phantom `.cine`; 8- and 16-bit, 10- and 12-bit packed,
 //!   monochrome, raw Bayer and interpolated colour (grey from the green channel).
 //! - [`tiff_stack`]: multi-page TIFF stacks of 8- or 16-bit grey pages.
+//! - [`video`] (feature `video`): AVI, MP4, MOV and what else FFmpeg reads, through FFmpeg's
+//!   libraries, seeking to the previous key frame and decoding forward.
 //! - [`error`]: [`FootageError`], what is wrong with a file.
 //! - `unpack` (private): the packed-pixel layouts and the Bayer green channel.
 
@@ -25,6 +27,8 @@ pub mod error;
 pub mod photron;
 pub mod tiff_stack;
 mod unpack;
+#[cfg(feature = "video")]
+pub mod video;
 
 use std::fs::File;
 use std::path::Path;
@@ -48,16 +52,19 @@ pub enum Format {
     PhantomCine,
     /// A multi-page TIFF, one page per frame.
     TiffStack,
+    /// A video file read through FFmpeg (feature `video`).
+    Video,
 }
 
 impl Format {
     /// The stable name used in JSON and messages: `photron-mraw`, `phantom-cine`,
-    /// `tiff-stack`.
+    /// `tiff-stack`, `video`.
     pub fn name(self) -> &'static str {
         match self {
             Format::PhotronMraw => "photron-mraw",
             Format::PhantomCine => "phantom-cine",
             Format::TiffStack => "tiff-stack",
+            Format::Video => "video",
         }
     }
 }
@@ -78,6 +85,11 @@ pub enum Grey {
     BayerGreen,
     /// An interpolated colour (BGR) image: its green channel.
     RgbGreen,
+    /// A video's luma (Y) plane as stored.
+    Luma,
+    /// A video in a pixel format without a luma plane (RGB, packed YUV, palette), converted
+    /// to 8-bit grey by libswscale.
+    Converted,
 }
 
 /// An absolute time: seconds since 1970-01-01 UTC and nanoseconds within the second.
@@ -167,8 +179,13 @@ pub trait FrameSource {
     fn read_frame(&mut self, index: u64) -> Result<Frame>;
 }
 
+/// File name extensions opened as videos (through FFmpeg, with the `video` feature).
+pub const VIDEO_EXTENSIONS: [&str; 10] = [
+    "avi", "mp4", "mov", "m4v", "mkv", "webm", "mpg", "mpeg", "wmv", "mj2",
+];
+
 /// Opens a recording by its file name's extension: `.cih`/`.cihx` (with the `.mraw` beside
-/// it), `.cine`, `.tif`/`.tiff`.
+/// it), `.cine`, `.tif`/`.tiff`, and with the `video` feature [`VIDEO_EXTENSIONS`].
 ///
 /// # Errors
 /// [`FootageError::UnknownFormat`] for another extension, and whatever the format's reader
@@ -190,11 +207,23 @@ pub fn open(path: &Path) -> Result<Box<dyn FrameSource + Send>> {
         }
         "cine" => Box::new(cine::Cine::new(open_file(path)?)?),
         "tif" | "tiff" => Box::new(tiff_stack::TiffStack::new(open_file(path)?)?),
+        #[cfg(feature = "video")]
+        ext if VIDEO_EXTENSIONS.contains(&ext) => Box::new(video::Video::open(path)?),
+        #[cfg(not(feature = "video"))]
+        ext if VIDEO_EXTENSIONS.contains(&ext) => {
+            return Err(FootageError::UnknownFormat {
+                detail: format!(
+                    "{}: this build reads no video (the footage crate's `video` feature is off)",
+                    path.display()
+                ),
+            });
+        }
         _ => {
             return Err(FootageError::UnknownFormat {
                 detail: format!(
-                    "{}: expected .cih, .cihx, .cine, .tif or .tiff",
-                    path.display()
+                    "{}: expected .cih, .cihx, .cine, .tif, .tiff or a video ({})",
+                    path.display(),
+                    VIDEO_EXTENSIONS.join(", ")
                 ),
             });
         }

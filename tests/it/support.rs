@@ -27,6 +27,11 @@ pub fn nodus_bin() -> PathBuf {
         let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
         let mut build = Command::new(cargo);
         build.args(["build", "--quiet", "-p", "nodus", "--bin", "nodus"]);
+        // The features the test run was built with (CI: `nodus/video`), so that this build
+        // reuses that one instead of rebuilding the binary without them.
+        if let Some(features) = std::env::var_os("NODUS_BUILD_FEATURES") {
+            build.arg("--features").arg(features);
+        }
         if profile_dir.file_name().is_some_and(|n| n == "release") {
             build.arg("--release");
         }

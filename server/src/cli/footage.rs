@@ -79,7 +79,7 @@ struct InfoJson {
     exposure_s: Option<f64>,
     /// RFC 3339, UTC, to the nanosecond.
     trigger_time: Option<String>,
-    /// `mono`, `bayer-green` or `rgb-green`.
+    /// `mono`, `bayer-green`, `rgb-green`, `luma` or `converted` (see `nodus_footage::Grey`).
     grey: &'static str,
 }
 
@@ -104,6 +104,8 @@ fn description_json(d: &Description) -> InfoJson {
             Grey::Mono => "mono",
             Grey::BayerGreen => "bayer-green",
             Grey::RgbGreen => "rgb-green",
+            Grey::Luma => "luma",
+            Grey::Converted => "converted",
         },
     }
 }
