@@ -11,11 +11,11 @@
 //!   (20), `OffImageHeader` (24), `OffSetup` (28), `OffImageOffsets` (32), `TriggerTime`
 //!   TIME64 (36: fractions of a second × 2³², then 40: seconds since 1970 UTC).
 //! - **BITMAPINFOHEADER** (40 bytes at `OffImageHeader`), as in Windows BMP: `biWidth` (4),
-//!   `biHeight` (8; positive: rows stored bottom-up), `biBitCount` (14), `biCompression` (16:
-//!   0 plain, 256 = 10-bit packed "P10", 1024 = 12-bit packed "P12L").
+//!   `biHeight` (8; its magnitude is taken), `biBitCount` (14), `biCompression` (16: 0 plain,
+//!   256 = 10-bit packed "P10", 1024 = 12-bit packed "P12L").
 //! - **SETUP** (at `OffSetup`, packed to 1 byte): `FrameRate16` u16 (0), `Mark` "ST" (140),
 //!   `Length` u16 (142: how many bytes of SETUP this file has; fields past it are absent),
-//!   `FrameRate` u32 (768), `Shutter` µs u32 (772), `CFA` u32 (808), `RealBPP` u32 (896),
+//!   `bFlipV` (760), `FrameRate` u32 (768), `Shutter` µs u32 (772), `CFA` u32 (808), `RealBPP` u32 (896),
 //!   `ShutterNs` u32 (1568), `dFrameRate` f64 (13472).
 //! - **Image offsets**: `ImageCount` i64 file offsets at `OffImageOffsets`.
 //! - **Each image**, at its offset: `AnnotationSize` u32 (the annotation block's length,
@@ -23,8 +23,13 @@
 //!   rows without padding: 8 bit one byte, 16 bit `u16` (values up to 2^`RealBPP` − 1), 24/48
 //!   bit BGR, P10/P12L packed most significant bit first (see `unpack`).
 //!
+//! # Row order
+//! Plain images are stored bottom-up, packed (P10, P12L) ones top-down, and `bFlipV` ≠ 0
+//! reverses either, as FFmpeg's Phantom demuxer (`libavformat/cinedec.c`) reads them; pycine
+//! agrees (it flips plain images only).
+//!
 //! # What is returned
-//! The recorded values, top row first (bottom-up files are flipped), never rescaled (pycine
+//! The recorded values, top row first, never rescaled (pycine
 //! maps them through the black and white levels; we do not). `bit_depth` is 8 for 8-bit
 //! images, `RealBPP` for 16-bit ones, 10 and 12 for P10 and P12L. P10 values are Phantom's
 //! 10-bit codes as stored (the camera encodes 12-bit data non-linearly into them; this reader
@@ -189,6 +194,7 @@ impl<R: Read + Seek> Cine<R> {
         let setup = read_at(&mut r, file_bytes, off_setup, setup_len, "SETUP")?;
         let field_u32 = |at: usize| (at + 4 <= setup.len()).then(|| le_u32(&setup, at));
         let real_bpp = field_u32(896).unwrap_or(0);
+        let flip_v = field_u32(760).unwrap_or(0) != 0;
         let cfa = field_u32(808).unwrap_or(0);
 
         let layout = match (compression, bi_compression, bit_count) {
@@ -340,7 +346,8 @@ impl<R: Read + Seek> Cine<R> {
                 grey,
             },
             layout,
-            bottom_up: height_signed > 0,
+            // Plain rows bottom-up, packed top-down, `bFlipV` reversing either (cinedec.c).
+            bottom_up: matches!(layout, Layout::Packed10 | Layout::Packed12) == flip_v,
             green_parity,
             frame_bytes,
             file_bytes,

@@ -193,6 +193,30 @@ mod cine {
         assert_eq!(c.description().exposure_s, Some(125e-6));
     }
 
+    /// The stored row order (as FFmpeg's cinedec.c reads it): with `bFlipV` 0, a plain image's
+    /// first stored row is the bottom one, a packed image's the top one.
+    #[test]
+    fn stored_row_order() {
+        let top_down = vec![1u16, 2, 3, 4];
+        let spec = CineSpec::new(2, 2, CineLayout::Mono8);
+        let file = spec.file(std::slice::from_ref(&top_down));
+        assert_eq!(&file[file.len() - 4..], &[3, 4, 1, 2]);
+        assert_eq!(file[84 + 760], 0, "bFlipV");
+        let mut c = Cine::new(Cursor::new(file)).unwrap();
+        assert_eq!(values(&c.read_frame(0).unwrap()), top_down);
+
+        let mut spec = CineSpec::new(2, 2, CineLayout::Packed12);
+        spec.bottom_up = false;
+        let file = spec.file(std::slice::from_ref(&top_down));
+        assert_eq!(
+            &file[file.len() - 6..],
+            &[0x00, 0x10, 0x02, 0x00, 0x30, 0x04]
+        );
+        assert_eq!(file[84 + 760], 0, "bFlipV");
+        let mut c = Cine::new(Cursor::new(file)).unwrap();
+        assert_eq!(values(&c.read_frame(0).unwrap()), top_down);
+    }
+
     #[test]
     fn top_down_files() {
         let mut spec = CineSpec::new(5, 4, CineLayout::Packed12);

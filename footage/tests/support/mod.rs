@@ -192,6 +192,7 @@ pub struct CineSpec {
     pub shutter_ns: u32,
     pub trigger_seconds: u32,
     pub trigger_fractions: u32,
+    /// Rows stored bottom-up (written with the `bFlipV` that says so for the layout).
     pub bottom_up: bool,
     /// SETUP.Length (13484 in current files; shorter in old ones).
     pub setup_length: u16,
@@ -294,12 +295,7 @@ impl CineSpec {
         let b = &mut f[off_bitmap..off_bitmap + 40];
         b[0..4].copy_from_slice(&40u32.to_le_bytes());
         b[4..8].copy_from_slice(&(self.width as i32).to_le_bytes());
-        let h = if self.bottom_up {
-            self.height as i32
-        } else {
-            -(self.height as i32)
-        };
-        b[8..12].copy_from_slice(&h.to_le_bytes());
+        b[8..12].copy_from_slice(&(self.height as i32).to_le_bytes());
         b[12..14].copy_from_slice(&1u16.to_le_bytes());
         b[14..16].copy_from_slice(&bits.to_le_bytes());
         b[16..20].copy_from_slice(&bi_compression.to_le_bytes());
@@ -316,6 +312,9 @@ impl CineSpec {
         put(142, &self.setup_length.to_le_bytes());
         put(768, &self.frame_rate.to_le_bytes());
         put(772, &(self.shutter_ns / 1000).to_le_bytes());
+        // Plain images are bottom-up and packed ones top-down unless bFlipV says otherwise.
+        let packed = matches!(self.layout, CineLayout::Packed10 | CineLayout::Packed12);
+        put(760, &u32::from(packed == self.bottom_up).to_le_bytes());
         put(808, &self.cfa.to_le_bytes());
         put(896, &self.real_bpp.to_le_bytes());
         put(1568, &self.shutter_ns.to_le_bytes());
