@@ -130,6 +130,18 @@ impl<R: Read + Seek> Mraw<R> {
                 });
             }
         };
+        // The 12-bit stream runs on across frames (pyMRAW unpacks the whole file at once): with
+        // an odd pixel count, every other frame would start inside a byte. Real sensors' sizes
+        // are even; an odd one is refused rather than misread.
+        if packing == Packing::Packed12 && pixels % 2 == 1 {
+            return Err(FootageError::UnsupportedEncoding {
+                format: FORMAT,
+                detail: format!(
+                    "12-bit packed frames of an odd pixel count ({} × {})",
+                    h.width, h.height
+                ),
+            });
+        }
         let frame_bytes = match packing {
             Packing::Bits8 => pixels,
             Packing::Packed12 => (pixels * 12).div_ceil(8),

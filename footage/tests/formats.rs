@@ -101,7 +101,7 @@ mod photron {
         check_all(m.as_mut(), &frames);
     }
 
-    /// 12-bit packed with an odd pixel count per frame (frames then start mid-byte pairs).
+    /// 12-bit packed, two pixels in three bytes, frames back to back.
     #[test]
     fn twelve_bit_packed_cihx_round_trip() {
         let dir = tempfile::tempdir().unwrap();
@@ -526,6 +526,13 @@ mod bad_files {
             (
                 header.replace("Image Height : 2", "Image Height : 0"),
                 "absurd",
+            ),
+            (
+                header
+                    .replace("Color Bit : 16", "Color Bit : 12")
+                    .replace("Image Width : 4", "Image Width : 3")
+                    .replace("Image Height : 2", "Image Height : 1"),
+                "odd pixel count",
             ),
         ];
         for (text, says) in cases {
