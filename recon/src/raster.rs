@@ -332,6 +332,13 @@ impl Canvas {
         self.data[y as usize * self.width + x as usize] *= 1.0 - alpha * coverage;
     }
 
+    /// Replaces every pixel's intensity v at (x, y) by `f(x, y, v)`, row by row.
+    pub fn map_pixels(&mut self, mut f: impl FnMut(usize, usize, f32) -> f32) {
+        for (i, px) in self.data.iter_mut().enumerate() {
+            *px = f(i % self.width, i / self.width, *px);
+        }
+    }
+
     /// Quantizes to 8 bits: round(255·clamp(I, 0, 1)), row-major.
     pub fn to_gray8(&self) -> Vec<u8> {
         self.data

@@ -601,7 +601,7 @@ fn segment_point_distance(a: &Vector3<f64>, b: &Vector3<f64>, p: &Vector3<f64>) 
 }
 
 /// The truth of every wing and the body at time `t`.
-fn frame_truth(wings: &[WingModel], body: &BodyMotion, t: f64) -> FrameTruth {
+pub(crate) fn frame_truth(wings: &[WingModel], body: &BodyMotion, t: f64) -> FrameTruth {
     let pose = body.pose(t);
     let rb = pose.rotation.matrix();
     let chi0 = body.pitch_mean_deg.to_radians();

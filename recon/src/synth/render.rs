@@ -14,15 +14,34 @@
 //! 8 × 8 supersampling of each pixel, so a dot's coverage-weighted centroid is its projected
 //! centre to a few hundredths of a pixel.
 //!
+//! # Image options ([`RenderOptions`], issue 22 item 7)
+//! The defaults draw exactly the frames above (byte-identical). Otherwise, in this order:
+//! - **Dot size and contrast**: disc diameter `dot_diameter_mm`, opacity `dot_alpha`.
+//! - **Motion blur**: with a shutter time T > 0 each dot's coverage is the mean of its
+//!   coverage at K instants t + T·((k + ½)/K − ½), k = 0 … K − 1, spread evenly over an
+//!   exposure centred on the frame time t (the true marker pose at those instants, so a
+//!   dot smears along its own path); K = clamp(⌈Δ/0.25 px⌉, 1, 64), Δ the largest dot
+//!   displacement over the exposure in this camera. Wings, body and masks are not blurred
+//!   (their edges move as fast, but the tracker measures dots).
+//! - **Uneven illumination**: the back-light's gain
+//!   g(x, y) = (1 − a·ρ²)·(1 + b·(x/W − ½)), ρ = |(x, y) − centre| / |corner − centre|
+//!   (a: `vignetting`, b: `illumination_gradient`), multiplying every pixel.
+//! - **Sensor noise**: additive N(0, σ²) per pixel (`noise_sigma`, fraction of white), from a
+//!   ChaCha8 stream seeded by `noise_seed` with stream 2³²·camera + frame (one per image,
+//!   so frames are independent and reproducible), before the 8-bit quantization.
+//!
 //! Masks (docs/method.md, "Scoring against expert masks"): per wing, camera and frame, the
 //! pixel-centre rasterization (`raster::rasterize_triangles`, no culling) of the projected dense
 //! true surface.
 
 use nalgebra::{Matrix2, Matrix2x3, Vector2, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
 
 use super::planform::MARKER_DIAMETER_MM;
 use super::rig::Camera;
-use super::{FrameTruth, Trial, WingFrame, surface_faces};
+use super::{FrameTruth, Trial, WingFrame, frame_truth, surface_faces};
 use crate::camera::Dlt;
 use crate::raster::{Canvas, Mask, project_triangles, rasterize_triangles};
 
@@ -53,6 +72,46 @@ impl Layers {
     };
 }
 
+/// Image options of a render (module docs, "Image options"); the default is the plain
+/// render.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct RenderOptions {
+    /// Sensor noise σ, fraction of white (8-bit: 0.01 ≈ 2.6 grey levels); 0: none.
+    pub noise_sigma: f32,
+    /// Seed of the noise streams.
+    pub noise_seed: u64,
+    /// Exposure time for motion blur, s; 0: none.
+    pub shutter_s: f64,
+    /// Ink dot diameter, mm.
+    pub dot_diameter_mm: f64,
+    /// Ink dot opacity, in (0, 1].
+    pub dot_alpha: f32,
+    /// Fall-off of the back-light at the image corners, in [0, 1).
+    pub vignetting: f32,
+    /// Left-to-right tilt of the back-light, in (−2, 2).
+    pub illumination_gradient: f32,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self {
+            noise_sigma: 0.0,
+            noise_seed: 0,
+            shutter_s: 0.0,
+            dot_diameter_mm: MARKER_DIAMETER_MM,
+            dot_alpha: DOT_ALPHA,
+            vignetting: 0.0,
+            illumination_gradient: 0.0,
+        }
+    }
+}
+
+/// Largest motion-blur sample count per dot.
+const MAX_BLUR_SAMPLES: usize = 64;
+/// Dot displacement between blur samples, px.
+const BLUR_STEP_PX: f64 = 0.25;
+
 /// The mask of one wing in one camera (0-based pixel centres).
 pub fn wing_mask(cam: &Camera, wing: &WingFrame) -> Mask {
     let tris = project_triangles(&cam.dlt, &wing.surface, &surface_faces());
@@ -72,6 +131,18 @@ pub fn body_mask(cam: &Camera, frame: &FrameTruth) -> Mask {
 
 /// Renders frame `frame` of `trial` as seen by camera `camera`.
 pub fn render_frame(trial: &Trial, camera: usize, frame: usize, layers: Layers) -> Canvas {
+    render_frame_with(trial, camera, frame, layers, &RenderOptions::default())
+}
+
+/// Renders frame `frame` of `trial` as seen by camera `camera` with image options (module
+/// docs); [`render_frame`] is this with the default options.
+pub fn render_frame_with(
+    trial: &Trial,
+    camera: usize,
+    frame: usize,
+    layers: Layers,
+    opts: &RenderOptions,
+) -> Canvas {
     let cam = &trial.cameras[camera];
     let fr = &trial.frames[frame];
     let mut canvas = Canvas::new(cam.width, cam.height, BACKGROUND);
@@ -83,20 +154,110 @@ pub fn render_frame(trial: &Trial, camera: usize, frame: usize, layers: Layers) 
     if layers.body {
         canvas.attenuate_mask(&body_mask(cam, fr), BODY_ALPHA);
     }
-    if layers.dots {
+    let radius_mm = 0.5 * opts.dot_diameter_mm;
+    if layers.dots && opts.shutter_s > 0.0 {
+        draw_blurred_dots(&mut canvas, trial, cam, fr.time_s, opts);
+    } else if layers.dots {
         for w in &fr.wings {
             for m in 0..w.markers.len() {
-                draw_dot(
+                draw_dot_with(
                     &mut canvas,
                     &cam.dlt,
                     &w.markers[m],
                     &w.marker_tangents[m],
-                    0.5 * MARKER_DIAMETER_MM,
+                    radius_mm,
+                    opts.dot_alpha,
                 );
             }
         }
     }
+    if opts.vignetting != 0.0 || opts.illumination_gradient != 0.0 {
+        let (cx, cy) = (
+            0.5 * (cam.width as f32 - 1.0),
+            0.5 * (cam.height as f32 - 1.0),
+        );
+        let r2 = cx * cx + cy * cy;
+        let (a, b, w) = (
+            opts.vignetting,
+            opts.illumination_gradient,
+            cam.width as f32,
+        );
+        canvas.map_pixels(|x, y, v| {
+            let (dx, dy) = (x as f32 - cx, y as f32 - cy);
+            v * (1.0 - a * (dx * dx + dy * dy) / r2) * (1.0 + b * (x as f32 / w - 0.5))
+        });
+    }
+    if opts.noise_sigma > 0.0 {
+        let mut rng = ChaCha8Rng::seed_from_u64(opts.noise_seed);
+        rng.set_stream(((camera as u64) << 32) | frame as u64);
+        let normal = Normal::new(0.0f32, opts.noise_sigma).expect("σ > 0 and finite");
+        canvas.map_pixels(|_, _, v| v + normal.sample(&mut rng));
+    }
     canvas
+}
+
+/// Draws every dot of the trial at time `t_s` in `cam`, motion-blurred over the shutter
+/// (module docs, "Image options").
+fn draw_blurred_dots(
+    canvas: &mut Canvas,
+    trial: &Trial,
+    cam: &Camera,
+    t_s: f64,
+    opts: &RenderOptions,
+) {
+    let at = |t: f64| frame_truth(&trial.wings, &trial.body_motion, t);
+    let half = 0.5 * opts.shutter_s;
+    let (a, b) = (at(t_s - half), at(t_s + half));
+    let mut travel_px: f64 = 0.0;
+    for (wa, wb) in a.wings.iter().zip(&b.wings) {
+        for (xa, xb) in wa.markers.iter().zip(&wb.markers) {
+            if let (Some(pa), Some(pb)) = (cam.dlt.project(xa), cam.dlt.project(xb)) {
+                travel_px = travel_px.max((pb - pa).norm());
+            }
+        }
+    }
+    let k = ((travel_px / BLUR_STEP_PX).ceil() as usize).clamp(1, MAX_BLUR_SAMPLES);
+    let samples: Vec<FrameTruth> = (0..k)
+        .map(|i| at(t_s + opts.shutter_s * ((i as f64 + 0.5) / k as f64 - 0.5)))
+        .collect();
+    let radius_mm = 0.5 * opts.dot_diameter_mm;
+    for wi in 0..samples[0].wings.len() {
+        for m in 0..samples[0].wings[wi].markers.len() {
+            let mut cov = Coverage::default();
+            for s in &samples {
+                let w = &s.wings[wi];
+                dot_coverage(
+                    &mut cov,
+                    &cam.dlt,
+                    &w.markers[m],
+                    &w.marker_tangents[m],
+                    radius_mm,
+                    1.0 / k as f32,
+                );
+            }
+            for ((px, py), c) in cov.0 {
+                canvas.attenuate_pixel(px, py, opts.dot_alpha, c.min(1.0));
+            }
+        }
+    }
+}
+
+/// Per-pixel coverage accumulated over blur samples.
+#[derive(Default)]
+struct Coverage(std::collections::BTreeMap<(i64, i64), f32>);
+
+/// Adds `weight` × the anti-aliased coverage of one disc (as [`draw_dot`] draws it) to `cov`.
+fn dot_coverage(
+    cov: &mut Coverage,
+    dlt: &Dlt,
+    x: &Vector3<f64>,
+    tangents: &[Vector3<f64>; 2],
+    radius_mm: f64,
+    weight: f32,
+) {
+    for_dot_pixels(dlt, x, tangents, radius_mm, |px, py, c| {
+        *cov.0.entry((px, py)).or_insert(0.0) += weight * c;
+    });
 }
 
 /// ∂(u, v)/∂X of `dlt` at `x` (px/mm).
@@ -115,14 +276,40 @@ pub fn dlt_jacobian(dlt: &Dlt, x: &Vector3<f64>) -> Option<Matrix2x3<f64>> {
 }
 
 /// Draws an ink disc of radius `radius_mm` centred at `x` in the plane of `tangents`
-/// (module docs), anti-aliased. Nearly edge-on discs (projected minor axis < 0.01 px) are
-/// skipped.
+/// (module docs), anti-aliased, of opacity [`DOT_ALPHA`]. Nearly edge-on discs (projected
+/// minor axis < 0.01 px) are skipped.
 pub fn draw_dot(
     canvas: &mut Canvas,
     dlt: &Dlt,
     x: &Vector3<f64>,
     tangents: &[Vector3<f64>; 2],
     radius_mm: f64,
+) {
+    draw_dot_with(canvas, dlt, x, tangents, radius_mm, DOT_ALPHA);
+}
+
+/// [`draw_dot`] with opacity `alpha`.
+pub fn draw_dot_with(
+    canvas: &mut Canvas,
+    dlt: &Dlt,
+    x: &Vector3<f64>,
+    tangents: &[Vector3<f64>; 2],
+    radius_mm: f64,
+    alpha: f32,
+) {
+    for_dot_pixels(dlt, x, tangents, radius_mm, |px, py, c| {
+        canvas.attenuate_pixel(px, py, alpha, c);
+    });
+}
+
+/// Calls `f(px, py, coverage)` for every pixel a disc covers (coverage in (0, 1], by 8 × 8
+/// supersampling).
+fn for_dot_pixels(
+    dlt: &Dlt,
+    x: &Vector3<f64>,
+    tangents: &[Vector3<f64>; 2],
+    radius_mm: f64,
+    mut f: impl FnMut(i64, i64, f32),
 ) {
     let (Some(p), Some(jac)) = (dlt.project(x), dlt_jacobian(dlt, x)) else {
         return;
@@ -158,7 +345,7 @@ pub fn draw_dot(
                 }
             }
             if inside > 0 {
-                canvas.attenuate_pixel(px, py, DOT_ALPHA, inside as f32 / (n * n) as f32);
+                f(px, py, inside as f32 / (n * n) as f32);
             }
         }
     }

@@ -615,6 +615,119 @@ mod rendering {
         }
     }
 
+    /// Image options (issue 22 item 7): the defaults draw the plain frame; noise is seeded per
+    /// image (same seed same image, another frame other noise) with the σ asked for; the
+    /// vignetting darkens the corners, not the centre.
+    #[test]
+    fn image_options_noise_and_illumination() {
+        use super::render::{RenderOptions, render_frame_with};
+        let tr = trial();
+        let plain = render_frame(tr, 0, 2, Layers::ALL);
+        assert_eq!(
+            render_frame_with(tr, 0, 2, Layers::ALL, &RenderOptions::default()),
+            plain
+        );
+        let noisy = RenderOptions {
+            noise_sigma: 0.02,
+            noise_seed: 9,
+            ..RenderOptions::default()
+        };
+        let a = render_frame_with(tr, 0, 2, Layers::ALL, &noisy);
+        assert_eq!(a, render_frame_with(tr, 0, 2, Layers::ALL, &noisy));
+        let (mut s1, mut s2, mut n) = (0.0f64, 0.0f64, 0.0f64);
+        for y in 0..64 {
+            for x in 0..64 {
+                let d = f64::from(a.get(x, y) - plain.get(x, y));
+                s1 += d;
+                s2 += d * d;
+                n += 1.0;
+            }
+        }
+        let sd = (s2 / n - (s1 / n).powi(2)).sqrt();
+        assert!((sd - 0.02).abs() < 0.002, "noise σ {sd}");
+        let other = render_frame_with(tr, 0, 3, Layers::ALL, &noisy);
+        let base3 = render_frame(tr, 0, 3, Layers::ALL);
+        assert_ne!(
+            a.get(0, 0) - plain.get(0, 0),
+            other.get(0, 0) - base3.get(0, 0)
+        );
+        let lit = RenderOptions {
+            vignetting: 0.3,
+            ..RenderOptions::default()
+        };
+        let v = render_frame_with(tr, 0, 2, Layers::ALL, &lit);
+        assert_relative_eq!(v.get(0, 0), plain.get(0, 0) * 0.7, epsilon = 1e-3);
+        let c = tr.cameras[0].width / 2;
+        assert_relative_eq!(v.get(c, c), plain.get(c, c), epsilon = 1e-3);
+    }
+
+    /// Motion blur keeps each dot's darkness (ink) and its centroid at the frame's projected
+    /// marker, and smears the fastest dots: their darkest pixel is lighter than unblurred.
+    #[test]
+    fn motion_blur_keeps_dot_centroids() {
+        use super::render::{RenderOptions, render_frame_with};
+        let tr = trial();
+        let frame = 5;
+        let blur = RenderOptions {
+            shutter_s: 2e-4,
+            ..RenderOptions::default()
+        };
+        let no_dots = Layers {
+            dots: false,
+            ..Layers::ALL
+        };
+        let mut checked = 0;
+        let mut smeared = 0;
+        for (ci, cam) in tr.cameras.iter().enumerate() {
+            let plain = render_frame(tr, ci, frame, no_dots);
+            let sharp = render_frame(tr, ci, frame, Layers::ALL);
+            let blurred = render_frame_with(tr, ci, frame, Layers::ALL, &blur);
+            let fr = &tr.frames[frame];
+            let all: Vec<Vector2<f64>> = fr
+                .wings
+                .iter()
+                .flat_map(|w| w.markers.iter().map(|x| cam.dlt.project(x).unwrap()))
+                .collect();
+            for w in &fr.wings {
+                for (m, x) in w.markers.iter().enumerate() {
+                    let p = cam.dlt.project(x).unwrap();
+                    let crowded = all
+                        .iter()
+                        .any(|q| (q - p).norm() > 1e-9 && (q - p).norm() < 16.0);
+                    if crowded || cam.ray_to(x).dot(&w.marker_normals[m]).abs() < 0.5 {
+                        continue;
+                    }
+                    let (mut sw, mut sx, mut sy, mut min_b, mut min_s) =
+                        (0.0, 0.0, 0.0, 1.0f32, 1.0f32);
+                    let (cx, cy) = (p.x.round() as i64, p.y.round() as i64);
+                    for y in cy - 7..=cy + 7 {
+                        for x in cx - 7..=cx + 7 {
+                            let (ux, uy) = (x as usize, y as usize);
+                            let b = blurred.get(ux, uy) / plain.get(ux, uy);
+                            let wgt = 1.0 - b as f64;
+                            sw += wgt;
+                            sx += wgt * x as f64;
+                            sy += wgt * y as f64;
+                            min_b = min_b.min(b);
+                            min_s = min_s.min(sharp.get(ux, uy) / plain.get(ux, uy));
+                        }
+                    }
+                    let c = Vector2::new(sx / sw, sy / sw);
+                    assert!(
+                        (c - p).norm() < 0.1,
+                        "blurred dot at {c:?}, marker at {p:?}"
+                    );
+                    if min_b > min_s + 0.1 {
+                        smeared += 1;
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 20, "only {checked} dots checked");
+        assert!(smeared >= 3, "only {smeared} of {checked} dots smeared");
+    }
+
     /// Every marker visible in a view projects inside (within 1 px of) its wing's mask.
     #[test]
     fn visible_markers_fall_in_their_masks() {
