@@ -35,6 +35,7 @@
 //! - `synth`: synthetic dragonfly trials with known ground truth.
 //! - `sync`: per-camera frame offsets (clicks and masks at the trial's times).
 //! - `template`: wing templates, the control meshes surfaces are fitted from.
+//! - `track`: sub-pixel dot centres and multi-camera marker tracking.
 
 pub mod accuracy;
 pub mod aggregate;
@@ -54,6 +55,7 @@ pub mod subdiv;
 pub mod sync;
 pub mod synth;
 pub mod template;
+pub mod track;
 pub mod triangulate;
 
 #[cfg(test)]
