@@ -45,10 +45,20 @@
 //! Motion blur smears a dot along its path during the shutter; the centroid is then the dot's
 //! mean position over the exposure (its position at mid-exposure for uniform motion).
 //!
-//! # Accuracy (measured, `tests.rs`, `mod dot`)
-//! Over 1.2–5 px dots (rendered by [`crate::synth::render::draw_dot`], 8-bit), on background
-//! and membrane, contrasts 0.3–0.9: RMS error 0.03–0.05 px noise-free, ≈0.1 px with σ = 0.02
-//! noise and 3 px motion blur (targets of issue 22: 0.15 and 0.3 px).
+//! # Accuracy (measured, `track/tests.rs`)
+//! - Isolated dots (`mod dot`: 1.2–5 px across, opacity 0.3–0.9, on background, membrane
+//!   and next to a membrane edge, 8-bit, guess 1.5 px off): RMS 0.02 px noise-free (0.018 px
+//!   with the Gaussian fit); 0.19–0.25 px with σ = 0.02 noise (5 grey levels), ~7 % of the
+//!   faintest refused. Issue 22's targets: 0.15 and 0.3 px.
+//! - Rendered trials (`mod rendered_dots`: every view an operator sees with no other dot
+//!   within 8 px, guess = truth + N(0, 0.5²) px): noise-free, 0.12 px RMS over the 96 % of
+//!   dots found within 1 px; the other 4.6 % are *blunders* where a body or wing outline
+//!   crosses the dot and its concave corner fills in under the closing (max 5.5 px). With
+//!   σ = 0.02 noise, a 0.1 ms shutter and 30 % vignetting: 0.46 px RMS within 1 px, 9.5 %
+//!   blunders (a second recipe, 0.8 mm dots of opacity 0.6: 0.41 px, 5.6 %): the noisy
+//!   target (0.3 px) is **not met** on rendered trials. Not yet measured why the trial is
+//!   worse than the isolated scenes at the same σ (candidates: blurred dots on the
+//!   membrane have half the contrast of the isolated ones; vignetting lowers the light).
 //!
 //! # Units
 //! Pixel coordinates in px, 0-based pixel centres ([`super::image`]); intensities, contrast

@@ -52,8 +52,24 @@
 //! A marker not found at f is predicted again at f + 1 (from the wing, or from its last
 //! position): the tracker resumes after an occlusion through the same checks.
 //!
-//! # Measured (tests.rs, `mod follow`)
-//! See the module docs of `tests.rs` and the `track_whole_trial` report.
+//! # Measured (`track/tests.rs`, `mod follow`), far below issue 22's targets
+//! One seed per marker (every camera that sees it in its first frame seen by two, 0.5 px
+//! click noise), tracked both ways, 12 frames of seed 21 (1728 visible views, 179 seeds):
+//! - with σ = 0.02 noise, a 0.1 ms shutter, 20 % vignetting: 15 % of the visible views
+//!   tracked, 9.2 % within 0.5 px (target ≥ 90 %), 21 views (1.2 %, target ≤ 0.5 %) more
+//!   than 2 px off, 16 of them flagged low-confidence (76 %, target ≥ 90 %); clicks still
+//!   needed 1510 against 1728 (1.1× fewer; target ≥ 5×);
+//! - noise-free: 14 % within 0.5 px: the images are not what limits it.
+//!
+//! Why (measured by logging predictions against the truth): the tracker follows each wing
+//! for 3–5 frames after the start and then loses it. The constant-acceleration
+//! predictions that fail are 1.4 mm (≈ 7 px) off on average, beyond the search radius
+//! and its widening, because the triangulated history is noisy (3X₁ − 3X₂ + X₃ multiplies
+//! a position error by √19 ≈ 4.4); once most of a wing is lost the rigid prediction has too
+//! few markers and the start (which looks back only [`BOOT_MAX_BACK`] frames) cannot
+//! restart it. Next: predict from the whole wing's rigid motion over recent frames
+//! (constant angular acceleration of the fitted rotations, which averages the markers'
+//! noise and fills the history of missing ones), and restart from any frame.
 //!
 //! # Units
 //! Image coordinates px, 0-based pixel centres, in the DLTs' convention; world mm.
@@ -62,6 +78,8 @@
 //! - Hedrick (2008), DLTdv (the residual; its auto-tracking predicts in 2D, per point).
 //! - Lewis (1995), *Fast normalized cross-correlation*, Vision Interface (NCC).
 //! - Kabsch (1976); Umeyama (1991).
+//! - Lowe (2004), *Distinctive image features from scale-invariant keypoints*, IJCV 60:91,
+//!   §7.1 (the ratio test).
 //! - docs/method.md, "Marker tracking".
 
 use nalgebra::{Vector2, Vector3};
