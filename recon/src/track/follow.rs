@@ -59,7 +59,14 @@
 //!   tracked, 9.2 % within 0.5 px (target ≥ 90 %), 21 views (1.2 %, target ≤ 0.5 %) more
 //!   than 2 px off, 16 of them flagged low-confidence (76 %, target ≥ 90 %); clicks still
 //!   needed 1510 against 1728 (1.1× fewer; target ≥ 5×);
-//! - noise-free: 14 % within 0.5 px: the images are not what limits it.
+//! - noise-free: 14 % within 0.5 px: the images are not what limits it;
+//! - whole 48-frame trials (seeds 31–33, same noisy recipe, `whole_trials`, ignored: 264 s
+//!   in the dev profile): 3.9–4.4 % of the visible views tracked, 1.7–2.3 % within 0.5 px,
+//!   0.24–0.40 % more than 2 px off (54–75 % of those flagged), clicks 1.0× fewer.
+//!
+//! A whole-wing constant-acceleration predictor (Δ₁∘Δ₂⁻¹∘Δ₁ of the wing's last two rigid
+//! steps) was tried in place of the per-marker one and did not help (16.0 % tracked,
+//! 9.2 % within 0.5 px, 1.8 % > 2 px on the 12 frames), so it is not kept.
 //!
 //! Why (measured by logging predictions against the truth): the tracker follows each wing
 //! for 3–5 frames after the start and then loses it. The constant-acceleration
@@ -67,9 +74,10 @@
 //! and its widening, because the triangulated history is noisy (3X₁ − 3X₂ + X₃ multiplies
 //! a position error by √19 ≈ 4.4); once most of a wing is lost the rigid prediction has too
 //! few markers and the start (which looks back only [`BOOT_MAX_BACK`] frames) cannot
-//! restart it. Next: predict from the whole wing's rigid motion over recent frames
-//! (constant angular acceleration of the fitted rotations, which averages the markers'
-//! noise and fills the history of missing ones), and restart from any frame.
+//! restart it (in the 48-frame trials almost nothing is tracked after the first ~6
+//! frames). Next: restart the start from any frame a wing is mostly lost (searching wider
+//! with the gap), try several triples, and measure per stage where the true dot is lost
+//! (not found by `dot`, filtered by NCC, failing the residual, or refused by the ratio test).
 //!
 //! # Units
 //! Image coordinates px, 0-based pixel centres, in the DLTs' convention; world mm.

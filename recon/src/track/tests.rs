@@ -580,8 +580,8 @@ mod follow {
         rep.print("seed 21, 12 frames, clean");
     }
 
-    /// The measurement: whole 48-frame trials, three seeds. Slow in debug builds:
-    /// `cargo test -p nodus-recon --release --lib track::tests::follow::whole_trials --
+    /// The measurement: whole 48-frame trials, three seeds (264 s in the dev profile;
+    /// figures in the module docs of `follow`): `cargo test -p nodus-recon --release --lib track::tests::follow::whole_trials --
     /// --ignored --nocapture`.
     #[test]
     #[ignore]
