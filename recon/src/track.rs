@@ -22,7 +22,10 @@ pub mod follow;
 pub mod image;
 
 pub use dot::{Candidate, Dot, DotError, DotOptions, dot_candidates, find_dot};
-pub use follow::{Direction, FrameSource, PointTable, Provenance, TrackOptions, View, track};
+pub use follow::{
+    Direction, FrameSource, PointTable, Provenance, TrackOptions, TrackStats, View, track,
+    track_with_stats,
+};
 pub use image::GrayPixels;
 
 #[cfg(test)]

@@ -75,7 +75,11 @@
 //! a position error by √19 ≈ 4.4); once most of a wing is lost the rigid prediction has too
 //! few markers and the start (which looks back only [`BOOT_MAX_BACK`] frames) cannot
 //! restart it (in the 48-frame trials almost nothing is tracked after the first ~6
-//! frames). Next: restart the start from any frame a wing is mostly lost (searching wider
+//! frames). [`TrackStats`] says how the searches ended: on the noisy 12 frames 528 found
+//! no dot near the prediction, 156 no dot matching the patch, 289 no choice the cameras
+//! agree on, 22 were refused as ambiguous, 196 accepted; and the whole-wing start was
+//! accepted **0** times (once on the clean frames, 0–2 times per 48-frame trial): the
+//! start, not the dot finder, is what fails first. Next: restart the start from any frame a wing is mostly lost (searching wider
 //! with the gap), try several triples, and measure per stage where the true dot is lost
 //! (not found by `dot`, filtered by NCC, failing the residual, or refused by the ratio test).
 //!
@@ -260,16 +264,55 @@ pub fn track(
     direction: Direction,
     opts: &TrackOptions,
 ) -> PointTable {
+    track_with_stats(dlts, wings, points, source, direction, opts).0
+}
+
+/// How the searches of a tracking run ended (each search of a marker at a frame, the
+/// widened retries included).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TrackStats {
+    /// No dot near the prediction in any camera that lacked a view.
+    pub no_dot: usize,
+    /// Dots, but none matching the marker's last patch (NCC).
+    pub no_patch_match: usize,
+    /// No choice of dots the cameras agree on (DLTdv residual).
+    pub cameras_disagree: usize,
+    /// Refused by the ratio test.
+    pub ambiguous: usize,
+    /// Accepted.
+    pub accepted: usize,
+    /// Whole-wing starts accepted.
+    pub starts: usize,
+}
+
+/// [`track`], with how its searches ended.
+///
+/// # Panics
+/// As [`track`].
+pub fn track_with_stats(
+    dlts: &[Dlt],
+    wings: &[Vec<usize>],
+    points: &PointTable,
+    source: &mut impl FrameSource,
+    direction: Direction,
+    opts: &TrackOptions,
+) -> (PointTable, TrackStats) {
     assert_eq!(points.cameras, dlts.len(), "one DLT per camera");
     let mut out = points.clone();
+    let mut stats = TrackStats::default();
     let n = points.frames;
     if matches!(direction, Direction::Forward | Direction::Both) {
-        Pass::new(dlts, wings, &out, opts).run(&mut out, source, (0..n).collect());
+        let mut pass = Pass::new(dlts, wings, &out, opts);
+        pass.run(&mut out, source, (0..n).collect());
+        stats = pass.stats;
     }
     if matches!(direction, Direction::Backward | Direction::Both) {
-        Pass::new(dlts, wings, &out, opts).run(&mut out, source, (0..n).rev().collect());
+        let mut pass = Pass::new(dlts, wings, &out, opts);
+        pass.stats = stats;
+        pass.run(&mut out, source, (0..n).rev().collect());
+        stats = pass.stats;
     }
-    out
+    (out, stats)
 }
 
 /// One pass in one direction.
@@ -281,6 +324,7 @@ struct Pass<'a> {
     xyz: Vec<Vec<Option<Vector3<f64>>>>,
     /// Last accepted patch per marker and camera.
     patches: Vec<Vec<Option<Vec<f32>>>>,
+    stats: TrackStats,
 }
 
 impl<'a> Pass<'a> {
@@ -296,6 +340,7 @@ impl<'a> Pass<'a> {
             opts,
             xyz: Vec::new(),
             patches: vec![vec![None; dlts.len()]; points.markers],
+            stats: TrackStats::default(),
         }
     }
 
@@ -476,7 +521,19 @@ impl<'a> Pass<'a> {
         radius: f64,
         fixed: &[Option<Vector2<f64>>],
     ) -> bool {
-        let (options, passing) = self.choices(images, m, x_hat, radius, fixed);
+        let (options, passing, had_dots) = self.choices(images, m, x_hat, radius, fixed);
+        if passing.is_empty() {
+            let any_dot = (0..options.len()).any(|c| fixed[c].is_none() && had_dots[c]);
+            let any_match = (0..options.len()).any(|c| fixed[c].is_none() && options[c].len() > 1);
+            if any_match {
+                self.stats.cameras_disagree += 1;
+            } else if any_dot {
+                self.stats.no_patch_match += 1;
+            } else {
+                self.stats.no_dot += 1;
+            }
+            return false;
+        }
         // Distinct 3D points (choices within AMBIGUITY_MM are one point), each by its best
         // choice: most views, then least residual.
         let better = |a: &Choice, b: &Choice| {
@@ -501,9 +558,11 @@ impl<'a> Pass<'a> {
         if let Some(next) = points.get(1)
             && (best.x - x_hat).norm() > RATIO_TEST * (next.x - x_hat).norm()
         {
+            self.stats.ambiguous += 1;
             return false;
         }
         self.accept(out, images, f, m, &options, best, fixed);
+        self.stats.accepted += 1;
         true
     }
 
@@ -517,9 +576,10 @@ impl<'a> Pass<'a> {
         x_hat: Vector3<f64>,
         radius: f64,
         fixed: &[Option<Vector2<f64>>],
-    ) -> (Options, Vec<Choice>) {
+    ) -> (Options, Vec<Choice>, Vec<bool>) {
         let nc = self.dlts.len();
         let mut options: Options = Vec::with_capacity(nc);
+        let mut had_dots = vec![false; nc];
         for c in 0..nc {
             if let Some(uv) = fixed[c] {
                 let cand = Candidate {
@@ -535,6 +595,7 @@ impl<'a> Pass<'a> {
             if let (Some(img), Some(p)) = (images[c].as_ref(), self.dlts[c].project(&x_hat))
                 && let Ok(cands) = dot_candidates(img, p, radius, &self.opts.dot)
             {
+                had_dots[c] = !cands.is_empty();
                 for cand in cands {
                     let ncc = match &self.patches[m][c] {
                         Some(reference) => ncc(reference, &patch(img, cand.centre_px)),
@@ -549,7 +610,7 @@ impl<'a> Pass<'a> {
         }
         let mut passing = Vec::new();
         if (0..nc).all(|c| fixed[c].is_some() || options[c].len() == 1) {
-            return (options, passing);
+            return (options, passing, had_dots);
         }
         // Every choice (mixed radix over the cameras' options).
         let total: usize = options.iter().map(Vec::len).product();
@@ -584,7 +645,7 @@ impl<'a> Pass<'a> {
                 });
             }
         }
-        (options, passing)
+        (options, passing, had_dots)
     }
 
     /// Writes the new views of `best` and records marker m at the current frame.
@@ -683,7 +744,10 @@ impl<'a> Pass<'a> {
         let none = vec![None; nc];
         let searched: Vec<(Options, Vec<Choice>)> = trio
             .iter()
-            .map(|&k| self.choices(images, lost[k], last[k], radius, &none))
+            .map(|&k| {
+                let (o, p, _) = self.choices(images, lost[k], last[k], radius, &none);
+                (o, p)
+            })
             .collect();
         // Every dot near each lost marker's last projection, per camera.
         let near: Vec<Vec<Vec<Vector2<f64>>>> = last
@@ -759,6 +823,7 @@ impl<'a> Pass<'a> {
             let choice = passing[best[k]].clone();
             self.accept(out, images, f, lost[trio[k]], options, &choice, &none);
         }
+        self.stats.starts += 1;
         true
     }
 }

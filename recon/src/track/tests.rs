@@ -378,7 +378,9 @@ mod follow {
     use super::*;
     use crate::synth::render::{Layers, RenderOptions, render_frame_with};
     use crate::synth::{SynthOptions, Trial, generate};
-    use crate::track::{Direction, FrameSource, PointTable, Provenance, TrackOptions, View, track};
+    use crate::track::{
+        Direction, FrameSource, PointTable, Provenance, TrackOptions, View, track_with_stats,
+    };
 
     /// Renders (once) and serves a trial's frames with image options.
     struct Renders<'a> {
@@ -511,7 +513,9 @@ mod follow {
             cache: HashMap::new(),
         };
         let opts = TrackOptions::default();
-        let out = track(&dlts, &wings, &seeds, &mut source, Direction::Both, &opts);
+        let (out, stats) =
+            track_with_stats(&dlts, &wings, &seeds, &mut source, Direction::Both, &opts);
+        eprintln!("seed {seed}, {frames} frames: searches {stats:?}");
         for f in 0..frames {
             for m in 0..nm {
                 for c in 0..nc {
