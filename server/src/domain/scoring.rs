@@ -5,7 +5,6 @@
 //! classification image of one view.
 
 use nodus_recon::accuracy::{self, FrameScore, FrameSurface, Method, SegmentedView, SummaryRow};
-use nodus_recon::fit::FitModel;
 use nodus_recon::pipeline::{Reconstruction, WingInput};
 use nodus_recon::raster::Mask;
 use utoipa::ToSchema;
@@ -150,10 +149,9 @@ impl Inputs {
             .iter()
             .find(|w| w.name == wing)
             .ok_or_else(|| Error::Conflict(format!("no template for wing {wing:?}")))?;
-        let model = FitModel::new(&input.template, self.rec.options.fit.to_fit_options())
-            .map_err(Error::internal)?;
-        model
-            .tessellator(self.rec.options.level)
+        // The tessellator alone: building the whole fit (its thin-plate prior) for it was
+        // most of an export's time outside the scoring itself.
+        nodus_recon::fit::model::tessellator(&input.template, self.rec.options.level)
             .map_err(Error::internal)
     }
 }
