@@ -226,18 +226,20 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     }
     assert!(entry("markers.csv").starts_with("point,frame,x_mm"));
     let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
-    for w in wings {
-        for kind in ["deformable", "paper", "best-fit"] {
+    // The default archive: control points and glTF of every surface kind, no per-frame meshes.
+    assert!(
+        !names.iter().any(|n| n.ends_with(".ply") || n.ends_with(".obj")),
+        "no per-frame meshes by default: {names:?}"
+    );
+    for kind in ["deformable", "paper", "best-fit"] {
+        for w in wings {
             assert!(
-                names.iter().any(
-                    |n| n.starts_with(&format!("wings/{w}/{kind}/{w}_")) && n.ends_with(".ply")
-                ),
-                "{w} has {kind} PLY frames"
+                names.contains(&format!("wings/{w}/control-{kind}.csv")),
+                "{w} has {kind} control points"
             );
         }
-        assert!(names.contains(&format!("wings/{w}/control-deformable.csv")));
+        assert!(names.contains(&format!("wings-{kind}.glb")), "{kind} glTF");
     }
-    assert!(names.contains(&"wings-deformable.glb".to_string()));
 
     // The fit's starting λ follows op1's own marker noise (0.7 px clicks, 0.3 px bias, gross
     // errors): σ̂ near 0.7 px, λ = 0.1·(σ̂/σ_ref)² with σ_ref = 0.7 px · 0.1778 mm/px; each wing's
