@@ -228,7 +228,9 @@ fn reconstruct_runs_the_pipeline_on_a_synthetic_trial() {
     let names: Vec<String> = zip.file_names().map(|n| n.unwrap().to_string()).collect();
     // The default archive: control points and glTF of every surface kind, no per-frame meshes.
     assert!(
-        !names.iter().any(|n| n.ends_with(".ply") || n.ends_with(".obj")),
+        !names
+            .iter()
+            .any(|n| n.ends_with(".ply") || n.ends_with(".obj")),
         "no per-frame meshes by default: {names:?}"
     );
     for kind in ["deformable", "paper", "best-fit"] {
