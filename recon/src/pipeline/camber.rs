@@ -16,7 +16,6 @@
 use super::output::Reconstruction;
 use super::wing::{DeformableFit, MeasuredSurface};
 use super::{PipelineError, WingInput};
-use crate::fit::FitModel;
 use crate::measure::WingMetrics;
 
 /// The stored metrics of wing `wing` (an index into `rec.wings`) at each of `frames`
@@ -59,13 +58,7 @@ pub fn with_camber_lines(
         .iter()
         .find(|i| i.name == w.name)
         .ok_or(invalid("a reconstructed wing has no input of that name"))?;
-    let model = FitModel::new(&input.template, rec.fit_options()).map_err(|source| {
-        PipelineError::Template {
-            wing: w.name.clone(),
-            source,
-        }
-    })?;
-    let surface = MeasuredSurface::new(&model, input, rec.options.level)?;
+    let surface = MeasuredSurface::new(input, rec.options.level)?;
     let marker = |name: &str| w.markers.iter().position(|m| m == name);
     let ends = marker(&w.root_marker).zip(marker(&w.tip_marker));
     Ok(stored

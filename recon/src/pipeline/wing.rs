@@ -248,12 +248,8 @@ pub(super) struct MeasuredSurface {
 impl MeasuredSurface {
     /// # Errors
     /// [`PipelineError::Template`], [`PipelineError::Boundary`].
-    pub(super) fn new(
-        model: &FitModel,
-        input: &WingInput,
-        level: usize,
-    ) -> Result<Self, PipelineError> {
-        let (tessellator, triangles, tags) = measured_surface(model, input, level)?;
+    pub(super) fn new(input: &WingInput, level: usize) -> Result<Self, PipelineError> {
+        let (tessellator, triangles, tags) = measured_surface(input, level)?;
         Ok(Self {
             topology: MeshTopology::new(&triangles),
             tessellator,
@@ -288,27 +284,26 @@ impl MeasuredSurface {
 ///
 /// # Errors
 /// [`PipelineError::Template`], [`PipelineError::Boundary`].
+/// The template's tessellator at `level` (`fit::model::tessellator`, the fit's own, without
+/// building the fit), its dorsal triangles and boundary tags.
 fn measured_surface(
-    model: &FitModel,
     input: &WingInput,
     level: usize,
 ) -> Result<(Tessellator, Vec<[usize; 3]>, BoundaryTags), PipelineError> {
     let t = &input.template;
-    let tessellator = model
-        .tessellator(level)
-        .map_err(|source| PipelineError::Template {
+    let tessellator =
+        crate::fit::model::tessellator(t, level).map_err(|source| PipelineError::Template {
             wing: input.name.clone(),
             source,
         })?;
-    let rest = tessellator
-        .evaluate(&to_arrays(model.rest_control()))
-        .flipped_if(t.mirrored);
-    let tags = BoundaryTags::carry(&rest.quads, model.control_count(), &t.edge_tags).map_err(
-        |source| PipelineError::Boundary {
-            wing: input.name.clone(),
-            source,
-        },
-    )?;
+    let rest = tessellator.evaluate(&t.vertices).flipped_if(t.mirrored);
+    let tags =
+        BoundaryTags::carry(&rest.quads, t.vertices.len(), &t.edge_tags).map_err(|source| {
+            PipelineError::Boundary {
+                wing: input.name.clone(),
+                source,
+            }
+        })?;
     Ok((tessellator, rest.triangles(), tags))
 }
 
@@ -380,7 +375,7 @@ impl<'a> Prepared<'a> {
                 })
         };
         let (root, tip) = (marker(&t.root_marker)?, marker(&t.tip_marker)?);
-        let surface = MeasuredSurface::new(&model, input, options.level)?;
+        let surface = MeasuredSurface::new(input, options.level)?;
         let u = &options.uncertainty;
         let sampler = if u.draws == 0 {
             None
@@ -388,7 +383,7 @@ impl<'a> Prepared<'a> {
             let drawn = if u.level >= options.level {
                 surface.clone()
             } else {
-                MeasuredSurface::new(&model, input, u.level)?
+                MeasuredSurface::new(input, u.level)?
             };
             Some(Sampler::new(drawn, &input.name))
         };
