@@ -379,11 +379,8 @@ impl<R: Read + Seek> FrameSource for Cine<R> {
     }
 
     fn read_frame(&mut self, index: u64) -> Result<Frame> {
-        let frames = self.desc.frames;
-        if index >= frames {
-            return Err(FootageError::FrameOutOfRange { index, frames });
-        }
-        let off = self.offsets[index as usize];
+        let i = self.desc.frame_position(index)?;
+        let off = self.offsets[i];
         let bad = |detail: String| FootageError::CorruptFrame { index, detail };
         let mut word = [0u8; 4];
         self.r.seek(SeekFrom::Start(off))?;

@@ -126,6 +126,20 @@ pub struct Description {
     pub grey: Grey,
 }
 
+impl Description {
+    /// `index` as a position into the stored frames; [`FootageError::FrameOutOfRange`] past
+    /// the last one. Every reader's `read_frame` starts here.
+    pub fn frame_position(&self, index: u64) -> Result<usize> {
+        if index >= self.frames {
+            return Err(FootageError::FrameOutOfRange {
+                index,
+                frames: self.frames,
+            });
+        }
+        Ok(index as usize)
+    }
+}
+
 /// One frame's samples, row-major, top row first.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Samples {

@@ -183,10 +183,7 @@ impl<R: Read + Seek> FrameSource for Mraw<R> {
     }
 
     fn read_frame(&mut self, index: u64) -> Result<Frame> {
-        let frames = self.desc.frames;
-        if index >= frames {
-            return Err(FootageError::FrameOutOfRange { index, frames });
-        }
+        self.desc.frame_position(index)?;
         let pixels = self.desc.width as usize * self.desc.height as usize;
         self.buf.resize(self.frame_bytes as usize, 0);
         self.mraw.seek(SeekFrom::Start(index * self.frame_bytes))?;

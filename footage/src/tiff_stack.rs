@@ -99,11 +99,8 @@ impl<R: Read + Seek> FrameSource for TiffStack<R> {
     }
 
     fn read_frame(&mut self, index: u64) -> Result<Frame> {
-        let frames = self.desc.frames;
-        if index >= frames {
-            return Err(FootageError::FrameOutOfRange { index, frames });
-        }
-        self.decoder.seek_to_image(index as usize)?;
+        let i = self.desc.frame_position(index)?;
+        self.decoder.seek_to_image(i)?;
         let samples = match self.decoder.read_image()? {
             DecodingResult::U8(v) => Samples::U8(v),
             DecodingResult::U16(v) => Samples::U16(v),

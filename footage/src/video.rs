@@ -336,11 +336,8 @@ impl FrameSource for Video {
     }
 
     fn read_frame(&mut self, index: u64) -> Result<Frame> {
-        let frames = self.desc.frames;
-        if index >= frames {
-            return Err(FootageError::FrameOutOfRange { index, frames });
-        }
-        let target = self.pts[index as usize];
+        let i = self.desc.frame_position(index)?;
+        let target = self.pts[i];
         let next = self.last.is_some_and(|l| l + 1 == index);
         self.last = None;
         let frame = match next {
