@@ -91,18 +91,9 @@ async fn operators(app: &TestApp, trial: i64, n: usize, tag: &str) -> Vec<(Strin
     let mut who = Vec::new();
     for i in 0..n {
         let token = app.user_with_token(&format!("{tag}{i}"), "operator").await;
-        let res = app
-            .req(
-                Method::POST,
-                &format!("/api/v1/trials/{trial}/digitizations"),
-                &token,
-            )
-            .json(&json!({}))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(res.status(), 201);
-        who.push((token, json(res).await["id"].as_i64().unwrap()));
+        let location = app.new_digitization(trial, &token).await;
+        let id = location.rsplit('/').next().unwrap().parse().unwrap();
+        who.push((token, id));
     }
     who
 }
