@@ -58,6 +58,18 @@ impl Blobs {
             .map_or_else(|| self.root.join(".tmp"), |d| d.join("tmp"))
     }
 
+    /// Where the bytes received so far of camera `camera_id`'s resumable recording upload are
+    /// kept: `<data dir>/uploads/recording-<camera_id>.part`, outside `tmp/` so that they
+    /// outlast a restart. Creates the directory.
+    pub fn upload_part(&self, camera_id: i64) -> std::io::Result<PathBuf> {
+        let dir = self
+            .root
+            .parent()
+            .map_or_else(|| self.root.join(".uploads"), |d| d.join("uploads"));
+        std::fs::create_dir_all(&dir)?;
+        Ok(dir.join(format!("recording-{camera_id}.part")))
+    }
+
     /// Moves a finished temporary file whose bytes hash to `sha256` into place (flushed to
     /// disk first). Returns whether the blob is new; if it was stored already, the temporary
     /// file is just deleted.
@@ -89,6 +101,39 @@ impl Blobs {
     /// The bytes of a stored blob.
     pub fn get(&self, sha256: &str) -> std::io::Result<Vec<u8>> {
         std::fs::read(self.path(sha256))
+    }
+}
+
+/// A writer that passes everything through to `out` and hashes it on the way (SHA-256), so
+/// a stream is stored and named in one pass.
+pub struct HashingWriter<W> {
+    out: W,
+    hasher: Sha256,
+}
+
+impl<W> HashingWriter<W> {
+    pub fn new(out: W) -> Self {
+        Self {
+            out,
+            hasher: Sha256::new(),
+        }
+    }
+
+    /// The inner writer and the hex SHA-256 of what was written.
+    pub fn finish(self) -> (W, String) {
+        (self.out, hex(&self.hasher.finalize()))
+    }
+}
+
+impl<W: Write> Write for HashingWriter<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.out.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
     }
 }
 

@@ -28,6 +28,11 @@ pub struct Config {
     #[arg(long, env = "NODUS_UPLOAD_LIMIT", default_value_t = 2 * 1024 * 1024 * 1024)]
     pub upload_limit: u64,
 
+    /// Largest camera recording (a .cine, a Photron .mraw, a TIFF stack or a video), in bytes;
+    /// sent whole or in resumable chunks, it streams to disk.
+    #[arg(long, env = "NODUS_RECORDING_LIMIT", default_value_t = 64 * 1024 * 1024 * 1024)]
+    pub recording_limit: u64,
+
     /// Seconds a request may take before it is answered 408.
     #[arg(long, env = "NODUS_REQUEST_TIMEOUT", default_value_t = 30)]
     pub request_timeout_s: u64,

@@ -7,11 +7,11 @@ use std::process::{Command, Output};
 
 use crate::support::nodus_bin;
 
-const W: u32 = 6;
-const H: u32 = 4;
+pub(crate) const W: u32 = 6;
+pub(crate) const H: u32 = 4;
 
 /// Frame `f`'s value at (x, y); frame 2's last pixel is the 12-bit maximum.
-fn value(f: u32, x: u32, y: u32) -> u16 {
+pub(crate) fn value(f: u32, x: u32, y: u32) -> u16 {
     if f == 2 && x == W - 1 && y == H - 1 {
         4095
     } else {
@@ -19,7 +19,11 @@ fn value(f: u32, x: u32, y: u32) -> u16 {
     }
 }
 
-fn write_recording(dir: &Path, frames_declared: u32, frames_written: u32) -> std::path::PathBuf {
+pub(crate) fn write_recording(
+    dir: &Path,
+    frames_declared: u32,
+    frames_written: u32,
+) -> std::path::PathBuf {
     let cih = dir.join("clip.cih");
     std::fs::write(
         &cih,

@@ -26,7 +26,8 @@ fn encode(img: DynamicImage, format: ImageFormat) -> Vec<u8> {
     out.into_inner()
 }
 
-fn zip_of(files: &[(&str, &[u8])]) -> Vec<u8> {
+/// A zip of `(name, bytes)` entries, deflated.
+pub(crate) fn zip_of(files: &[(&str, &[u8])]) -> Vec<u8> {
     let mut w = zip::ZipWriter::new(Cursor::new(Vec::new()));
     for (name, bytes) in files {
         w.start_file(*name, zip::write::SimpleFileOptions::default())

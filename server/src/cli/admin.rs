@@ -19,7 +19,7 @@ pub struct DataDir {
 }
 
 impl DataDir {
-    async fn open(&self) -> anyhow::Result<Db> {
+    pub(super) async fn open(&self) -> anyhow::Result<Db> {
         std::fs::create_dir_all(&self.data_dir)?;
         let db = Db::open(&self.data_dir.join("nodus.db")).await?;
         db.migrate().await?;

@@ -1,4 +1,5 @@
-//! `nodus footage`: what a camera recording holds, and any one of its frames as a PNG.
+//! `nodus footage`: what a camera recording holds, any one of its frames as a PNG, and storing
+//! it as a camera's recording in the data directory (as `PUT /cameras/{id}/recording`).
 //!
 //! Reads Photron `.cih`/`.cihx` (with the `.mraw` beside it), Phantom `.cine` and multi-page
 //! TIFF through [`nodus_footage::open`], frame-exact and without reading the whole file.
@@ -35,6 +36,21 @@ pub enum Command {
         #[arg(long, value_name = "OUT.png")]
         out: PathBuf,
     },
+    /// Store the recording as a camera's, in the data directory: the same checks and storage
+    /// as `PUT /api/v1/cameras/{camera_id}/recording`. Prints the stored description as JSON.
+    Import {
+        /// The recording, as for `info` (for Photron, the header with its .mraw beside it).
+        #[arg(value_name = "FILE")]
+        file: PathBuf,
+        /// The camera whose recording it is.
+        #[arg(long, value_name = "ID")]
+        camera: i64,
+        #[command(flatten)]
+        data: super::admin::DataDir,
+        /// The user recorded as the uploader.
+        #[arg(long, default_value = "admin")]
+        username: String,
+    },
 }
 
 /// Runs the subcommand.
@@ -58,7 +74,64 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
             let png = encode_png(&frame)?;
             write_bytes_all_or_nothing(&[(out, &png)])
         }
+        Command::Import {
+            file,
+            camera,
+            data,
+            username,
+        } => import(&file, camera, &data, &username),
     }
+}
+
+/// `nodus footage import`: stages the file (for Photron, the `.mraw` beside the header) in
+/// the blob store's spool, then checks and stores it through `domain::recording`.
+fn import(
+    file: &Path,
+    camera: i64,
+    data: &super::admin::DataDir,
+    username: &str,
+) -> anyhow::Result<()> {
+    use crate::domain::recording;
+    // It writes blobs: keep `nodus gc` out while it runs.
+    let _lock = crate::blobs::DataDirLock::shared(&data.data_dir)?;
+    let blobs = crate::blobs::Blobs::open(&data.data_dir)?;
+    let name = file
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = file
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    let prepared = if ext == "cih" || ext == "cihx" {
+        let header = std::fs::read(file).with_context(|| file.display().to_string())?;
+        let mraw = ["mraw", "MRAW"]
+            .iter()
+            .map(|e| file.with_extension(e))
+            .find(|p| p.exists())
+            .with_context(|| format!("no .mraw beside {}", file.display()))?;
+        let mut from = std::fs::File::open(&mraw).with_context(|| mraw.display().to_string())?;
+        let staged = recording::stage(&blobs, &mut from)?;
+        recording::prepare_photron(header, name, staged)
+    } else {
+        let mut from = std::fs::File::open(file).with_context(|| file.display().to_string())?;
+        let staged = recording::stage(&blobs, &mut from)?;
+        recording::prepare(staged, &name, &blobs, u64::MAX)
+    }
+    .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    super::runtime()?.block_on(async {
+        let db = data.open().await?;
+        let user = crate::store::users::by_username(db.read(), username)
+            .await?
+            .ok_or_else(|| anyhow::anyhow!("no user {username} (see `nodus user create`)"))?;
+        let row = recording::store(&db, &blobs, camera, prepared, user.user_id)
+            .await
+            .map_err(|e| anyhow::anyhow!("camera {camera}: {e}"))?;
+        db.close().await;
+        let dto = crate::http::dto::RecordingDto::new(row, Vec::new());
+        println!("{}", serde_json::to_string_pretty(&dto)?);
+        Ok(())
+    })
 }
 
 fn open(file: &Path) -> anyhow::Result<Box<dyn FrameSource + Send>> {

@@ -9,6 +9,8 @@
 //! - [`digitizing`]: an operator's clicks on a trial: starting a digitization, moving its
 //!   state, writing click batches and imported point files, each logged as an event;
 //! - [`reconstruction`]: a stored reconstruction's result and the templates it was made with;
+//! - [`recording`]: a camera's recording as filmed (.cine, Photron, TIFF stack, video):
+//!   checking and storing an upload, decoding its frames for browsers;
 //! - [`scoring`]: a reconstruction's accuracy against the trial's expert masks (Table 2,
 //!   Fig 4) and its CSV;
 //! - [`derived`]: files made from a blob and a recipe, kept in the `derived_image` cache;
@@ -37,6 +39,7 @@ pub mod meshes;
 pub mod mesosurface;
 pub mod png;
 pub mod reconstruction;
+pub mod recording;
 pub mod scoring;
 pub mod work;
 

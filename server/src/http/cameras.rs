@@ -189,10 +189,11 @@ async fn cameras_delete(
     let calibrations = store::calibrations::count_for_camera(&mut tx, camera_id).await?;
     let frames = store::images::frame_count(&mut *tx, camera_id).await?;
     let masks = store::images::mask_count(&mut *tx, camera_id).await?;
-    if calibrations + frames + masks > 0 {
+    let recording = i64::from(store::recordings::get(&mut *tx, camera_id).await?.is_some());
+    if calibrations + frames + masks + recording > 0 {
         return Err(ApiError::Conflict(format!(
-            "camera {camera_id} is used by {calibrations} calibration(s), {frames} frame(s) and \
-             {masks} mask(s); delete those first"
+            "camera {camera_id} is used by {calibrations} calibration(s), {frames} frame(s), \
+             {masks} mask(s) and {recording} recording(s); delete those first"
         )));
     }
     store::cameras::delete(&mut tx, camera_id).await?;

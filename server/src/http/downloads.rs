@@ -19,11 +19,7 @@ pub(super) async fn blob_response(
     headers: &HeaderMap,
 ) -> ApiResult<Response> {
     let etag = format!("\"{sha256}\"");
-    let hit = headers
-        .get(header::IF_NONE_MATCH)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*"));
-    let mut res = if hit {
+    let res = if client_has(headers, &etag) {
         StatusCode::NOT_MODIFIED.into_response()
     } else {
         let bytes = tokio::fs::read(state.blobs.path(sha256))
@@ -36,10 +32,27 @@ pub(super) async fn blob_response(
         );
         r
     };
+    tagged(res, &etag, cache_control)
+}
+
+/// Whether the request's `If-None-Match` names `etag` (or `*`).
+pub(super) fn client_has(headers: &HeaderMap, etag: &str) -> bool {
+    headers
+        .get(header::IF_NONE_MATCH)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.split(',').any(|t| t.trim() == etag || t.trim() == "*"))
+}
+
+/// `res` with its strong `ETag` and `Cache-Control`.
+pub(super) fn tagged(
+    mut res: Response,
+    etag: &str,
+    cache_control: &'static str,
+) -> ApiResult<Response> {
     let h = res.headers_mut();
     h.insert(
         header::ETAG,
-        HeaderValue::from_str(&etag).map_err(anyhow::Error::from)?,
+        HeaderValue::from_str(etag).map_err(anyhow::Error::from)?,
     );
     h.insert(
         header::CACHE_CONTROL,

@@ -36,9 +36,9 @@ use super::downloads::blob_response;
 use super::dto::{Binary, FrameDto, FramesImported, PageQuery, Paginated};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppPath, AppQuery, Auth};
-use crate::blobs::{Blobs, hex};
+use crate::blobs::{Blobs, HashingWriter, hex};
 use crate::bounds;
-use crate::domain::derived;
+use crate::domain::{self, derived};
 use crate::imaging::{self, Adjust, Decoded};
 use crate::store;
 use crate::unzip::{Bounded, Budget, Refused};
@@ -59,7 +59,7 @@ const IMMUTABLE: &str = "public, max-age=31536000, immutable";
 /// A request body spooled to a temporary file.
 pub(super) struct Spooled {
     pub(super) file: tempfile::NamedTempFile,
-    sha256: String,
+    pub(super) sha256: String,
 }
 
 /// Streams `body` into a temporary file on the blobs' file system, hashing it on the way.
@@ -244,6 +244,12 @@ async fn store_frames(
     let mut new = NewBlobs::default();
     let result = async {
         let mut tx = state.db.begin_write().await?;
+        if store::recordings::get(&mut *tx, camera_id).await?.is_some() {
+            return Err(ApiError::Conflict(format!(
+                "camera {camera_id}'s frames come from its recording; a camera's frames come \
+                 from a recording or from images, not both (DELETE the recording first)"
+            )));
+        }
         let (mut added, mut unchanged) = (0, 0);
         let mut pending = Vec::new();
         for (c, file) in frames {
@@ -378,24 +384,6 @@ fn frame_file_cap((width, height): (i64, i64)) -> u64 {
         .saturating_add(1 << 20)
 }
 
-/// Writes through to `out`, hashing what passes.
-struct HashingWriter<W> {
-    out: W,
-    hasher: Sha256,
-}
-
-impl<W: std::io::Write> std::io::Write for HashingWriter<W> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.out.write(buf)?;
-        self.hasher.update(&buf[..n]);
-        Ok(n)
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.out.flush()
-    }
-}
-
 /// The frame index a zip entry names: the last run of digits in its file name.
 fn entry_index(name: &str) -> Option<i64> {
     let file = name.rsplit('/').next()?;
@@ -481,24 +469,19 @@ async fn frames_import(
             // stopped as soon as it passes the bounds (crate::unzip): never whole in memory.
             let compressed = entry.compressed_size();
             let file = blobs.temp_file().map_err(anyhow::Error::from)?;
-            let mut hashing = HashingWriter {
-                out: std::io::BufWriter::new(file.reopen().map_err(anyhow::Error::from)?),
-                hasher: Sha256::new(),
-            };
+            let mut hashing = HashingWriter::new(std::io::BufWriter::new(
+                file.reopen().map_err(anyhow::Error::from)?,
+            ));
             let mut reader = Bounded::new(&mut entry, &path, compressed, entry_cap, &mut budget);
             let size =
                 std::io::copy(&mut reader, &mut hashing).map_err(|e| match Refused::of(&e) {
                     Some(r) => ApiError::PayloadTooLarge(r.to_string()),
                     None => ApiError::invalid(&field, format!("cannot unpack: {e}")),
                 })?;
-            let HashingWriter {
-                out: written,
-                hasher,
-            } = hashing;
+            let (written, sha) = hashing.finish();
             written
                 .into_inner()
                 .map_err(|e| anyhow::Error::from(e.into_error()))?;
-            let sha = hex(&hasher.finalize());
             let reader = BufReader::new(file.reopen().map_err(anyhow::Error::from)?);
             let d = imaging::decode(reader).map_err(|r| ApiError::invalid(&field, r))?;
             check_size(&d, expect, &name, &field)?;
@@ -614,9 +597,14 @@ async fn frames_get(
     headers: HeaderMap,
 ) -> ApiResult<Response> {
     let adjust = q.adjust()?;
-    let f = store::frames::get(state.db.read(), camera_id, frame)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("camera {camera_id} has no frame {frame}")))?;
+    let Some(f) = store::frames::get(state.db.read(), camera_id, frame).await? else {
+        return match store::recordings::get(state.db.read(), camera_id).await? {
+            Some(rec) => recording_frame(&state, rec, frame, adjust, &headers).await,
+            None => Err(ApiError::NotFound(format!(
+                "camera {camera_id} has no frame {frame}"
+            ))),
+        };
+    };
     let Some(adjust) = adjust else {
         return match &f.display_sha256 {
             Some(d) => blob_response(&state, d, "image/png", IMMUTABLE, &headers).await,
@@ -638,6 +626,35 @@ async fn frames_get(
     )
     .await?;
     blob_response(&state, &dsha, "image/png", IMMUTABLE, &headers).await
+}
+
+/// Camera frame `frame` of a camera's recording, decoded now or from the cache
+/// (`domain::recording`), with the same caching headers as uploaded frames.
+async fn recording_frame(
+    state: &AppState,
+    rec: store::recordings::Recording,
+    frame: i64,
+    adjust: Option<Adjust>,
+    headers: &HeaderMap,
+) -> ApiResult<Response> {
+    let recipe = adjust.map(|a| a.recipe()).unwrap_or_default();
+    let etag = domain::recording::frame_etag(&rec, frame, &recipe);
+    if super::downloads::client_has(headers, &etag) {
+        return super::downloads::tagged(
+            StatusCode::NOT_MODIFIED.into_response(),
+            &etag,
+            IMMUTABLE,
+        );
+    }
+    let blobs = state.blobs.clone();
+    let png = domain::work::run(move || domain::recording::frame_png(&blobs, &rec, frame, adjust))
+        .await?;
+    let mut res = png.as_ref().clone().into_response();
+    res.headers_mut().insert(
+        header::CONTENT_TYPE,
+        axum::http::HeaderValue::from_static("image/png"),
+    );
+    super::downloads::tagged(res, &etag, IMMUTABLE)
 }
 
 /// Deletes a frame (admins). Its blob file stays (content-addressed, possibly shared) until

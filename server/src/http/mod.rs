@@ -30,6 +30,7 @@ pub mod masks;
 pub mod mesosurface;
 pub mod openapi;
 pub mod reconstructions;
+pub mod recordings;
 pub mod results;
 pub mod session;
 pub mod studies;

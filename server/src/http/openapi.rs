@@ -13,7 +13,8 @@ use utoipa_axum::router::OpenApiRouter;
 use super::error::{PROBLEM_JSON, Problem};
 use super::{
     AppState, bundles, calibrations, cameras, digitizations, exports, frame_offsets, frames,
-    health, jobs, masks, mesosurface, results, session, studies, templates, tokens, trials, users,
+    health, jobs, masks, mesosurface, recordings, results, session, studies, templates, tokens,
+    trials, users,
 };
 
 #[derive(OpenApi)]
@@ -62,6 +63,7 @@ pub fn api_router() -> (axum::Router<AppState>, Spec) {
         .merge(exports::router())
         .merge(mesosurface::router())
         .merge(frames::router())
+        .merge(recordings::router())
         .merge(frame_offsets::router())
         .merge(masks::router());
     let (router, mut spec) = OpenApiRouter::with_openapi(ApiDoc::openapi())

@@ -24,8 +24,9 @@ use axum::response::{IntoResponse, Response};
 use crate::config::Config;
 
 /// Method and route pattern of every upload route.
-pub const UPLOAD_ROUTES: [(Method, &str); 5] = [
+pub const UPLOAD_ROUTES: [(Method, &str); 6] = [
     (Method::PUT, "/cameras/{camera_id}/frames/{frame}"),
+    (Method::PUT, "/cameras/{camera_id}/recording"),
     (Method::POST, "/cameras/{camera_id}/frames"),
     (
         Method::PUT,

@@ -131,7 +131,8 @@ pub async fn delete(
     Ok(r.rows_affected() > 0)
 }
 
-/// Per camera of a trial: its frames' count and index range, and its offset.
+/// Per camera of a trial: its frames' count and index range (uploaded images, or its
+/// recording's frames 0 … n − 1), and its offset.
 #[derive(Debug, Clone)]
 pub struct CameraFrames {
     pub camera_id: i64,
@@ -153,11 +154,13 @@ pub async fn trial_summary(
         CameraFrames,
         r#"SELECT c.camera_id AS "camera_id!: i64", c.name AS "name!", c.width_px AS "width_px!",
                   c.height_px AS "height_px!",
-                  count(f.frame) AS "frames!: i64",
-                  min(f.frame) AS "first_frame?: i64", max(f.frame) AS "last_frame?: i64",
+                  count(f.frame) + coalesce(r.frames, 0) AS "frames!: i64",
+                  coalesce(min(f.frame), iif(r.frames IS NULL, NULL, 0)) AS "first_frame?: i64",
+                  coalesce(max(f.frame), r.frames - 1) AS "last_frame?: i64",
                   coalesce(s.offset_frames, 0.0) AS "offset_frames!: f64"
            FROM camera c
            LEFT JOIN frame f ON f.camera_id = c.camera_id
+           LEFT JOIN recording r ON r.camera_id = c.camera_id
            LEFT JOIN camera_sync s ON s.camera_id = c.camera_id
            WHERE c.trial_id = $1
            GROUP BY c.camera_id ORDER BY c.name"#,

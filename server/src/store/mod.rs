@@ -32,6 +32,7 @@ pub mod jobs;
 pub mod markers;
 pub mod mesosurface;
 pub mod reconstructions;
+pub mod recordings;
 pub mod sessions;
 pub mod studies;
 pub mod templates;

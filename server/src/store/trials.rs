@@ -126,6 +126,26 @@ pub async fn update(tx: &mut SqliteConnection, t: &Trial) -> Result<(), sqlx::Er
     Ok(())
 }
 
+/// Sets a trial's `frame_count` to `frames` if it is 0 (undeclared), as a camera's recording
+/// fills it; whether it changed.
+pub async fn fill_frame_count(
+    tx: &mut SqliteConnection,
+    trial_id: i64,
+    frames: i64,
+) -> Result<bool, sqlx::Error> {
+    let now = now_ms();
+    let r = sqlx::query!(
+        "UPDATE trial SET frame_count = $2, version = version + 1, updated_at = $3
+         WHERE trial_id = $1 AND frame_count = 0",
+        trial_id,
+        frames,
+        now
+    )
+    .execute(tx)
+    .await?;
+    Ok(r.rows_affected() > 0)
+}
+
 /// The largest frame index the trial's data uses: clicks of any digitization, stored frames
 /// and expert masks of any camera; `None` when it has none. A `frame_count` at or below it
 /// would orphan that data.

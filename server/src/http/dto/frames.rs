@@ -179,3 +179,89 @@ impl From<store::frames::MaskRow> for MaskDto {
         }
     }
 }
+
+/// A camera's recording as filmed (a Phantom `.cine`, a Photron `.mraw` with its header, a
+/// multi-page TIFF or a video): what its header says. Its frames are served as camera frames
+/// 0 to `frames` − 1 at `GET /cameras/{camera_id}/frames/{camera_frame}`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct RecordingDto {
+    pub camera_id: i64,
+    /// `photron-mraw`, `phantom-cine`, `tiff-stack` or `video`.
+    pub format: String,
+    /// The uploaded file's name (for Photron, its header's), if given.
+    pub file_name: String,
+    /// Frames stored in the file.
+    pub frames: i64,
+    pub width: i64,
+    pub height: i64,
+    /// Significant bits per sample (8–16); served PNGs map 0 … 2^bit_depth − 1 onto 0 … 255.
+    pub bit_depth: i64,
+    /// Recording rate from the header, frames per second, if it has one.
+    pub frame_rate_hz: Option<f64>,
+    /// The camera's own number of the first stored frame (Phantom's first image number,
+    /// Photron's start frame, negative when the trigger ended the recording; 0 for videos).
+    pub first_frame: i64,
+    /// Exposure of one frame in seconds, if the header has it.
+    pub exposure_s: Option<f64>,
+    /// When the camera was triggered (UTC, RFC 3339 with nanoseconds), if the header has it.
+    pub trigger_time: Option<String>,
+    /// How the grey samples were obtained: `mono`, `bayer-green`, `rgb-green`, `luma` or
+    /// `converted`.
+    pub grey: String,
+    /// Where camera frame 0 is served (replace the last number for others).
+    pub first_frame_url: String,
+    /// What the recording and the trial disagree on (e.g. frame rates), for the uploader.
+    pub warnings: Vec<String>,
+    pub created_by: Option<i64>,
+    pub created_at: String,
+}
+
+impl RecordingDto {
+    /// The DTO of a stored recording, with `warnings` about it.
+    pub fn new(r: store::recordings::Recording, warnings: Vec<String>) -> Self {
+        let trigger_time = r
+            .trigger_unix_s
+            .zip(r.trigger_nanos)
+            .and_then(|(s, n)| {
+                time::OffsetDateTime::from_unix_timestamp(s)
+                    .ok()?
+                    .replace_nanosecond(n as u32)
+                    .ok()
+            })
+            .and_then(|t| {
+                t.format(&time::format_description::well_known::Rfc3339)
+                    .ok()
+            });
+        Self {
+            first_frame_url: format!("/api/v1/cameras/{}/frames/0", r.camera_id),
+            camera_id: r.camera_id,
+            format: r.format,
+            file_name: r.file_name,
+            frames: r.frames,
+            width: r.width_px,
+            height: r.height_px,
+            bit_depth: r.bit_depth,
+            frame_rate_hz: r.frame_rate_hz,
+            first_frame: r.first_frame,
+            exposure_s: r.exposure_s,
+            trigger_time,
+            grey: r.grey,
+            warnings,
+            created_by: r.created_by,
+            created_at: timestamp(r.created_at),
+        }
+    }
+}
+
+/// A resumable recording upload under way: send the rest from `received_bytes` with
+/// `Content-Range: bytes {received_bytes}-{last}/{total_bytes}`.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct RecordingUploadDto {
+    pub camera_id: i64,
+    /// Bytes received so far (the next chunk starts here).
+    pub received_bytes: i64,
+    /// The whole recording's size, as the first chunk's `Content-Range` declared.
+    pub total_bytes: i64,
+    pub started_at: String,
+    pub updated_at: String,
+}

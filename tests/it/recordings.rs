@@ -1,0 +1,508 @@
+//! Camera recordings through the API (issue 23): a Photron pair in a zip, a TIFF stack sent
+//! in resumable chunks, the real Photron recording in `../shared/data/photron/`, bad files
+//! refused with nothing left behind, and `nodus footage import` into a running server's data
+//! directory. Served frames are checked pixel by pixel against the recorded values mapped
+//! onto 8 bits by the recording's own bit depth (`round(v · 255 / (2^b − 1))`).
+
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+
+use reqwest::Method;
+use serde_json::json;
+
+use crate::footage::{H, W, value, write_recording};
+use crate::frames::zip_of;
+use crate::support::{TestApp, json, nodus_bin, problem};
+
+/// The zip of a Photron pair written by `footage::write_recording`.
+fn photron_zip(frames_declared: u32, frames_written: u32) -> Vec<u8> {
+    let dir = tempfile::tempdir().unwrap();
+    let cih = write_recording(dir.path(), frames_declared, frames_written);
+    let header = std::fs::read(&cih).unwrap();
+    let mraw = std::fs::read(cih.with_extension("mraw")).unwrap();
+    zip_of(&[("clip.cih", &header), ("clip.mraw", &mraw)])
+}
+
+/// A trial declaring `frame_count` frames at 1000 frames/s with one camera of `w × h` px;
+/// returns (trial id, camera id).
+async fn trial_with_camera(app: &TestApp, frame_count: i64, w: u32, h: u32) -> (i64, i64) {
+    let study = app
+        .admin(Method::POST, "/api/v1/studies")
+        .json(&json!({"name": format!("recordings {frame_count} {w}x{h}")}))
+        .send()
+        .await
+        .unwrap();
+    let study_id = json(study).await["id"].as_i64().unwrap();
+    let trial = app
+        .admin(Method::POST, "/api/v1/trials")
+        .json(
+            &json!({"study_id": study_id, "name": "filmed", "frame_rate_hz": 1000.0,
+                      "frame_count": frame_count}),
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(trial.status(), 201);
+    let trial_id = json(trial).await["id"].as_i64().unwrap();
+    let cam = app
+        .admin(Method::POST, &format!("/api/v1/trials/{trial_id}/cameras"))
+        .json(&json!({"name": "cam1", "width_px": w, "height_px": h}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(cam.status(), 201);
+    (trial_id, json(cam).await["id"].as_i64().unwrap())
+}
+
+async fn put_recording(
+    app: &TestApp,
+    camera: i64,
+    body: Vec<u8>,
+    range: Option<String>,
+) -> reqwest::Response {
+    let mut req = app
+        .admin(
+            Method::PUT,
+            &format!("/api/v1/cameras/{camera}/recording?file_name=clip"),
+        )
+        .header("content-type", "application/octet-stream")
+        .body(body);
+    if let Some(r) = range {
+        req = req.header("content-range", r);
+    }
+    req.send().await.unwrap()
+}
+
+/// A served frame as 8-bit grey pixels.
+async fn frame_pixels(app: &TestApp, camera: i64, frame: i64) -> (Vec<u8>, String) {
+    let res = app
+        .admin(
+            Method::GET,
+            &format!("/api/v1/cameras/{camera}/frames/{frame}"),
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 200, "frame {frame}");
+    assert_eq!(res.headers()["content-type"], "image/png");
+    assert_eq!(
+        res.headers()["cache-control"],
+        "public, max-age=31536000, immutable"
+    );
+    let etag = res.headers()["etag"].to_str().unwrap().to_string();
+    let bytes = res.bytes().await.unwrap();
+    let img = image::load_from_memory(&bytes).unwrap();
+    assert!(
+        matches!(img, image::DynamicImage::ImageLuma8(_)),
+        "8-bit grey"
+    );
+    (img.into_luma8().into_raw(), etag)
+}
+
+/// `v` of a `bits`-bit recording as served: `round(v · 255 / (2^bits − 1))`.
+fn eight_bit(v: u16, bits: u32) -> u8 {
+    (f64::from(v) * 255.0 / f64::from((1u32 << bits) - 1)).round() as u8
+}
+
+/// Files in the blob store, the upload spool and the staged uploads of `app`.
+fn stored_files(app: &TestApp) -> usize {
+    fn under(dir: &Path) -> usize {
+        std::fs::read_dir(dir).map_or(0, |rd| {
+            rd.map(|e| e.unwrap().path())
+                .map(|p| if p.is_dir() { under(&p) } else { 1 })
+                .sum()
+        })
+    }
+    let data = app.dir.path().join("data");
+    under(&data.join("blobs")) + under(&data.join("tmp")) + under(&data.join("uploads"))
+}
+
+/// A Photron pair in a zip becomes the camera's recording: its description, the trial's
+/// frame count filled, a warning about the frame rate, frames served with the recorded
+/// 12-bit values on 8 bits, strong ETags and 304, adjusted variants, the trial's frame check,
+/// and no second source of frames for the camera.
+#[tokio::test]
+async fn a_photron_pair_in_a_zip_is_stored_and_served() {
+    let app = TestApp::spawn().await;
+    let (trial, cam) = trial_with_camera(&app, 0, W, H).await;
+    let res = put_recording(&app, cam, photron_zip(3, 3), None).await;
+    assert_eq!(res.status(), 201);
+    assert_eq!(
+        res.headers()["location"],
+        format!("/api/v1/cameras/{cam}/recording")
+    );
+    let r = json(res).await;
+    assert_eq!(r["format"], "photron-mraw");
+    assert_eq!(
+        r["file_name"], "clip.cih",
+        "the pair is named by its header"
+    );
+    assert_eq!(
+        (r["frames"].as_i64(), r["bit_depth"].as_i64()),
+        (Some(3), Some(12))
+    );
+    assert_eq!(
+        (r["width"].as_i64(), r["height"].as_i64()),
+        (Some(6), Some(4))
+    );
+    assert_eq!(r["frame_rate_hz"], 5000.0);
+    assert_eq!(r["first_frame"], -2);
+    assert_eq!(r["exposure_s"], 0.0001);
+    assert_eq!(r["grey"], "mono");
+    let warnings = r["warnings"].as_array().unwrap();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("5000")),
+        "{warnings:?}"
+    );
+    let t = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{trial}"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(t["frame_count"], 3, "filled from the recording");
+
+    for f in 0..3 {
+        let (pixels, _) = frame_pixels(&app, cam, f).await;
+        let want: Vec<u8> = (0..H)
+            .flat_map(|y| (0..W).map(move |x| eight_bit(value(f as u32, x, y), 12)))
+            .collect();
+        assert_eq!(pixels, want, "frame {f}");
+    }
+    let (pixels, etag) = frame_pixels(&app, cam, 2).await;
+    assert_eq!(*pixels.last().unwrap(), 255, "the 12-bit maximum is white");
+    let again = app
+        .admin(Method::GET, &format!("/api/v1/cameras/{cam}/frames/2"))
+        .header("if-none-match", &etag)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(again.status(), 304);
+    let bright = app
+        .admin(
+            Method::GET,
+            &format!("/api/v1/cameras/{cam}/frames/1?gamma=2"),
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(bright.status(), 200);
+    assert_ne!(bright.headers()["etag"].to_str().unwrap(), etag);
+    let img = image::load_from_memory(&bright.bytes().await.unwrap())
+        .unwrap()
+        .into_luma8();
+    let v = f64::from(value(1, 0, 0)) / 4095.0;
+    assert_eq!(img.get_pixel(0, 0).0[0], (v.sqrt() * 255.0).round() as u8);
+    let past = app
+        .admin(Method::GET, &format!("/api/v1/cameras/{cam}/frames/3"))
+        .send()
+        .await
+        .unwrap();
+    problem(past, 404).await;
+
+    let check = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{trial}/frames"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    let c = &check["cameras"][0];
+    assert_eq!(
+        (
+            c["frames"].as_i64(),
+            c["first_frame"].as_i64(),
+            c["last_frame"].as_i64()
+        ),
+        (Some(3), Some(0), Some(2))
+    );
+    assert_eq!(check["counts_agree"], true, "{check}");
+
+    let png = {
+        let img = image::GrayImage::from_pixel(W, H, image::Luma([9]));
+        let mut out = Cursor::new(Vec::new());
+        img.write_to(&mut out, image::ImageFormat::Png).unwrap();
+        out.into_inner()
+    };
+    let image_too = app
+        .admin(Method::PUT, &format!("/api/v1/cameras/{cam}/frames/0"))
+        .header("content-type", "image/png")
+        .body(png)
+        .send()
+        .await
+        .unwrap();
+    problem(image_too, 409).await;
+    let twice = put_recording(&app, cam, photron_zip(3, 3), None).await;
+    problem(twice, 409).await;
+
+    let viewer = app.user_with_token("watcher", "viewer").await;
+    let got = app
+        .req(
+            Method::GET,
+            &format!("/api/v1/cameras/{cam}/recording"),
+            &viewer,
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(json(got).await["frames"], 3, "readers see the description");
+    let refused = app
+        .req(
+            Method::DELETE,
+            &format!("/api/v1/cameras/{cam}/recording"),
+            &viewer,
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(refused.status(), 403);
+    let gone = app
+        .admin(Method::DELETE, &format!("/api/v1/cameras/{cam}/recording"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(gone.status(), 204);
+    for path in [
+        format!("/api/v1/cameras/{cam}/recording"),
+        format!("/api/v1/cameras/{cam}/frames/0"),
+    ] {
+        problem(app.admin(Method::GET, &path).send().await.unwrap(), 404).await;
+    }
+}
+
+/// A 16-bit TIFF stack of `frames` pages of `w × h`; page `i`'s pixel (x, y) is
+/// `i · 3000 + y · w + x`.
+fn tiff_stack(w: u32, h: u32, frames: u32) -> Vec<u8> {
+    let mut out = Cursor::new(Vec::new());
+    let mut enc = tiff::encoder::TiffEncoder::new(&mut out).unwrap();
+    for i in 0..frames {
+        let data: Vec<u16> = (0..w * h).map(|p| (i * 3000 + p) as u16).collect();
+        enc.write_image::<tiff::encoder::colortype::Gray16>(w, h, &data)
+            .unwrap();
+    }
+    out.into_inner()
+}
+
+/// A recording sent in chunks: a chunk before the first is refused, a chunk at the wrong
+/// offset names where the upload stands, a broken chunk keeps what arrived and says where to
+/// resume, and the last chunk stores the whole (202 … 201).
+#[tokio::test]
+async fn a_recording_in_chunks_resumes_where_it_broke() {
+    let app = TestApp::spawn().await;
+    let (w, h, n) = (40u32, 30u32, 12u32);
+    let (_, cam) = trial_with_camera(&app, 12, w, h).await;
+    let file = tiff_stack(w, h, n);
+    let total = file.len();
+    let range = |a: usize, b: usize| Some(format!("bytes {a}-{b}/{total}"));
+    let upload = format!("/api/v1/cameras/{cam}/recording/upload");
+
+    let early = put_recording(
+        &app,
+        cam,
+        file[10_000..20_000].to_vec(),
+        range(10_000, 19_999),
+    )
+    .await;
+    problem(early, 409).await;
+    let first = put_recording(&app, cam, file[..10_000].to_vec(), range(0, 9_999)).await;
+    assert_eq!(first.status(), 202);
+    let p = json(first).await;
+    assert_eq!(
+        (p["received_bytes"].as_i64(), p["total_bytes"].as_i64()),
+        (Some(10_000), Some(total as i64))
+    );
+    let wrong = put_recording(&app, cam, file[5_000..10_000].to_vec(), range(5_000, 9_999)).await;
+    let detail = problem(wrong, 409).await["detail"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(detail.contains("byte 10000"), "{detail}");
+
+    // A chunk that breaks off: the bytes that came are kept.
+    let short = put_recording(
+        &app,
+        cam,
+        file[10_000..15_000].to_vec(),
+        range(10_000, 19_999),
+    )
+    .await;
+    let detail = problem(short, 422).await["detail"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(detail.contains("resume from byte 15000"), "{detail}");
+    let p = json(app.admin(Method::GET, &upload).send().await.unwrap()).await;
+    assert_eq!(p["received_bytes"], 15_000);
+
+    let last = put_recording(&app, cam, file[15_000..].to_vec(), range(15_000, total - 1)).await;
+    assert_eq!(last.status(), 201, "{}", last.text().await.unwrap());
+    let r = json(last).await;
+    assert_eq!(r["format"], "tiff-stack");
+    assert_eq!(
+        (r["frames"].as_i64(), r["bit_depth"].as_i64()),
+        (Some(12), Some(16))
+    );
+    assert!(r["warnings"].as_array().unwrap().is_empty(), "{r}");
+    problem(app.admin(Method::GET, &upload).send().await.unwrap(), 404).await;
+
+    let (pixels, _) = frame_pixels(&app, cam, 7).await;
+    let want: Vec<u8> = (0..w * h)
+        .map(|p| eight_bit((7 * 3000 + p) as u16, 16))
+        .collect();
+    assert_eq!(pixels, want);
+}
+
+/// A truncated recording (with its complete frames counted), bytes that are no recording, a
+/// zip without the `.mraw`, and frames of the wrong size: 422 naming the problem, and not a
+/// file or a row left behind.
+#[tokio::test]
+async fn bad_recordings_are_refused_and_leave_nothing() {
+    let app = TestApp::spawn().await;
+    let (_, cam) = trial_with_camera(&app, 0, W, H).await;
+    let (_, small) = trial_with_camera(&app, 0, W - 1, H).await;
+    let before = stored_files(&app);
+    let header = {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::read(write_recording(dir.path(), 3, 3)).unwrap()
+    };
+    let cases: [(i64, Vec<u8>, &str); 5] = [
+        (cam, photron_zip(5, 3), "only the first 3 are complete"),
+        // "not a recording this server reads" without video; FFmpeg's own words with it.
+        (cam, b"these bytes are no recording at all".to_vec(), ""),
+        (cam, zip_of(&[("clip.cih", &header)]), ".mraw"),
+        (
+            cam,
+            zip_of(&[("clip.cih", &header), ("clip.mraw", b"short")]),
+            "truncated",
+        ),
+        (small, photron_zip(3, 3), "camera cam1's are 5×4 px"),
+    ];
+    for (camera, body, says) in cases {
+        let res = put_recording(&app, camera, body, None).await;
+        let p = problem(res, 422).await;
+        let text = p.to_string();
+        assert!(text.contains(says), "expected {says:?} in {text}");
+        assert_eq!(p["errors"][0]["field"], "body", "{p}");
+    }
+    // A chunked upload whose whole fails its check drops its staged bytes too.
+    let bytes = b"II*\0 but not a TIFF after all".to_vec();
+    let total = bytes.len();
+    let res = put_recording(
+        &app,
+        cam,
+        bytes,
+        Some(format!("bytes 0-{}/{total}", total - 1)),
+    )
+    .await;
+    problem(res, 422).await;
+    problem(
+        app.admin(
+            Method::GET,
+            &format!("/api/v1/cameras/{cam}/recording/upload"),
+        )
+        .send()
+        .await
+        .unwrap(),
+        404,
+    )
+    .await;
+    for c in [cam, small] {
+        problem(
+            app.admin(Method::GET, &format!("/api/v1/cameras/{c}/recording"))
+                .send()
+                .await
+                .unwrap(),
+            404,
+        )
+        .await;
+    }
+    assert_eq!(stored_files(&app), before, "nothing half-stored");
+}
+
+fn shared_photron() -> Option<PathBuf> {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/photron");
+    if d.join("beam.cihx").exists() && d.join("beam.mraw").exists() {
+        Some(d)
+    } else {
+        eprintln!(
+            "SKIPPED: the real Photron recording is not at {} (see the README's test data)",
+            d.display()
+        );
+        None
+    }
+}
+
+/// The real Photron recording (`beam.cihx` + `beam.mraw`, 4 frames of 1024 × 80, 12 bits in
+/// 16): uploaded as a zip through the API, its last frame is served as the reference decoder
+/// reads it (whose sum is the reference reader's, pyMRAW's 63 477 990), mapped onto 8 bits.
+#[tokio::test]
+async fn the_real_photron_recording_through_the_api() {
+    let Some(dir) = shared_photron() else { return };
+    let app = TestApp::spawn().await;
+    let (_, cam) = trial_with_camera(&app, 4, 1024, 80).await;
+    let header = std::fs::read(dir.join("beam.cihx")).unwrap();
+    let mraw = std::fs::read(dir.join("beam.mraw")).unwrap();
+    let body = zip_of(&[("beam/beam.cihx", &header), ("beam/beam.mraw", &mraw)]);
+    let res = put_recording(&app, cam, body, None).await;
+    assert_eq!(res.status(), 201);
+    let r = json(res).await;
+    assert_eq!(
+        (r["frames"].as_i64(), r["bit_depth"].as_i64()),
+        (Some(4), Some(12))
+    );
+    assert_eq!(r["frame_rate_hz"], 50_000.0);
+    assert_eq!(r["first_frame"], 0);
+
+    let mut reference = nodus_footage::open(&dir.join("beam.cihx")).unwrap();
+    let frame = reference.read_frame(3).unwrap();
+    assert_eq!(frame.sum(), 63_477_990, "the reference reader's sum");
+    let want: Vec<u8> = (0..80)
+        .flat_map(|y| (0..1024).map(move |x| (x, y)))
+        .map(|(x, y)| eight_bit(frame.get(x, y), 12))
+        .collect();
+    let (pixels, _) = frame_pixels(&app, cam, 3).await;
+    assert_eq!(pixels, want);
+}
+
+/// `nodus footage import` stores a recording into a running server's data directory with
+/// the same checks as the API, and the server serves it.
+#[tokio::test]
+async fn footage_import_stores_what_the_api_serves() {
+    let app = TestApp::spawn().await;
+    let (_, cam) = trial_with_camera(&app, 0, W, H).await;
+    let dir = tempfile::tempdir().unwrap();
+    let cih = write_recording(dir.path(), 3, 3);
+    let out = std::process::Command::new(nodus_bin())
+        .args(["footage", "import"])
+        .arg(&cih)
+        .args(["--camera", &cam.to_string(), "--data-dir"])
+        .arg(app.dir.path().join("data"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let printed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (printed["camera_id"].as_i64(), printed["frames"].as_i64()),
+        (Some(cam), Some(3))
+    );
+    let (pixels, _) = frame_pixels(&app, cam, 2).await;
+    assert_eq!(pixels[0], eight_bit(value(2, 0, 0), 12));
+
+    let again = std::process::Command::new(nodus_bin())
+        .args(["footage", "import"])
+        .arg(&cih)
+        .args(["--camera", &cam.to_string(), "--data-dir"])
+        .arg(app.dir.path().join("data"))
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("has a recording already"), "{err}");
+}
