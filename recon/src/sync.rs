@@ -94,6 +94,59 @@ pub fn surface_at(neighbour: &[Vector3<f64>], at: &[Vector3<f64>], s: f64) -> Ve
         .collect()
 }
 
+/// When a camera's recorded frames were exposed, from its recording's header: the camera's
+/// own number of its first stored frame (Phantom's first image number, Photron's start frame;
+/// 0 is the trigger frame), its frame rate, and when it was triggered, if the header says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordingClock {
+    pub first_frame: i64,
+    pub frame_rate_hz: f64,
+    /// The trigger (camera frame number 0) as Unix seconds and nanoseconds.
+    pub trigger: Option<(i64, u32)>,
+}
+
+/// What a suggested offset assumed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OffsetBasis {
+    /// Both headers give trigger times.
+    TriggerTimes,
+    /// One trigger signal started both cameras (a header lacks its trigger time).
+    CommonTrigger,
+}
+
+/// The frame offset (module docs) that makes camera `camera` agree with `reference`, whose
+/// offset is 0, from their recordings' clocks; `None` when their frame rates differ (no
+/// constant offset exists).
+///
+/// Camera c's stored frame p carries its number f_c + p and was exposed at
+/// t = T_c + (f_c + p)/r. The reference's stored frame G is trial frame G; camera c saw the
+/// same instant at p_c = G + (T_r − T_c)·r + f_r − f_c, so
+///
+/// ```text
+/// o_c = (T_r − T_c)·r + (f_r − f_c)
+/// ```
+///
+/// with T_r − T_c = 0 when a trigger time is missing ([`OffsetBasis::CommonTrigger`]).
+/// DLTdv applies offsets the same way (trial frame G is camera frame G + o_c).
+pub fn suggested_offset(
+    reference: &RecordingClock,
+    camera: &RecordingClock,
+) -> Option<(f64, OffsetBasis)> {
+    let rate = reference.frame_rate_hz;
+    if !(rate > 0.0) || (camera.frame_rate_hz - rate).abs() > 1e-9 * rate {
+        return None;
+    }
+    let frames = (reference.first_frame - camera.first_frame) as f64;
+    Some(match (reference.trigger, camera.trigger) {
+        (Some((rs, rn)), Some((cs, cn))) => {
+            // Seconds and nanoseconds apart, so that today's Unix time keeps its nanoseconds.
+            let dt = (rs - cs) as f64 + (f64::from(rn) - f64::from(cn)) * 1e-9;
+            (dt * rate + frames, OffsetBasis::TriggerTimes)
+        }
+        _ => (frames, OffsetBasis::CommonTrigger),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use nalgebra::Vector2;
@@ -147,5 +200,43 @@ mod tests {
         assert_eq!(mid[1], Vector3::new(1.0, 4.0, 1.0));
         assert_eq!(surface_at(&before, &at, -0.25), mid);
         assert_eq!(surface_at(&before, &at, 0.0), at.to_vec());
+    }
+
+    #[test]
+    fn offsets_from_recording_clocks() {
+        let clock = |first_frame, trigger| RecordingClock {
+            first_frame,
+            frame_rate_hz: 1000.0,
+            trigger,
+        };
+        // Same trigger, camera c kept 2 more frames before it: its frame G + 2 is the
+        // reference's G.
+        assert_eq!(
+            suggested_offset(&clock(-100, None), &clock(-102, None)),
+            Some((2.0, OffsetBasis::CommonTrigger))
+        );
+        // Camera c triggered 1.5 ms later: the same instant has a number 1.5 lower there.
+        let t = 1_766_620_800;
+        let (o, basis) = suggested_offset(
+            &clock(-100, Some((t, 999_500_000))),
+            &clock(-100, Some((t + 1, 1_000_000))),
+        )
+        .unwrap();
+        assert_eq!(basis, OffsetBasis::TriggerTimes);
+        assert!((o + 1.5).abs() < 1e-6, "{o}");
+        // The offset maps the reference's frame onto the camera's frame of the same instant.
+        let exposed = |c: &RecordingClock, p: f64| {
+            let (s, n) = c.trigger.unwrap();
+            (s - t) as f64 + f64::from(n) * 1e-9 + (c.first_frame as f64 + p) / c.frame_rate_hz
+        };
+        let (r, c) = (
+            clock(-7, Some((t, 250_000))),
+            clock(-3, Some((t, 2_250_000))),
+        );
+        let (o, _) = suggested_offset(&r, &c).unwrap();
+        assert!((exposed(&r, 40.0) - exposed(&c, 40.0 + o)).abs() < 1e-9);
+        let mut other = clock(0, None);
+        other.frame_rate_hz = 500.0;
+        assert_eq!(suggested_offset(&clock(0, None), &other), None);
     }
 }

@@ -178,6 +178,35 @@ impl Blobs {
         Ok(out)
     }
 
+    /// Deletes the staged bytes of recording uploads ([`Blobs::upload_part`]) whose camera is
+    /// not in `active` (no upload under way any more): what a camera deleted during an upload
+    /// or a failed cleanup left. With `delete` false, only counts them.
+    pub fn sweep_uploads(
+        &self,
+        active: &std::collections::HashSet<i64>,
+        delete: bool,
+    ) -> std::io::Result<Swept> {
+        let mut out = Swept::default();
+        let Some(dir) = self.root.parent().map(|d| d.join("uploads")) else {
+            return Ok(out);
+        };
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            return Ok(out);
+        };
+        for entry in entries {
+            let path = entry?.path();
+            let camera = path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .and_then(|n| n.strip_prefix("recording-")?.strip_suffix(".part"))
+                .and_then(|id| id.parse::<i64>().ok());
+            if path.is_file() && !camera.is_some_and(|c| active.contains(&c)) {
+                out.add(&path, delete)?;
+            }
+        }
+        Ok(out)
+    }
+
     /// Deletes what interrupted writes left behind: every file in the upload spool
     /// (`<data dir>/tmp/`, where a killed upload leaves its partial body) and the temporary
     /// files (`.tmp…`) of [`Blobs::put`] in the blob directories. Blobs themselves are left to

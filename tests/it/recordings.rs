@@ -220,6 +220,43 @@ async fn a_photron_pair_in_a_zip_is_stored_and_served() {
         (Some(3), Some(0), Some(2))
     );
     assert_eq!(check["counts_agree"], true, "{check}");
+    assert_eq!(c["suggested_offset_frames"], 0.0, "the reference camera");
+    assert_eq!(
+        check["offset_basis"], "common-trigger",
+        "Photron's .cih has no trigger time"
+    );
+
+    // A second camera on the same trigger kept 3 frames more before it (start frame −5): its
+    // frame G + 3 shows what cam1's frame G shows.
+    let cam2 = app
+        .admin(Method::POST, &format!("/api/v1/trials/{trial}/cameras"))
+        .json(&json!({"name": "cam2", "width_px": W, "height_px": H}))
+        .send()
+        .await
+        .unwrap();
+    let cam2 = json(cam2).await["id"].as_i64().unwrap();
+    let earlier = {
+        let dir = tempfile::tempdir().unwrap();
+        let cih = write_recording(dir.path(), 6, 6);
+        let header = std::fs::read_to_string(&cih)
+            .unwrap()
+            .replace("Start Frame : -2", "Start Frame : -5");
+        let mraw = std::fs::read(cih.with_extension("mraw")).unwrap();
+        zip_of(&[("cam2.cih", header.as_bytes()), ("cam2.mraw", &mraw)])
+    };
+    assert_eq!(put_recording(&app, cam2, earlier, None).await.status(), 201);
+    let check = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{trial}/frames"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(
+        check["cameras"][1]["suggested_offset_frames"], 3.0,
+        "{check}"
+    );
+    assert_eq!(check["counts_agree"], false, "6 frames against 3");
 
     let png = {
         let img = image::GrayImage::from_pixel(W, H, image::Luma([9]));
@@ -505,4 +542,64 @@ async fn footage_import_stores_what_the_api_serves() {
     assert!(!again.status.success());
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("has a recording already"), "{err}");
+}
+
+/// `nodus gc` frees a deleted recording's files (the `.mraw` and its header) and the staged
+/// bytes of an upload whose camera was deleted half-way, and keeps an upload still under way.
+#[tokio::test]
+async fn gc_frees_deleted_recordings_and_orphaned_uploads() {
+    let mut app = TestApp::spawn().await;
+    let (trial, cam) = trial_with_camera(&app, 0, W, H).await;
+    assert_eq!(
+        put_recording(&app, cam, photron_zip(3, 3), None)
+            .await
+            .status(),
+        201
+    );
+    let mut waiting = Vec::new();
+    for name in ["cam2", "cam3"] {
+        let res = app
+            .admin(Method::POST, &format!("/api/v1/trials/{trial}/cameras"))
+            .json(&json!({"name": name, "width_px": W, "height_px": H}))
+            .send()
+            .await
+            .unwrap();
+        let id = json(res).await["id"].as_i64().unwrap();
+        let chunk = put_recording(&app, id, vec![7; 100], Some("bytes 0-99/1000".into())).await;
+        assert_eq!(chunk.status(), 202);
+        waiting.push(id);
+    }
+    let gone = app
+        .admin(Method::DELETE, &format!("/api/v1/cameras/{}", waiting[0]))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(gone.status(), 204);
+    let deleted = app
+        .admin(Method::DELETE, &format!("/api/v1/cameras/{cam}/recording"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(deleted.status(), 204);
+    let before = stored_files(&app);
+    app.kill();
+    let out = std::process::Command::new(nodus_bin())
+        .arg("gc")
+        .arg("--data-dir")
+        .arg(app.dir.path().join("data"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.starts_with("removed 2 blob records"), "{text}");
+    assert_eq!(stored_files(&app), before - 3, "{text}");
+    let kept = app
+        .dir
+        .path()
+        .join(format!("data/uploads/recording-{}.part", waiting[1]));
+    assert!(kept.exists(), "an upload under way keeps its bytes");
 }

@@ -153,8 +153,9 @@ pub struct Gc {
 }
 
 /// `nodus gc`: deletes the stored files that nothing in the database refers to any more
-/// (frames, masks, results and exports of deleted records, and cached images derived from
-/// them), with their `blob` rows. It needs the data directory to itself: it refuses while a
+/// (frames, masks, recordings, results and exports of deleted records, and cached images
+/// derived from them), with their `blob` rows, and the staged bytes of recording uploads that
+/// nothing waits for. It needs the data directory to itself: it refuses while a
 /// server or an import holds the blob store's lock.
 pub fn gc(args: Gc) -> anyhow::Result<()> {
     let dir = &args.data.data_dir;
@@ -172,12 +173,19 @@ pub fn gc(args: Gc) -> anyhow::Result<()> {
         let collected = store::blobs::collect(&mut tx).await?;
         let keep: std::collections::HashSet<String> =
             store::blobs::all(&mut tx).await?.into_iter().collect();
+        let uploading: std::collections::HashSet<i64> = store::recordings::uploads(&mut *tx)
+            .await?
+            .into_iter()
+            .collect();
         if args.dry_run {
             tx.rollback().await?;
         } else {
             tx.commit().await?;
         }
-        let swept = blobs.sweep(&keep, !args.dry_run)?;
+        let mut swept = blobs.sweep(&keep, !args.dry_run)?;
+        let staged = blobs.sweep_uploads(&uploading, !args.dry_run)?;
+        swept.files += staged.files;
+        swept.bytes += staged.bytes;
         let bytes: i64 = collected.blobs.iter().map(|b| b.size_bytes).sum();
         println!(
             "{}{} blob records that nothing refers to ({bytes} bytes) and {} cached derived \

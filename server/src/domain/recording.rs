@@ -28,6 +28,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use image::{DynamicImage, ImageBuffer, Luma};
 use nodus_footage::{Description, FootageError, Format, Frame, FrameSource, Grey, Samples};
+use nodus_recon::sync::{OffsetBasis, RecordingClock, suggested_offset};
 use sha2::{Digest, Sha256};
 
 use super::{Error, Result};
@@ -422,6 +423,51 @@ pub fn grey_name(g: Grey) -> &'static str {
         Grey::RgbGreen => "rgb-green",
         Grey::Luma => "luma",
         Grey::Converted => "converted",
+    }
+}
+
+/// The frame offsets a trial's recordings suggest, by camera id, relative to the first of
+/// `recordings` (pass them in camera-name order), and what they assume: trigger times when
+/// every header has one, else a common trigger (`recon::sync::suggested_offset`). Cameras
+/// whose frame rate differs from the reference's get none.
+pub fn suggested_offsets(
+    recordings: &[store::recordings::Recording],
+) -> (Vec<(i64, f64)>, Option<OffsetBasis>) {
+    let clock = |r: &store::recordings::Recording| {
+        Some(RecordingClock {
+            first_frame: r.first_frame,
+            frame_rate_hz: r.frame_rate_hz?,
+            trigger: r.trigger_unix_s.zip(r.trigger_nanos.map(|n| n as u32)),
+        })
+    };
+    let Some(reference) = recordings.first().and_then(clock) else {
+        return (Vec::new(), None);
+    };
+    let all_triggered = recordings.iter().all(|r| r.trigger_unix_s.is_some());
+    let mut out = Vec::new();
+    for r in recordings {
+        let Some(mut c) = clock(r) else { continue };
+        let mut reference = reference;
+        if !all_triggered {
+            (c.trigger, reference.trigger) = (None, None);
+        }
+        if let Some((o, _)) = suggested_offset(&reference, &c) {
+            out.push((r.camera_id, o));
+        }
+    }
+    let basis = if all_triggered {
+        OffsetBasis::TriggerTimes
+    } else {
+        OffsetBasis::CommonTrigger
+    };
+    (out, Some(basis))
+}
+
+/// The stable name of an offset basis.
+pub fn basis_name(b: OffsetBasis) -> &'static str {
+    match b {
+        OffsetBasis::TriggerTimes => "trigger-times",
+        OffsetBasis::CommonTrigger => "common-trigger",
     }
 }
 

@@ -11,7 +11,7 @@ use super::dto::{CameraFramesDto, FrameOffset, FrameOffsetDto, TrialFramesDto};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppPath, Auth};
 use super::frames::camera;
-use crate::store;
+use crate::{domain, store};
 
 /// The routes of this module.
 pub fn router() -> OpenApiRouter<AppState> {
@@ -80,6 +80,12 @@ async fn trial_frames(
         .await?
         .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
     let rows = store::frames::trial_summary(state.db.read(), trial_id).await?;
+    let (suggested, basis) = {
+        let mut recs = store::recordings::of_trial(state.db.read(), trial_id).await?;
+        let order: Vec<i64> = rows.iter().map(|r| r.camera_id).collect();
+        recs.sort_by_key(|r| order.iter().position(|&c| c == r.camera_id));
+        domain::recording::suggested_offsets(&recs)
+    };
     let mut problems = Vec::new();
     let cameras: Vec<CameraFramesDto> = rows
         .into_iter()
@@ -112,6 +118,10 @@ async fn trial_frames(
                 first_frame: r.first_frame,
                 last_frame: r.last_frame,
                 missing,
+                suggested_offset_frames: suggested
+                    .iter()
+                    .find(|(c, _)| *c == r.camera_id)
+                    .map(|&(_, o)| o),
             }
         })
         .collect();
@@ -135,5 +145,6 @@ async fn trial_frames(
         counts_agree: problems.is_empty(),
         cameras,
         problems,
+        offset_basis: basis.map(|b| domain::recording::basis_name(b).to_string()),
     }))
 }

@@ -106,6 +106,10 @@ pub struct CameraFramesDto {
     /// Indices missing between the first and the last frame.
     pub missing: i64,
     pub offset: FrameOffsetDto,
+    /// The offset the cameras' recordings suggest (`recon::sync::suggested_offset`, relative
+    /// to the first camera by name with a recording), when this camera has a recording of the
+    /// same frame rate; not applied until set with `PUT …/frame-offset`.
+    pub suggested_offset_frames: Option<f64>,
 }
 
 /// The frame-count check of a trial's cameras.
@@ -120,6 +124,10 @@ pub struct TrialFramesDto {
     pub counts_agree: bool,
     /// What disagrees, for a person to read.
     pub problems: Vec<String>,
+    /// What the suggested offsets assume: `trigger-times` (every recording's header gives
+    /// its trigger time) or `common-trigger` (one trigger signal started every camera);
+    /// absent without recordings.
+    pub offset_basis: Option<String>,
 }
 
 /// An expert mask traced as a polygon.
