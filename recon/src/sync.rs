@@ -133,7 +133,7 @@ pub fn suggested_offset(
     camera: &RecordingClock,
 ) -> Option<(f64, OffsetBasis)> {
     let rate = reference.frame_rate_hz;
-    if !(rate > 0.0) || (camera.frame_rate_hz - rate).abs() > 1e-9 * rate {
+    if rate.is_nan() || rate <= 0.0 || (camera.frame_rate_hz - rate).abs() > 1e-9 * rate {
         return None;
     }
     let frames = (reference.first_frame - camera.first_frame) as f64;
