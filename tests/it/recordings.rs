@@ -603,3 +603,66 @@ async fn gc_frees_deleted_recordings_and_orphaned_uploads() {
         .join(format!("data/uploads/recording-{}.part", waiting[1]));
     assert!(kept.exists(), "an upload under way keeps its bytes");
 }
+
+/// The footage crate's writers of camera files (per the published layouts), shared with its
+/// own tests.
+#[path = "../../footage/tests/support/mod.rs"]
+mod files;
+
+/// Two Phantom `.cine` recordings (12-bit packed, bottom-up rows) of two cameras, the second
+/// triggered 1 s later: each is described from its header (first image number, rate, trigger
+/// time), its frames are served as recorded, and the frame offset suggested from the trigger
+/// times is −1 s × the rate.
+#[tokio::test]
+async fn phantom_cine_recordings_with_trigger_times() {
+    let app = TestApp::spawn().await;
+    let (w, h) = (64u32, 48u32);
+    let (trial, cam1) = trial_with_camera(&app, 0, w, h).await;
+    let cam2 = app
+        .admin(Method::POST, &format!("/api/v1/trials/{trial}/cameras"))
+        .json(&json!({"name": "cam2", "width_px": w, "height_px": h}))
+        .send()
+        .await
+        .unwrap();
+    let cam2 = json(cam2).await["id"].as_i64().unwrap();
+    let frames: Vec<Vec<u16>> = (0..5).map(|i| files::pattern(w, h, i, 4095)).collect();
+    let mut spec = files::CineSpec::new(w, h, files::CineLayout::Packed12);
+    let mut described = Vec::new();
+    for cam in [cam1, cam2] {
+        let res = put_recording(&app, cam, spec.file(&frames), None).await;
+        assert_eq!(res.status(), 201);
+        described.push(json(res).await);
+        spec.trigger_seconds += 1;
+    }
+    let r = &described[0];
+    assert_eq!(r["format"], "phantom-cine");
+    assert_eq!(
+        (r["frames"].as_i64(), r["bit_depth"].as_i64()),
+        (Some(5), Some(12))
+    );
+    assert_eq!(r["first_frame"], -100);
+    assert!(
+        r["trigger_time"]
+            .as_str()
+            .unwrap()
+            .starts_with("2023-11-14T22:13:20.5"),
+        "{r}"
+    );
+    let (pixels, _) = frame_pixels(&app, cam2, 4).await;
+    let want: Vec<u8> = frames[4].iter().map(|&v| eight_bit(v, 12)).collect();
+    assert_eq!(pixels, want);
+
+    let check = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{trial}/frames"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(check["offset_basis"], "trigger-times");
+    let rate = r["frame_rate_hz"].as_f64().unwrap();
+    let o = check["cameras"][1]["suggested_offset_frames"]
+        .as_f64()
+        .unwrap();
+    assert!((o + rate).abs() < 1e-6, "{o} against −{rate}");
+}
