@@ -828,3 +828,161 @@ async fn wait_for_demo(app: &TestApp) -> Value {
         tokio::time::sleep(Duration::from_millis(500)).await;
     }
 }
+
+/// Types `text` into the input `id`, replacing what it holds.
+async fn fill(c: &Client, id: &str, text: &str) {
+    let input = c.find(Locator::Id(id)).await.unwrap();
+    input.clear().await.unwrap();
+    input.send_keys(text).await.unwrap();
+}
+
+/// An admin sets up a trial from an empty server in the browser: a new study and trial, a
+/// camera, and the camera's recording (a 1-megapixel 12-bit Phantom `.cine` of 9 MB, sent
+/// in two chunks with a progress bar), after which the trial has its frame count from the
+/// recording and the camera's frames are served.
+#[tokio::test]
+async fn set_up_a_trial_and_upload_a_recording_in_the_browser() {
+    if !browser_available() {
+        return;
+    }
+    let app = TestApp::spawn().await;
+    let res = app
+        .admin(Method::POST, "/api/v1/users")
+        .json(
+            &j!({"username": "lab-admin", "role": "admin", "display_name": "Lab admin",
+                   "password": "correct horse battery"}),
+        )
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(res.status(), 201);
+    let (w, h, n) = (1024u32, 1024u32, 6u32);
+    let dir = tempfile::tempdir().unwrap();
+    let cine = dir.path().join("flight-a-cam1.cine");
+    {
+        use crate::recordings::files;
+        let frames: Vec<Vec<u16>> = (0..n).map(|i| files::pattern(w, h, i, 4095)).collect();
+        let spec = files::CineSpec::new(w, h, files::CineLayout::Packed12);
+        std::fs::write(&cine, spec.file(&frames)).unwrap();
+    }
+    assert!(
+        std::fs::metadata(&cine).unwrap().len() > 8 << 20,
+        "two chunks"
+    );
+
+    let (_driver, c) = start_browser().await;
+    c.goto(&format!("{}/", app.url)).await.unwrap();
+    c.wait()
+        .for_element(Locator::Id("username"))
+        .await
+        .unwrap()
+        .send_keys("lab-admin")
+        .await
+        .unwrap();
+    fill(&c, "password", "correct horse battery").await;
+    c.find(Locator::Id("login"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    c.wait()
+        .for_element(Locator::Id("new-trial"))
+        .await
+        .unwrap();
+    fill(&c, "study-name", "Dragonflies 2026").await;
+    fill(&c, "trial-name", "flight A").await;
+    fill(&c, "trial-rate", "3000").await;
+    shot(&c, "20-new-trial").await;
+    c.find(Locator::Id("create-trial"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    c.wait()
+        .for_element(Locator::Id("new-camera"))
+        .await
+        .unwrap();
+    fill(&c, "camera-name", "cam1").await;
+    fill(&c, "camera-width", "1024").await;
+    fill(&c, "camera-height", "1024").await;
+    c.find(Locator::Id("add-camera"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    let trials = json(
+        app.admin(Method::GET, "/api/v1/trials")
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    let trial = &trials["results"][0];
+    assert_eq!(
+        (trial["name"].as_str(), trial["frame_count"].as_i64()),
+        (Some("flight A"), Some(0))
+    );
+    let trial_id = trial["id"].as_i64().unwrap();
+    let cams = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{trial_id}/cameras"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    let cam = cams["results"][0]["id"].as_i64().unwrap();
+    let input = c
+        .wait()
+        .for_element(Locator::Id(&format!("recording-file-{cam}")))
+        .await
+        .unwrap();
+    input.send_keys(cine.to_str().unwrap()).await.unwrap();
+    let text = wait_js(
+        &c,
+        &format!("document.querySelector('#recording-{cam} .recording-description')?.textContent"),
+        "the stored recording's description",
+    )
+    .await;
+    assert_eq!(
+        text,
+        j!("phantom-cine · 6 frames · 12-bit · 2999.5 frames/s")
+    );
+    shot(&c, "21-trial-with-recording").await;
+    let warning = c
+        .execute(
+            &format!("return document.querySelector('#recording-{cam} .warning')?.textContent;"),
+            vec![],
+        )
+        .await
+        .unwrap();
+    assert!(
+        warning.as_str().is_some_and(|t| t.contains("2999.5")),
+        "the trial's 3000 frames/s is not the recording's: {warning}"
+    );
+    let status = c
+        .execute_async(
+            &format!(
+                "const done = arguments[0]; fetch('/api/v1/cameras/{cam}/frames/5').then(r => done(r.status));"
+            ),
+            vec![],
+        )
+        .await
+        .unwrap();
+    assert_eq!(
+        status,
+        j!(200),
+        "the browser gets the recording's last frame"
+    );
+    assert_clean(&c, "trial set-up").await;
+    let t = json(
+        app.admin(Method::GET, &format!("/api/v1/trials/{trial_id}"))
+            .send()
+            .await
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(t["frame_count"], 6, "filled from the recording");
+}

@@ -607,7 +607,7 @@ async fn gc_frees_deleted_recordings_and_orphaned_uploads() {
 /// The footage crate's writers of camera files (per the published layouts), shared with its
 /// own tests.
 #[path = "../../footage/tests/support/mod.rs"]
-mod files;
+pub(crate) mod files;
 
 /// Two Phantom `.cine` recordings (12-bit packed, bottom-up rows) of two cameras, the second
 /// triggered 1 s later: each is described from its header (first image number, rate, trigger

@@ -26,7 +26,7 @@ use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
 use super::AppState;
-use super::dto::{Binary, RecordingDto, RecordingUploadDto, timestamp};
+use super::dto::{Binary, RecordingDto, RecordingUploadDto, TrialRecordingsDto, timestamp};
 use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppPath, AppQuery, Auth};
 use super::frames::{camera, spool};
@@ -38,6 +38,7 @@ pub fn router() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(recording_get, recording_put, recording_delete))
         .routes(routes!(upload_get, upload_delete))
+        .routes(routes!(trial_recordings))
 }
 
 /// Optional facts about an upload.
@@ -331,12 +332,20 @@ async fn upload_dto(state: &AppState, camera_id: i64) -> ApiResult<RecordingUplo
     let up = store::recordings::upload(state.db.read(), camera_id)
         .await?
         .ok_or_else(|| ApiError::NotFound(format!("camera {camera_id} has no upload under way")))?;
+    upload_progress(state, up).await
+}
+
+/// An upload under way with the bytes staged so far.
+async fn upload_progress(
+    state: &AppState,
+    up: store::recordings::Upload,
+) -> ApiResult<RecordingUploadDto> {
     let part = state
         .blobs
-        .upload_part(camera_id)
+        .upload_part(up.camera_id)
         .map_err(anyhow::Error::from)?;
     Ok(RecordingUploadDto {
-        camera_id,
+        camera_id: up.camera_id,
         received_bytes: staged_len(&part).await? as i64,
         total_bytes: up.total_bytes,
         started_at: timestamp(up.started_at),
@@ -344,7 +353,7 @@ async fn upload_dto(state: &AppState, camera_id: i64) -> ApiResult<RecordingUplo
     })
 }
 
-/// What the stored recording and its trial disagree on.
+/// What the stored recording and its camera's trial disagree on.
 async fn warnings(
     state: &AppState,
     cam: &store::cameras::Camera,
@@ -353,9 +362,15 @@ async fn warnings(
     let trial = store::trials::get(state.db.read(), cam.trial_id)
         .await?
         .ok_or_else(|| ApiError::not_found("trial", cam.trial_id))?;
+    Ok(disagreements(&trial, r))
+}
+
+/// What a recording and its trial disagree on: the frame rate (beyond rounding: the trial's
+/// rate converts frames to time) and a declared frame count.
+fn disagreements(trial: &store::trials::Trial, r: &store::recordings::Recording) -> Vec<String> {
     let mut out = Vec::new();
     if let Some(rate) = r.frame_rate_hz
-        && (rate - trial.frame_rate_hz).abs() > 1e-3 * trial.frame_rate_hz
+        && (rate - trial.frame_rate_hz).abs() > 1e-6 * trial.frame_rate_hz
     {
         out.push(format!(
             "the recording was made at {rate} frames/s; the trial declares {} frames/s",
@@ -368,7 +383,42 @@ async fn warnings(
             r.frames, trial.frame_count
         ));
     }
-    Ok(out)
+    out
+}
+
+/// The recordings of a trial's cameras, and the chunked uploads under way to them (admins
+/// see where to resume).
+#[utoipa::path(get, path = "/trials/{trial_id}/recordings", tag = "frames",
+    params(("trial_id" = i64, Path, description = "The trial's id")),
+    responses(
+        (status = 200, description = "The trial's recordings and uploads", body = TrialRecordingsDto),
+        (status = 404, description = "No such trial", body = super::error::Problem),
+    ))]
+async fn trial_recordings(
+    State(state): State<AppState>,
+    _auth: Auth,
+    AppPath(trial_id): AppPath<i64>,
+) -> ApiResult<Json<TrialRecordingsDto>> {
+    let trial = store::trials::get(state.db.read(), trial_id)
+        .await?
+        .ok_or_else(|| ApiError::not_found("trial", trial_id))?;
+    let rows = store::recordings::of_trial(state.db.read(), trial_id).await?;
+    let recordings = rows
+        .into_iter()
+        .map(|r| {
+            let w = disagreements(&trial, &r);
+            RecordingDto::new(r, w)
+        })
+        .collect();
+    let mut uploads = Vec::new();
+    for up in store::recordings::uploads_of_trial(state.db.read(), trial_id).await? {
+        uploads.push(upload_progress(&state, up).await?);
+    }
+    Ok(Json(TrialRecordingsDto {
+        trial_id,
+        recordings,
+        uploads,
+    }))
 }
 
 /// A camera's recording: what its header says.

@@ -180,6 +180,23 @@ pub async fn end_upload(tx: &mut SqliteConnection, camera_id: i64) -> Result<boo
     Ok(r.rows_affected() > 0)
 }
 
+/// The uploads under way to a trial's cameras, by camera id.
+pub async fn uploads_of_trial(
+    conn: impl sqlx::SqliteExecutor<'_>,
+    trial_id: i64,
+) -> Result<Vec<Upload>, sqlx::Error> {
+    sqlx::query_as!(
+        Upload,
+        r#"SELECT u.camera_id AS "camera_id!: i64", u.total_bytes, u.created_by, u.started_at,
+                  u.updated_at
+           FROM recording_upload u JOIN camera c ON c.camera_id = u.camera_id
+           WHERE c.trial_id = $1 ORDER BY u.camera_id"#,
+        trial_id
+    )
+    .fetch_all(conn)
+    .await
+}
+
 /// Every camera with an upload under way (for sweeping staged files nothing refers to).
 pub async fn uploads(conn: impl sqlx::SqliteExecutor<'_>) -> Result<Vec<i64>, sqlx::Error> {
     sqlx::query_scalar!(r#"SELECT camera_id AS "c!: i64" FROM recording_upload"#)

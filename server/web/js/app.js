@@ -5,6 +5,7 @@ import { api, all, setCsrf, hasSession, describe, ApiError } from './api.js';
 import { digitizerPage } from './digitizer.js';
 import { reconstructionsSection, reconstructionPage } from './results.js';
 import { calibratePage } from './calibrate.js';
+import { newCameraForm, newTrialForm, recordingCell } from './setup.js';
 import { el, clear, toast, crumbs } from './ui.js';
 
 // Uncaught errors and console errors are kept here as well as logged, so that a test (or a
@@ -137,6 +138,7 @@ async function homePage(main, me) {
     recs.length ? summarize(recs.map((r) => (r.stale ? 'stale' : 'current'))) : 'none',
     running || '—',
   ])));
+  if (me.role === 'admin') main.append(await newTrialForm());
 }
 
 /** `['new', 'new', 'completed']` → `'2 new, 1 completed'`. */
@@ -155,7 +157,13 @@ async function trialPage(main, me, id) {
     all(`/trials/${id}/templates`), all(`/trials/${id}/digitizations`)]);
   main.append(el('h1', {}, trial.name),
     el('p', { class: 'muted' }, `${trial.species || 'species not set'} · ${trial.frame_count} frames at ${trial.frame_rate_hz} Hz · image convention ${trial.image_convention}`));
-  main.append(el('h2', {}, 'Cameras'), table(['Camera', 'Size (px)'], cameras.map((c) => [c.name, `${c.width_px} × ${c.height_px}`])));
+  const filmed = await api('GET', `/trials/${id}/recordings`);
+  const recordings = cameras.map((c) => recordingCell(c, me, route,
+    filmed.recordings.find((r) => r.camera_id === c.id) || null,
+    filmed.uploads.find((u) => u.camera_id === c.id) || null));
+  main.append(el('h2', {}, 'Cameras'), table(['Camera', 'Size (px)', 'Recording'],
+    cameras.map((c, i) => [c.name, `${c.width_px} × ${c.height_px}`, recordings[i]])));
+  if (me.role === 'admin') main.append(newCameraForm(id, route));
   main.append(el('h2', {}, 'Calibrations ', el('a', { href: `#/trials/${id}/calibrate`, id: 'calibrate-link', style: 'font-size: 13px; font-weight: 400' }, 'calibrate, import, report')), table(['Name', 'Source', 'Created', 'Mean residual (px)'], cals.map((c) => [
     c.name, c.source, c.created_at, c.report ? fmt(meanResidual(c.report)) : '—'])));
   main.append(el('h2', {}, 'Wing templates'), table(['Wing', 'Markers', 'Control vertices', 'Version'], templates.map((t) => [

@@ -273,3 +273,13 @@ pub struct RecordingUploadDto {
     pub started_at: String,
     pub updated_at: String,
 }
+
+/// The recordings of a trial's cameras and the uploads of recordings under way.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct TrialRecordingsDto {
+    pub trial_id: i64,
+    /// One per camera that has a recording, by camera id.
+    pub recordings: Vec<RecordingDto>,
+    /// One per camera with a chunked upload under way, by camera id.
+    pub uploads: Vec<RecordingUploadDto>,
+}
