@@ -375,6 +375,17 @@ async fn polygon_mask_is_served_as_png() {
     assert_eq!(list["results"][0]["frame"], 3);
     assert!(list["results"][0]["created_by"].is_i64());
     assert_eq!(list["results"][1]["source"], "png");
+    // The same PNG sent as `application/octet-stream`, as the spec also declares (generated
+    // clients send binary bodies so).
+    let res = put(
+        &app,
+        &format!("/api/v1/cameras/{cam}/frames/5/masks/hindwing-left"),
+        "application/octet-stream",
+        png(10, 8, |x, _| if x < 3 { 7 } else { 0 }),
+    )
+    .await;
+    assert_eq!(res.status(), 201);
+    assert_eq!(json(res).await["source"], "png");
 
     let p = problem(
         app.admin(

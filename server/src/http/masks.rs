@@ -34,15 +34,17 @@ pub fn router() -> OpenApiRouter<AppState> {
 }
 
 /// Uploads the expert mask of one wing in one camera and frame (operators and admins): a
-/// binary PNG at the camera's size (nonzero = wing), or JSON `{"polygon": [[x, y], …]}` in
-/// the trial's image convention (rasterized at pixel centres, even-odd). Replaces any earlier
-/// mask; records who made it and when.
+/// binary PNG at the camera's size (nonzero = wing; any media type but JSON, e.g. `image/png`
+/// or `application/octet-stream`), or JSON `{"polygon": [[x, y], …]}` in the trial's image
+/// convention (rasterized at pixel centres, even-odd). Replaces any earlier mask; records who
+/// made it and when.
 #[utoipa::path(put, path = "/cameras/{camera_id}/frames/{frame}/masks/{wing}", tag = "frames",
     params(("camera_id" = i64, Path, description = "The camera's id"),
            ("frame" = i64, Path, description = "0-based frame index"),
            ("wing" = String, Path, description = "A wing template's name")),
     request_body(description = "A PNG or a polygon", content(
-        (Binary = "image/png"), (PolygonMask = "application/json"))),
+        (Binary = "image/png"), (Binary = "application/octet-stream"),
+        (PolygonMask = "application/json"))),
     responses(
         (status = 201, description = "Stored", body = MaskDto),
         (status = 200, description = "Replaced", body = MaskDto),
