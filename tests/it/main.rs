@@ -19,6 +19,7 @@ mod jobs;
 mod meso;
 mod pooling;
 mod problems;
+mod pyclient;
 mod results;
 mod sized_by_data;
 mod support;
