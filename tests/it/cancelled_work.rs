@@ -93,9 +93,12 @@ async fn a_timed_out_derived_file_stops_its_work_and_frees_its_slot() {
 
     let res = slow.await.unwrap().unwrap();
     problem(res, 408).await;
-    let idle = until_running(&app, 0, Duration::from_secs(3)).await;
+    // One check is 400 ms; 2 s leaves room for a loaded 2-core machine (the suite runs
+    // CPU-heavy tests beside this one) and is still far below the ~10 s the work would run on
+    // uncancelled (4 wings × 6 frames × 400 ms).
+    let idle = until_running(&app, 0, Duration::from_secs(4)).await;
     assert!(
-        idle < Duration::from_millis(1000),
+        idle < Duration::from_millis(2000),
         "the cancelled work ran {idle:?} past its 408"
     );
     let start = Instant::now();
