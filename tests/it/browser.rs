@@ -349,6 +349,27 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
         .await
         .unwrap();
     shot(&c, "03-trial").await;
+    // Operators by name and times in local time, not ids and raw ISO strings.
+    let text = c
+        .execute(
+            "return document.getElementById('main').textContent;",
+            vec![],
+        )
+        .await
+        .unwrap();
+    let text = text.as_str().unwrap();
+    assert!(
+        !text.contains("operator #"),
+        "operators shown by id: {text}"
+    );
+    let iso = c
+        .execute(
+            r"return /\d{4}-\d\d-\d\dT\d\d:\d\d/.test(document.getElementById('main').textContent);",
+            vec![],
+        )
+        .await
+        .unwrap();
+    assert_eq!(iso, j!(false), "raw ISO times on the trial page: {text}");
     c.find(Locator::Id("start-digitization"))
         .await
         .unwrap()

@@ -42,6 +42,8 @@ pub struct Digitization {
     pub created_at: i64,
     pub updated_at: i64,
     pub points: i64,
+    /// The operator's display name, or user name if it has none.
+    pub operator_name: String,
 }
 
 /// A click, with the marker's name.
@@ -192,7 +194,9 @@ pub async fn get(
                   d.state AS "state: DigitizationState", d.blind AS "blind: bool", d.source, d.version, d.created_at,
                   d.updated_at,
                   (SELECT count(*) FROM point2d p WHERE p.digitization_id = d.digitization_id)
-                      AS "points!: i64"
+                      AS "points!: i64",
+                  (SELECT coalesce(nullif(u.display_name, ''), u.username) FROM user u
+                    WHERE u.user_id = d.operator_id) AS "operator_name!: String"
            FROM digitization d WHERE d.digitization_id = $1"#,
         digitization_id
     )
@@ -228,7 +232,9 @@ pub async fn list(
                   d.state AS "state: DigitizationState", d.blind AS "blind: bool", d.source, d.version, d.created_at,
                   d.updated_at,
                   (SELECT count(*) FROM point2d p WHERE p.digitization_id = d.digitization_id)
-                      AS "points!: i64"
+                      AS "points!: i64",
+                  (SELECT coalesce(nullif(u.display_name, ''), u.username) FROM user u
+                    WHERE u.user_id = d.operator_id) AS "operator_name!: String"
            FROM digitization d WHERE d.trial_id = $1
            ORDER BY d.digitization_id LIMIT $2 OFFSET $3"#,
         trial_id,

@@ -6,7 +6,7 @@ import { digitizerPage } from './digitizer.js';
 import { reconstructionsSection, reconstructionPage } from './results.js';
 import { calibratePage } from './calibrate.js';
 import { newCameraForm, newTrialForm, recordingCell } from './setup.js';
-import { el, clear, toast, crumbs } from './ui.js';
+import { el, clear, toast, crumbs, localTime, operatorName } from './ui.js';
 
 // Uncaught errors and console errors are kept here as well as logged, so that a test (or a
 // user reporting a problem) can read them: the app should never produce any.
@@ -126,7 +126,7 @@ async function homePage(main, me) {
   else {
     main.append(table(['Trial', 'State', 'Clicks', 'Updated', ''], mine
       .sort((a, b) => (a.d.state === 'completed') - (b.d.state === 'completed'))
-      .map(({ d, t }) => [t.name, pill(d.state), d.points, d.updated_at,
+      .map(({ d, t }) => [t.name, pill(d.state), d.points, localTime(d.updated_at),
         el('a', { href: `#/digitize/${d.id}`, class: 'digitize-link' }, d.state === 'completed' ? 'Open' : 'Digitize')])));
   }
   main.append(el('h2', {}, 'Trials'));
@@ -165,7 +165,7 @@ async function trialPage(main, me, id) {
     cameras.map((c, i) => [c.name, `${c.width_px} × ${c.height_px}`, recordings[i]])));
   if (me.role === 'admin') main.append(newCameraForm(id, route));
   main.append(el('h2', {}, 'Calibrations ', el('a', { href: `#/trials/${id}/calibrate`, id: 'calibrate-link', style: 'font-size: 13px; font-weight: 400' }, 'calibrate, import, report')), table(['Name', 'Source', 'Created', 'Mean residual (px)'], cals.map((c) => [
-    c.name, c.source, c.created_at, c.report ? fmt(meanResidual(c.report)) : '—'])));
+    c.name, c.source, localTime(c.created_at), c.report ? fmt(meanResidual(c.report)) : '—'])));
   main.append(el('h2', {}, 'Wing templates'), table(['Wing', 'Markers', 'Control vertices', 'Version'], templates.map((t) => [
     t.name, t.template.markers.length, t.template.vertices.length, t.version])));
   main.append(el('h2', {}, 'Digitizations'));
@@ -182,7 +182,7 @@ async function trialPage(main, me, id) {
   }
   main.append(table(['Operator', 'State', 'Blind', 'Clicks', 'Version', 'Updated', ''], digs
     .sort((a, b) => (b.operator_id === me.id) - (a.operator_id === me.id))
-    .map((d) => [d.operator_id === me.id ? 'you' : `operator #${d.operator_id}`, pill(d.state), d.blind ? 'yes' : '', d.points, d.version, d.updated_at,
+    .map((d) => [operatorName(d.operator_id, d.operator_name, me), pill(d.state), d.blind ? 'yes' : '', d.points, d.version, localTime(d.updated_at),
       el('a', { href: `#/digitize/${d.id}` }, d.operator_id === me.id || me.role === 'admin' ? 'Digitize' : 'View')])));
   main.append(await reconstructionsSection(id, me, digs));
 }

@@ -3,7 +3,7 @@
 // metric figures, downloads and the 3D viewer.
 
 import { api, all, describe } from './api.js';
-import { el, toast, crumbs } from './ui.js';
+import { el, toast, crumbs, localTime, operatorName } from './ui.js';
 import { WingViewer } from './viewer3d.js';
 
 /** A progress bar that follows a job through its SSE stream until it ends. */
@@ -57,6 +57,7 @@ export async function reconstructionsSection(trialId, me, digs) {
   const recs = await all(`/trials/${trialId}/reconstructions`).catch(() => []);
   const running = await all(`/jobs?trial_id=${trialId}`).catch(() => []);
   const byDig = new Map();
+  const nameOf = new Map(digs.map((d) => [d.operator_id, d.operator_name]));
   for (const r of recs) if (!byDig.has(r.digitization_id) || byDig.get(r.digitization_id).id < r.id) byDig.set(r.digitization_id, r);
   section.append(el('h2', {}, 'Reconstructions'));
   const rows = digs.map((d) => {
@@ -76,11 +77,11 @@ export async function reconstructionsSection(trialId, me, digs) {
     }, r ? 'Reconstruct again' : 'Reconstruct');
     if (job) cell.append(jobProgress(job, () => {}));
     return el('tr', {},
-      el('td', {}, d.operator_id === me.id ? 'you' : `operator #${d.operator_id}`),
+      el('td', {}, operatorName(d.operator_id, d.operator_name, me)),
       el('td', {}, r ? el('a', { href: `#/reconstructions/${r.id}`, class: 'reconstruction-link' }, `#${r.id}`) : '—'),
       el('td', {}, r ? (r.stale ? el('span', { class: 'pill failed', title: r.stale_reasons.join('; ') }, 'stale') : el('span', { class: 'pill succeeded' }, 'current')) : ''),
       el('td', {}, r ? verdict(r) : ''),
-      el('td', {}, r ? r.created_at : ''),
+      el('td', {}, r ? localTime(r.created_at) : ''),
       el('td', {}, start, ' ', cell));
   });
   section.append(el('table', { class: 'list' },
@@ -126,7 +127,7 @@ export async function reconstructionsSection(trialId, me, digs) {
     const box = el('input', { type: 'checkbox', class: 'aggregate-member', 'data-reconstruction': r.id, disabled: why.length > 0 || me.role === 'viewer' });
     box.checked = newestOf.get(r.operator_id) === r;
     return el('label', { class: 'member', title: why.join('; ') || 'can be pooled' }, box,
-      ` #${r.id} operator #${r.operator_id}`, why.length ? el('span', { class: 'muted' }, ` (${why.join('; ')})`) : '');
+      ` #${r.id} ${operatorName(r.operator_id, nameOf.get(r.operator_id), me)}`, why.length ? el('span', { class: 'muted' }, ` (${why.join('; ')})`) : '');
   });
   const chosen = () => boxes.map((b) => b.querySelector('input')).filter((b) => b.checked).map((b) => Number(b.dataset.reconstruction));
   const startBtn = el('button', {
@@ -164,10 +165,11 @@ const FIGURES = [
 export async function reconstructionPage(main, me, id) {
   const r = await api('GET', `/reconstructions/${id}`);
   const trial = await api('GET', `/trials/${r.trial_id}`);
+  const dig = await api('GET', `/digitizations/${r.inputs.digitization_id}`).catch(() => null);
   crumbs([[trial.name, `#/trials/${trial.id}`], [`reconstruction ${id}`, null]]);
   const base = `/api/v1/reconstructions/${id}`;
   main.append(el('h1', {}, `Reconstruction ${id}`),
-    el('p', { class: 'muted' }, `operator #${r.operator_id} · digitization ${r.inputs.digitization_id} v${r.inputs.digitization_version} · calibration ${r.inputs.calibration_id} v${r.inputs.calibration_version} · made ${r.created_at}`),
+    el('p', { class: 'muted' }, `${operatorName(r.operator_id, dig?.operator_name, me)} · digitization ${r.inputs.digitization_id} v${r.inputs.digitization_version} · calibration ${r.inputs.calibration_id} v${r.inputs.calibration_version} · made ${localTime(r.created_at)}`),
     ...(r.stale ? [el('p', { class: 'error' }, `Stale: ${r.stale_reasons.join('; ')}. Reconstruct again for current results.`)] : []),
     ...(r.insufficient ? [el('p', { class: 'error', id: 'insufficient' }, `Insufficient: ${r.insufficient_reasons.join('; ')}. These results are shown for inspection and are never pooled into an aggregate.`)] : []),
     ...(r.warnings || []).map((w) => el('p', { class: 'warning', id: 'warning' }, `Warning: ${w}`)));

@@ -37,3 +37,16 @@ export function crumbs(items) {
     c.append(href ? el('a', { href }, label) : label);
   });
 }
+
+/** An API timestamp (RFC 3339, UTC) in the reader's local time; the text itself if unparsable. */
+export function localTime(iso) {
+  if (!iso) return '';
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? iso : d.toLocaleString();
+}
+
+/** Who an operator is to the reader: "you", or their name (display name, else user name). */
+export function operatorName(operatorId, name, me) {
+  if (operatorId === me.id) return 'you';
+  return name || `user ${operatorId}`;
+}

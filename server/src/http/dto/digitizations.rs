@@ -13,6 +13,8 @@ pub struct DigitizationDto {
     pub id: i64,
     pub trial_id: i64,
     pub operator_id: i64,
+    /// The operator as people know them: display name, or user name if none.
+    pub operator_name: String,
     /// `new`, `in_progress` or `completed`.
     pub state: String,
     pub blind: bool,
@@ -31,6 +33,7 @@ impl From<store::digitizations::Digitization> for DigitizationDto {
             id: d.digitization_id,
             trial_id: d.trial_id,
             operator_id: d.operator_id,
+            operator_name: d.operator_name,
             state: d.state.as_str().to_owned(),
             blind: d.blind,
             source: d.source,
