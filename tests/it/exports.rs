@@ -664,3 +664,144 @@ async fn a_reconstruction_exports_as_one_zip_and_aggregates_go_stale() {
             .any(|k| k.ends_with("control-deformable.csv"))
     );
 }
+
+/// The accuracy is scored once and kept: `GET …/accuracy` and the export archive serve the
+/// same numbers (the first to ask fills the cache, the second reads it), and replacing a mask
+/// scores again, against the new mask, while putting the old one back finds the first
+/// numbers again.
+#[tokio::test]
+async fn the_accuracy_is_cached_for_the_endpoint_and_the_export_per_masks() {
+    let app = TestApp::spawn().await;
+    let trial = import_synth(&app, "accuracy-cache", 24, 1).await;
+    let d = digitizations(&app, trial).await[0]["id"].as_i64().unwrap();
+    let job = submit(&app, &app.admin_token, d).await;
+    let done = wait_done(&app, job["id"].as_i64().unwrap(), Duration::from_secs(600)).await;
+    let rid = reconstruction_of(&app, &done).await["id"].as_i64().unwrap();
+    let base = format!("/api/v1/reconstructions/{rid}");
+    let bytes = |path: String| {
+        let app = &app;
+        async move {
+            let res = get(app, &path).await;
+            assert_eq!(res.status(), 200, "{path}");
+            res.bytes().await.unwrap().to_vec()
+        }
+    };
+    let small = || Some(json!({"surfaces": "deformable", "formats": [], "figures": false}));
+
+    // Scored by the endpoint (the cache was cold: no export or GET before), read back
+    // identically, and the same bytes in the archive.
+    let first = bytes(format!("{base}/accuracy")).await;
+    let first_csv = bytes(format!("{base}/accuracy.csv")).await;
+    assert_eq!(
+        bytes(format!("{base}/accuracy")).await,
+        first,
+        "cached = fresh"
+    );
+    let files = download(
+        &app,
+        &finished_export(&app, &export(&app, rid, small()).await).await,
+    )
+    .await;
+    assert_eq!(
+        files["accuracy/accuracy.json"], first,
+        "the export's accuracy.json"
+    );
+    assert_eq!(
+        files["accuracy/accuracy.csv"], first_csv,
+        "the export's accuracy.csv"
+    );
+    let acc: Value = serde_json::from_slice(&first).unwrap();
+    assert_eq!(acc["reconstruction_id"], rid);
+
+    // Replace one view's mask by another frame's mask of the same camera and wing.
+    let views = acc["views"].as_array().unwrap();
+    let key = |v: &Value| {
+        (
+            v["wing"].clone(),
+            v["camera_id"].clone(),
+            v["camera_frame"].clone(),
+        )
+    };
+    let v0 = views
+        .iter()
+        .find(|v| v["method"] == "deformable" && v["true_positive"].as_u64().unwrap() > 0)
+        .expect("a scored view");
+    let other = views
+        .iter()
+        .filter(|v| v["wing"] == v0["wing"] && v["camera_id"] == v0["camera_id"])
+        .find(|v| {
+            (v["camera_frame"].as_i64().unwrap() - v0["camera_frame"].as_i64().unwrap()).abs() >= 6
+        })
+        .expect("a mask of the same wing and camera several frames away");
+    let mask_url = |v: &Value| {
+        format!(
+            "/api/v1/cameras/{}/frames/{}/masks/{}",
+            v["camera_id"],
+            v["camera_frame"],
+            v["wing"].as_str().unwrap()
+        )
+    };
+    let original = bytes(mask_url(v0)).await;
+    let replacement = bytes(mask_url(other)).await;
+    assert_ne!(original, replacement);
+    let put_mask = |png: Vec<u8>| {
+        let app = &app;
+        let url = mask_url(v0);
+        async move {
+            let res = app
+                .admin(Method::PUT, &url)
+                .header("content-type", "image/png")
+                .body(png)
+                .send()
+                .await
+                .unwrap();
+            assert!(res.status().is_success(), "mask replaced: {}", res.status());
+        }
+    };
+    put_mask(replacement).await;
+    let changed = bytes(format!("{base}/accuracy")).await;
+    let after: Value = serde_json::from_slice(&changed).unwrap();
+    let rows = |a: &Value, moved: bool| -> Vec<Value> {
+        a["views"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|v| (key(v) == key(v0)) == moved)
+            .cloned()
+            .collect()
+    };
+    assert_eq!(
+        rows(&after, false),
+        rows(&acc, false),
+        "the other views keep their scores"
+    );
+    let (old, new) = (rows(&acc, true), rows(&after, true));
+    assert_eq!(old.len(), new.len());
+    for (o, n) in old.iter().zip(&new) {
+        assert_eq!(o["method"], n["method"]);
+        assert_ne!(
+            (
+                &o["true_positive"],
+                &o["false_positive"],
+                &o["false_negative"]
+            ),
+            (
+                &n["true_positive"],
+                &n["false_positive"],
+                &n["false_negative"]
+            ),
+            "scored against the new mask: {o} then {n}"
+        );
+    }
+    // The export follows the masks too (a new export: its key names them).
+    let files = download(
+        &app,
+        &finished_export(&app, &export(&app, rid, small()).await).await,
+    )
+    .await;
+    assert_eq!(files["accuracy/accuracy.json"], changed);
+
+    // The first masks again: the first numbers.
+    put_mask(original).await;
+    assert_eq!(bytes(format!("{base}/accuracy")).await, first);
+}

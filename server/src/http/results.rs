@@ -255,7 +255,7 @@ async fn classification_png(
 }
 
 async fn score_all(state: &AppState, reconstruction_id: i64) -> ApiResult<AccuracyDto> {
-    Ok(scoring::score(&state.db, &state.blobs, reconstruction_id).await?)
+    Ok(scoring::accuracy(&state.db, &state.blobs, reconstruction_id).await?)
 }
 
 // ---------------------------------------------------------------------------------------------

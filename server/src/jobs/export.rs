@@ -3,7 +3,8 @@
 //!
 //! An export is named by its reconstruction (immutable), its options and what else the
 //! archive's bytes depend on: the reconstruction's stale reasons (stated in the README), and
-//! the trial's expert masks (scored in the accuracy files). [`plan`] computes that key at
+//! the trial's expert masks (scored in the accuracy files, read from the cached accuracy that
+//! `GET …/accuracy` serves: `domain::scoring::accuracy`). [`plan`] computes that key at
 //! submission, and the job computes it again before it runs: if it changed in between, the
 //! job fails (submit again) rather than store an archive its key misdescribes. The same key
 //! submitted again returns the earlier job, and so the stored export.
@@ -47,18 +48,11 @@ pub async fn plan(
     let mut conn = db.read().acquire().await?;
     let stale_reasons = made.stale_reasons(&mut conn).await?;
     let (masks, _) = store::frames::list_masks(&mut conn, r.trial_id, store::Window::all()).await?;
-    let mut h = Sha256::new();
-    for m in &masks {
-        h.update(format!(
-            "{} {} {} {}\n",
-            m.camera_id, m.wing, m.frame, m.sha256
-        ));
-    }
     let key = serde_json::json!({
         "reconstruction": r.reconstruction_id,
         "options": options,
         "stale": stale_reasons,
-        "masks": crate::blobs::hex(&h.finalize()),
+        "masks": scoring::masks_hash(&masks),
     })
     .to_string();
     Ok(Payload {
@@ -129,7 +123,8 @@ pub async fn run(
     let accuracy = if mask_count == 0 {
         Ok(None)
     } else {
-        match scoring::score(&ctx.db, &ctx.blobs, id).await {
+        // The accuracy the endpoint serves, from the same cache (scored here first if not).
+        match scoring::accuracy(&ctx.db, &ctx.blobs, id).await {
             Ok(a) => Ok(Some(AccuracyFiles {
                 csv: scoring::accuracy_csv_text(&a),
                 json: serde_json::to_vec(&a).map_err(|e| JobError::Transient(e.to_string()))?,
