@@ -183,6 +183,19 @@ pub fn projected_area(
     vertices: &[Vector3<f64>],
     triangles: &[[usize; 3]],
 ) -> ProjectedArea {
+    let projected: Vec<Option<Vector2<f64>>> = vertices.iter().map(|v| camera.project(v)).collect();
+    area_of(camera, vertices, triangles, &projected)
+}
+
+/// [`projected_area`] with each vertex's projection given (`projected[i]`:
+/// `camera.project(&vertices[i])`), so that a vertex shared by several triangles is projected
+/// once.
+fn area_of(
+    camera: &ViewCamera,
+    vertices: &[Vector3<f64>],
+    triangles: &[[usize; 3]],
+    projected: &[Option<Vector2<f64>>],
+) -> ProjectedArea {
     let dlt = &camera.dlt;
     let mut out = ProjectedArea {
         projected_px2: 0.0,
@@ -193,8 +206,7 @@ pub fn projected_area(
     };
     for t in triangles {
         let [a, b, c] = t.map(|i| vertices[i]);
-        let (Some(pa), Some(pb), Some(pc)) =
-            (camera.project(&a), camera.project(&b), camera.project(&c))
+        let (Some(pa), Some(pb), Some(pc)) = (projected[t[0]], projected[t[1]], projected[t[2]])
         else {
             continue;
         };
@@ -243,9 +255,15 @@ pub fn score_view(
     triangles: &[[usize; 3]],
     expert: &Mask,
 ) -> ViewScore {
-    let projected = project_mask(camera, vertices, triangles, expert.width(), expert.height());
+    // Each vertex projected once, for the mask and the areas alike.
+    let at: Vec<Option<Vector2<f64>>> = vertices.iter().map(|v| camera.project(v)).collect();
+    let faces: Vec<[Vector2<f64>; 3]> = triangles
+        .iter()
+        .filter_map(|f| Some([at[f[0]]?, at[f[1]]?, at[f[2]]?]))
+        .collect();
+    let projected = rasterize_triangles(expert.width(), expert.height(), &faces);
     let counts = classify(&projected, expert);
-    let area = projected_area(camera, vertices, triangles);
+    let area = area_of(camera, vertices, triangles, &at);
     let area_ratio = area.ratio();
     ViewScore {
         counts,
@@ -461,25 +479,56 @@ pub fn accuracy_for(
     cameras: &[ViewCamera],
     masks: &[SegmentedView<'_>],
 ) -> Vec<FrameScore> {
-    let mut out = Vec::new();
-    for s in &reconstruction.surfaces {
+    let surface = |s: &FrameSurface<'_>| -> Vec<FrameScore> {
         let views: Vec<&SegmentedView> = masks.iter().filter(|m| m.frame == s.frame).collect();
         if views.is_empty() {
-            continue;
+            return Vec::new();
         }
         let (vertices, triangles) = tessellate(reconstruction.tessellator, s.control);
-        for v in views {
-            out.push(FrameScore {
+        views
+            .into_iter()
+            .map(|v| FrameScore {
                 wing: reconstruction.wing.to_string(),
                 camera: v.camera,
                 frame: v.frame,
                 method: s.method,
                 score: score_view(&cameras[v.camera], &vertices, &triangles, v.mask),
-            });
-        }
+            })
+            .collect()
+    };
+    // The surfaces on every core (scoped threads, each taking every `threads`-th surface),
+    // their scores put back in the surfaces' order.
+    let surfaces = &reconstruction.surfaces;
+    let threads = std::thread::available_parallelism()
+        .map_or(1, std::num::NonZeroUsize::get)
+        .clamp(1, MAX_THREADS)
+        .min(surfaces.len());
+    if threads <= 1 {
+        return surfaces.iter().flat_map(surface).collect();
     }
-    out
+    let surface = &surface;
+    let mut done: Vec<(usize, Vec<FrameScore>)> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                scope.spawn(move || {
+                    (t..surfaces.len())
+                        .step_by(threads)
+                        .map(|i| (i, surface(&surfaces[i])))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    });
+    done.sort_by_key(|(i, _)| *i);
+    done.into_iter().flat_map(|(_, scores)| scores).collect()
 }
+
+/// The most threads [`accuracy_for`] scores on.
+const MAX_THREADS: usize = 8;
 
 /// The limit tessellation of `control` as world points and triangles.
 pub fn tessellate(
