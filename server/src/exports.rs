@@ -204,8 +204,42 @@ pub struct ExportInput<'a> {
     pub provenance: Vec<(String, String)>,
     /// Why the reconstruction is stale (empty: current).
     pub stale_reasons: Vec<String>,
-    /// `Ok(None)`: the trial has no expert masks; `Err(reason)`: they could not be scored.
-    pub accuracy: Result<Option<AccuracyFiles>, String>,
+    /// The accuracy files ([`Accuracy`]).
+    pub accuracy: Accuracy,
+}
+
+/// What an archive's accuracy files are: `Ok(None)` when the trial has no expert masks,
+/// `Err(reason)` when they could not be scored.
+pub type AccuracyOutcome = Result<Option<AccuracyFiles>, String>;
+
+/// An archive's accuracy files: at hand, or being scored elsewhere while the rest of the
+/// archive is written (they are its last files, so the two overlap), received when their
+/// turn comes. A `Err` received means they could not be had for now (a failure worth a
+/// retry, not a note in the README): [`ExportError::Input`].
+pub enum Accuracy {
+    Ready(AccuracyOutcome),
+    Scoring(std::sync::mpsc::Receiver<Result<AccuracyOutcome, String>>),
+}
+
+impl Accuracy {
+    /// The files, waiting for them if they are being scored.
+    fn files(&self) -> Result<AccuracyOutcome, ExportError> {
+        match self {
+            Accuracy::Ready(a) => Ok(a.clone()),
+            Accuracy::Scoring(rx) => match rx.recv() {
+                Ok(a) => a.map_err(ExportError::Input),
+                Err(_) => Err(ExportError::Input(
+                    "scoring the expert masks stopped".into(),
+                )),
+            },
+        }
+    }
+}
+
+impl From<AccuracyOutcome> for Accuracy {
+    fn from(a: AccuracyOutcome) -> Self {
+        Accuracy::Ready(a)
+    }
 }
 
 /// One file of an archive.
@@ -228,6 +262,9 @@ pub enum ExportError {
     Io(#[from] std::io::Error),
     #[error("{0}")]
     Content(String),
+    /// An input made elsewhere could not be had (worth a retry).
+    #[error("{0}")]
+    Input(String),
 }
 
 /// Writes the archive of `input` with `options` into `sink` (module docs) and returns its
@@ -315,7 +352,7 @@ pub fn write_zip<W: Write + Seek>(
         }
     }
     step(0.95, "accuracy")?;
-    match &input.accuracy {
+    match &input.accuracy.files()? {
         Ok(Some(a)) => {
             zip.add("accuracy/accuracy.csv", a.csv.as_bytes())?;
             zip.add("accuracy/accuracy.json", &a.json)?;
@@ -818,7 +855,7 @@ mod tests {
             frame_rate_hz: 500.0,
             provenance: vec![("digitization".into(), "3 version 2".into())],
             stale_reasons: stale,
-            accuracy: Ok(None),
+            accuracy: Ok(None).into(),
         }
     }
 

@@ -360,7 +360,7 @@ fn zip_archive(
         frame_rate_hz: args.frame_rate,
         provenance,
         stale_reasons: Vec::new(),
-        accuracy: Err("`nodus reconstruct` has no expert masks to score against".into()),
+        accuracy: Err("`nodus reconstruct` has no expert masks to score against".into()).into(),
     };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,

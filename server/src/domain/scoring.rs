@@ -541,3 +541,52 @@ pub fn accuracy_csv_text(a: &AccuracyDto) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mask(camera_id: i64, wing: &str, frame: i64, sha256: &str) -> store::frames::MaskRow {
+        store::frames::MaskRow {
+            camera_id,
+            camera: format!("cam{camera_id}"),
+            wing: wing.into(),
+            frame,
+            sha256: sha256.into(),
+            created_by: Some(1),
+            created_at: 0,
+            polygon_json: None,
+        }
+    }
+
+    /// The cached accuracy's name changes with every mask: one replaced (new pixels), moved to
+    /// another frame or wing, added or removed; who drew it or when does not count.
+    #[test]
+    fn the_masks_hash_names_every_mask() {
+        let masks = vec![mask(1, "fore", 3, "aa"), mask(2, "fore", 3, "bb")];
+        let h = masks_hash(&masks);
+        assert_eq!(h.len(), 64);
+        let mut same = masks.clone();
+        same[0].created_at = 99;
+        same[0].created_by = None;
+        same[0].polygon_json = Some("[]".into());
+        assert_eq!(masks_hash(&same), h);
+        let changed = |f: &dyn Fn(&mut Vec<store::frames::MaskRow>)| {
+            let mut m = masks.clone();
+            f(&mut m);
+            masks_hash(&m)
+        };
+        for other in [
+            changed(&|m| m[1].sha256 = "cc".into()),
+            changed(&|m| m[1].frame = 4),
+            changed(&|m| m[1].wing = "hind".into()),
+            changed(&|m| m[1].camera_id = 3),
+            changed(&|m| m.push(mask(3, "fore", 3, "dd"))),
+            changed(&|m| {
+                m.pop();
+            }),
+        ] {
+            assert_ne!(other, h);
+        }
+    }
+}

@@ -22,7 +22,7 @@ use sha2::{Digest, Sha256};
 use super::reconstruct::Inputs;
 use super::{Context, Control, JobError};
 use crate::domain::{self, reconstruction, scoring};
-use crate::exports::{AccuracyFiles, ExportError, ExportInput, ExportOptions, write_zip};
+use crate::exports::{Accuracy, AccuracyFiles, ExportError, ExportInput, ExportOptions, write_zip};
 use crate::store::{self, Db};
 
 /// The job's payload.
@@ -120,17 +120,28 @@ pub async fn run(
         .await?
         .1
     };
-    let accuracy = if mask_count == 0 {
-        Ok(None)
+    // Scored (or read from the cache the accuracy endpoints share) while the rest of the
+    // archive is written: the accuracy files come last.
+    let (accuracy, _scoring) = if mask_count == 0 {
+        (Accuracy::Ready(Ok(None)), None)
     } else {
-        // The accuracy the endpoint serves, from the same cache (scored here first if not).
-        match scoring::accuracy(&ctx.db, &ctx.blobs, id).await {
-            Ok(a) => Ok(Some(AccuracyFiles {
-                csv: scoring::accuracy_csv_text(&a),
-                json: serde_json::to_vec(&a).map_err(|e| JobError::Transient(e.to_string()))?,
-            })),
-            Err(e) => Err(reason_or_transient(e)?),
-        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (db, blobs) = (ctx.db.clone(), ctx.blobs.clone());
+        let task = tokio::spawn(async move {
+            let files = match scoring::accuracy(&db, &blobs, id).await {
+                Ok(a) => serde_json::to_vec(&a)
+                    .map(|json| {
+                        Ok(Some(AccuracyFiles {
+                            csv: scoring::accuracy_csv_text(&a),
+                            json,
+                        }))
+                    })
+                    .map_err(|e| e.to_string()),
+                Err(e) => reason_or_transient(e).map(Err).map_err(|e| e.to_string()),
+            };
+            let _ = tx.send(files);
+        });
+        (Accuracy::Scoring(rx), Some(AbortOnDrop(task)))
     };
     control.check()?;
     let provenance = provenance(&ctx.db, &row).await?;
@@ -196,6 +207,16 @@ pub async fn run(
         &p.stale_reasons,
     )
     .await
+}
+
+/// Aborts a task when dropped (the job's scoring when the job stops early): dropping its
+/// derived work cancels it.
+struct AbortOnDrop(tokio::task::JoinHandle<()>);
+
+impl Drop for AbortOnDrop {
+    fn drop(&mut self) {
+        self.0.abort();
+    }
 }
 
 /// An archive in the blob store.
