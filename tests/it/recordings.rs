@@ -666,3 +666,70 @@ async fn phantom_cine_recordings_with_trigger_times() {
         .unwrap();
     assert!((o + rate).abs() < 1e-6, "{o} against −{rate}");
 }
+
+/// A video (lossless FFV1 grey in Matroska, made by the `ffmpeg` command) through the API:
+/// with a server built with video (`NODUS_BUILD_FEATURES=nodus/video`, as `.ci/run` runs this
+/// test), it is described as FFmpeg reads it and its frames are served exactly as `ffmpeg`
+/// decodes them; without, it is refused with a 422 that says the build reads no video.
+#[tokio::test]
+async fn a_video_through_the_api() {
+    let Ok(probe) = std::process::Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+    else {
+        assert!(
+            std::env::var_os("NODUS_REQUIRE_FFMPEG").is_none(),
+            "NODUS_REQUIRE_FFMPEG is set but the ffmpeg command is missing"
+        );
+        eprintln!("SKIPPED: no ffmpeg command (apt install ffmpeg)");
+        return;
+    };
+    assert!(probe.status.success());
+    let (w, h, n) = (64u32, 48u32, 10u32);
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("clip.mkv");
+    let made = std::process::Command::new("ffmpeg")
+        .args(["-hide_banner", "-loglevel", "error", "-f", "lavfi", "-i"])
+        .arg(format!(
+            "testsrc2=size={w}x{h}:rate=250:duration={}",
+            f64::from(n) / 250.0
+        ))
+        .args(["-pix_fmt", "gray", "-c:v", "ffv1", "-g", "4"])
+        .arg(&video)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let app = TestApp::spawn().await;
+    let (_, cam) = trial_with_camera(&app, 0, w, h).await;
+    let res = put_recording(&app, cam, std::fs::read(&video).unwrap(), None).await;
+    let with_video = std::env::var("NODUS_BUILD_FEATURES").is_ok_and(|f| f.contains("video"));
+    if !with_video {
+        let p = problem(res, 422).await;
+        assert!(p.to_string().contains("reads no video"), "{p}");
+        eprintln!("(this server reads no video; .ci/run runs this test again with nodus/video)");
+        return;
+    }
+    assert_eq!(res.status(), 201, "{}", res.text().await.unwrap());
+    let r = json(res).await;
+    assert_eq!(r["format"], "video");
+    assert_eq!(
+        (r["frames"].as_i64(), r["bit_depth"].as_i64()),
+        (Some(i64::from(n)), Some(8))
+    );
+    assert_eq!(r["frame_rate_hz"], 250.0);
+    assert_eq!(r["first_frame"], 0);
+    // Frame 6 sits after a key frame (every 4th): the server decodes from frame 4 onwards.
+    for f in [6u32, 0, 9] {
+        let raw = std::process::Command::new("ffmpeg")
+            .args(["-hide_banner", "-loglevel", "error", "-i"])
+            .arg(&video)
+            .arg("-vf")
+            .arg(format!("select=eq(n\\,{f})"))
+            .args(["-frames:v", "1", "-f", "rawvideo", "-pix_fmt", "gray", "-"])
+            .output()
+            .unwrap();
+        assert!(raw.status.success());
+        let (pixels, _) = frame_pixels(&app, cam, i64::from(f)).await;
+        assert_eq!(pixels, raw.stdout, "frame {f} as ffmpeg decodes it");
+    }
+}

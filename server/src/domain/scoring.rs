@@ -311,7 +311,7 @@ pub async fn inputs(
     tokio::task::spawn_blocking(move || load(&blobs, s)).await?
 }
 
-/// Reconstruction `reconstruction_id`'s accuracy ([`score`]) from the cache of derived files,
+/// Reconstruction `reconstruction_id`'s accuracy ([`compute`]) from the cache of derived files,
 /// scored first and kept there if it is not cached yet (module docs). A template changed
 /// since the reconstruction is a conflict, cached or not.
 pub async fn accuracy(
@@ -338,20 +338,9 @@ pub async fn accuracy(
     Ok(a)
 }
 
-/// Scores reconstruction `reconstruction_id` against every expert mask of its trial, for the
-/// deformable fit and both rigid baselines (module docs), afresh (uncached: [`accuracy`]
-/// reads the cache); a derived work (`super::work`: within the budget, cancelled per wing and
-/// mask when its request is gone).
-pub async fn score(
-    db: &store::Db,
-    blobs: &crate::blobs::Blobs,
-    reconstruction_id: i64,
-) -> Result<AccuracyDto> {
-    let inputs = inputs(db, blobs, reconstruction_id).await?;
-    super::work::run(move || compute(&inputs, reconstruction_id)).await
-}
-
-/// [`score`]'s computation on loaded inputs. Blocking; checks `super::work::check` per wing
+/// The accuracy of reconstruction `reconstruction_id` against every expert mask of its trial,
+/// for the deformable fit and both rigid baselines (module docs), computed afresh on loaded
+/// inputs ([`accuracy`] keeps it in the cache). Blocking; checks `super::work::check` per wing
 /// and mask.
 fn compute(inputs: &Inputs, reconstruction_id: i64) -> Result<AccuracyDto> {
     let mut scores: Vec<FrameScore> = Vec::new();
