@@ -496,39 +496,14 @@ pub fn accuracy_for(
             })
             .collect()
     };
-    // The surfaces on every core (scoped threads, each taking every `threads`-th surface),
-    // their scores put back in the surfaces' order.
+    // The surfaces on every core, their scores put back in the surfaces' order.
     let surfaces = &reconstruction.surfaces;
-    let threads = std::thread::available_parallelism()
-        .map_or(1, std::num::NonZeroUsize::get)
-        .clamp(1, MAX_THREADS)
-        .min(surfaces.len());
-    if threads <= 1 {
-        return surfaces.iter().flat_map(surface).collect();
-    }
-    let surface = &surface;
-    let mut done: Vec<(usize, Vec<FrameScore>)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|t| {
-                scope.spawn(move || {
-                    (t..surfaces.len())
-                        .step_by(threads)
-                        .map(|i| (i, surface(&surfaces[i])))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
-    });
-    done.sort_by_key(|(i, _)| *i);
-    done.into_iter().flat_map(|(_, scores)| scores).collect()
+    let threads = crate::parallel::threads_for(surfaces.len());
+    crate::parallel::map_in_order(0..surfaces.len(), threads, |i| surface(&surfaces[i]))
+        .into_iter()
+        .flatten()
+        .collect()
 }
-
-/// The most threads [`accuracy_for`] scores on.
-const MAX_THREADS: usize = 8;
 
 /// The limit tessellation of `control` as world points and triangles.
 pub fn tessellate(

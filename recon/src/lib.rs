@@ -48,6 +48,7 @@ pub mod formats;
 pub mod gapfill;
 pub mod measure;
 pub mod meso;
+mod parallel;
 pub mod pipeline;
 pub mod raster;
 mod stats;

@@ -209,9 +209,6 @@ impl WingReconstruction {
     }
 }
 
-/// Most threads one wing's frames run on.
-const MAX_THREADS: usize = 8;
-
 /// Everything fixed per wing (built before the long work starts).
 pub(super) struct Prepared<'a> {
     input: &'a WingInput,
@@ -723,8 +720,8 @@ fn retarget(
 }
 
 /// `work(i)` for every frame index in 0..n on every core, in order: blocks of frames run on
-/// scoped threads (nothing else in the crate needs a thread pool), with `progress` and
-/// cancellation checked between blocks.
+/// scoped threads ([`crate::parallel::map_in_order`]), with `progress` and cancellation
+/// checked between blocks.
 ///
 /// # Errors
 /// [`PipelineError::Cancelled`].
@@ -733,9 +730,7 @@ fn par_frames<T: Send>(
     progress: &mut dyn FnMut(usize) -> ControlFlow<()>,
     work: impl Fn(usize) -> T + Sync,
 ) -> Result<Vec<T>, PipelineError> {
-    let threads = std::thread::available_parallelism()
-        .map_or(1, std::num::NonZeroUsize::get)
-        .clamp(1, MAX_THREADS);
+    let threads = crate::parallel::threads_for(usize::MAX);
     let block = 2 * threads;
     let mut out = Vec::with_capacity(n);
     for start in (0..n).step_by(block) {
@@ -743,25 +738,7 @@ fn par_frames<T: Send>(
             return Err(PipelineError::Cancelled);
         }
         let end = (start + block).min(n);
-        let work = &work;
-        let mut done: Vec<(usize, T)> = std::thread::scope(|s| {
-            let handles: Vec<_> = (0..threads.min(end - start))
-                .map(|t| {
-                    s.spawn(move || {
-                        (start + t..end)
-                            .step_by(threads)
-                            .map(|i| (i, work(i)))
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-                .collect()
-        });
-        done.sort_by_key(|(i, _)| *i);
-        out.extend(done.into_iter().map(|(_, f)| f));
+        out.extend(crate::parallel::map_in_order(start..end, threads, &work));
     }
     Ok(out)
 }
