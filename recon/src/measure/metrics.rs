@@ -43,7 +43,7 @@
 use nalgebra::Vector3;
 
 use super::boundary::{BoundaryTags, Side};
-use super::plane::{Plane, PlaneError, least_squares_plane};
+use super::plane::{Plane, PlaneError, least_squares_plane, least_squares_plane_of_valid};
 use super::section::{Curve, CutPlane, MeshTopology, Section, section};
 
 /// A triangulated wing surface with tagged boundary edges (the smooth surface, never the
@@ -219,7 +219,8 @@ pub fn measure_wing(
 /// As [`measure_wing`].
 ///
 /// # Panics
-/// If `topology` was built from a triangulation with another number of triangles.
+/// If `topology` was built from a triangulation with another number of triangles, or from
+/// other triangles while a triangle of `surface` refers to a vertex beyond its positions.
 pub fn measure_wing_with(
     surface: &Surface,
     topology: &MeshTopology,
@@ -227,8 +228,7 @@ pub fn measure_wing_with(
     tip: [f64; 3],
     stations: &Stations,
 ) -> Result<WingMetrics, MeasureError> {
-    let plane = least_squares_plane(surface.positions, surface.triangles)?
-        .with_span_direction((v(tip) - v(root)).into());
+    let plane = plane_with(surface, topology)?.with_span_direction((v(tip) - v(root)).into());
     let (a, b) = (v(plane.project(root)), v(plane.project(tip)));
     let ab = b - a;
     if ab.norm() == 0.0 {
@@ -286,6 +286,16 @@ pub fn measure_wing_with(
         chordwise,
         spanwise,
     })
+}
+
+/// Ω of `surface` ([`least_squares_plane`]), skipping its check of every triangle's vertex
+/// indices when `topology` (built from the same triangles) shows them all in range.
+fn plane_with(surface: &Surface, topology: &MeshTopology) -> Result<Plane, PlaneError> {
+    if surface.positions.len() >= topology.vertex_count() {
+        least_squares_plane_of_valid(surface.positions, surface.triangles)
+    } else {
+        least_squares_plane(surface.positions, surface.triangles)
+    }
 }
 
 /// The metrics of the section of `surface` by `cut` running `from` → `to`, relative to Ω

@@ -122,6 +122,23 @@ pub fn least_squares_plane(
             });
         }
     }
+    least_squares_plane_of_valid(positions, triangles)
+}
+
+/// [`least_squares_plane`] without its pass checking every triangle's vertex indices, for a
+/// caller that already knows them to be in range (e.g. from the triangulation's
+/// [`super::MeshTopology`], which records the largest index): the same result, bit for bit.
+/// The check is ≈ 5 % of Ω's cost at level 3.
+///
+/// # Errors
+/// [`PlaneError::NoArea`] or [`PlaneError::NoOrientation`], as [`least_squares_plane`].
+///
+/// # Panics
+/// If a triangle refers to a vertex beyond `positions`.
+pub(crate) fn least_squares_plane_of_valid(
+    positions: &[[f64; 3]],
+    triangles: &[[usize; 3]],
+) -> Result<Plane, PlaneError> {
     // Shift by the first referenced vertex so that sums of products stay small relative to
     // their terms (the wing may sit far from the calibration origin).
     let origin = match triangles.first() {

@@ -423,6 +423,11 @@ impl MeshTopology {
         topology
     }
 
+    /// The largest vertex index of the triangulation + 1 (0 without triangles).
+    pub(crate) fn vertex_count(&self) -> usize {
+        self.vertex_count
+    }
+
     /// The open curves of χ ∩ Π: exactly [`section`]'s open curves (same points bit for bit,
     /// same ends, same order). Closed loops are left out when there is an open curve; when
     /// there is none, the result is [`section`]'s (loops or nothing).

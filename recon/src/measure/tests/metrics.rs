@@ -352,3 +352,47 @@ fn tapered_plate_spanwise_cuts_leave_through_the_trailing_edge() {
         );
     }
 }
+
+/// [`measure_wing_with`] takes Ω without its index check when the topology vouches for the
+/// indices; on randomly bent, shifted plates (several seeds) that Ω is bit for bit
+/// [`least_squares_plane`]'s, and the whole result is [`measure_wing`]'s.
+#[test]
+fn plane_through_the_topology_equals_the_direct_plane() {
+    use rand::Rng;
+
+    use super::super::{MeshTopology, least_squares_plane, measure_wing_with};
+    for seed in 0..5 {
+        let mut rng = crate::testutil::rng(seed);
+        let (a, b, c): (f64, f64, f64) = (
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.5..0.5),
+            rng.random_range(-100.0..100.0),
+        );
+        let mut m = grid(13, 7, seed % 2 == 1, move |u, v| {
+            [
+                SPAN * u + c,
+                CHORD * (0.5 - v) - c,
+                a * SPAN * u * (v - 0.5) + b * CHORD * v * v + 0.5 * c,
+            ]
+        });
+        for p in &mut m.positions {
+            for x in p.iter_mut() {
+                *x += rng.random_range(-0.05..0.05);
+            }
+        }
+        let s = Surface {
+            positions: &m.positions,
+            triangles: &m.triangles,
+            tags: &m.tags,
+        };
+        let (root, tip) = ([c, -c, 0.5 * c], [SPAN + c, -c, 0.5 * c]);
+        let topology = MeshTopology::new(&m.triangles);
+        let st = Stations::default();
+        let w = measure_wing_with(&s, &topology, root, tip, &st).unwrap();
+        let direct = least_squares_plane(&m.positions, &m.triangles)
+            .unwrap()
+            .with_span_direction([SPAN, 0.0, 0.0]);
+        assert_eq!(w.plane, direct, "seed {seed}");
+        assert_eq!(w, measure_wing(&s, root, tip, &st).unwrap(), "seed {seed}");
+    }
+}
