@@ -159,7 +159,11 @@ pub(crate) fn least_squares_plane_of_valid(
     // triangle pass sums w = |cross| = 2A_l, w·s and w·s sᵀ and adds w to each corner's
     // weight W_i; since Σ_l w_l Σ_k v_k v_kᵀ = Σ_i W_i v_i v_iᵀ, the vertex pass adds that
     // term once per vertex instead of three times per triangle. The constant factors (½, ⅙,
-    // 1/24) are applied once at the end.
+    // 1/24) are applied once at the end. At level 3 (23 552 triangles) the pass takes ≈ 300 µs
+    // on the development machine, bound by its ≈ 60 floating-point operations per triangle:
+    // restructurings that keep every bit of the result (corners shifted once per vertex, the
+    // 13 sums in one array, coordinate-major blocks, gathering W_i from per-vertex triangle
+    // lists instead of scattering, AVX2 code generation) measured no faster than this loop.
     let mut twice_area = 0.0;
     let mut first6 = Vector3::zeros(); // Σ 6 A_l g_l
     let mut twice_vector_area = Vector3::zeros();
