@@ -311,27 +311,7 @@ async fn digitize_a_marker_in_two_views_and_find_it_saved() {
     assert_eq!(res.status(), 200);
 
     let (_driver, c) = start_browser().await;
-    c.goto(&format!("{}/", app.url)).await.unwrap();
-    c.wait()
-        .for_element(Locator::Id("username"))
-        .await
-        .unwrap()
-        .send_keys("ana")
-        .await
-        .unwrap();
-    c.find(Locator::Id("password"))
-        .await
-        .unwrap()
-        .send_keys("correct horse battery")
-        .await
-        .unwrap();
-    shot(&c, "01-login").await;
-    c.find(Locator::Id("login"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    log_in(&c, &app, "ana", "correct horse battery", Some("01-login")).await;
     c.wait()
         .for_element(Locator::Css(".trial-link"))
         .await
@@ -850,6 +830,23 @@ async fn wait_for_demo(app: &TestApp) -> Value {
     }
 }
 
+/// Opens the app and signs in on its login page (screenshot `shot_name` of the filled form).
+async fn log_in(c: &Client, app: &TestApp, user: &str, password: &str, shot_name: Option<&str>) {
+    c.goto(&format!("{}/", app.url)).await.unwrap();
+    c.wait().for_element(Locator::Id("username")).await.unwrap();
+    fill(c, "username", user).await;
+    fill(c, "password", password).await;
+    if let Some(name) = shot_name {
+        shot(c, name).await;
+    }
+    c.find(Locator::Id("login"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+}
+
 /// Types `text` into the input `id`, replacing what it holds.
 async fn fill(c: &Client, id: &str, text: &str) {
     let input = c.find(Locator::Id(id)).await.unwrap();
@@ -892,21 +889,7 @@ async fn set_up_a_trial_and_upload_a_recording_in_the_browser() {
     );
 
     let (_driver, c) = start_browser().await;
-    c.goto(&format!("{}/", app.url)).await.unwrap();
-    c.wait()
-        .for_element(Locator::Id("username"))
-        .await
-        .unwrap()
-        .send_keys("lab-admin")
-        .await
-        .unwrap();
-    fill(&c, "password", "correct horse battery").await;
-    c.find(Locator::Id("login"))
-        .await
-        .unwrap()
-        .click()
-        .await
-        .unwrap();
+    log_in(&c, &app, "lab-admin", "correct horse battery", None).await;
     c.wait()
         .for_element(Locator::Id("new-trial"))
         .await

@@ -73,6 +73,11 @@ async fn put_recording(
     req.send().await.unwrap()
 }
 
+/// The JSON of an admin's `GET path`.
+async fn get_json(app: &TestApp, path: &str) -> serde_json::Value {
+    json(app.admin(Method::GET, path).send().await.unwrap()).await
+}
+
 /// A served frame as 8-bit grey pixels.
 async fn frame_pixels(app: &TestApp, camera: i64, frame: i64) -> (Vec<u8>, String) {
     let res = app
@@ -156,13 +161,7 @@ async fn a_photron_pair_in_a_zip_is_stored_and_served() {
             .any(|w| w.as_str().unwrap().contains("5000")),
         "{warnings:?}"
     );
-    let t = json(
-        app.admin(Method::GET, &format!("/api/v1/trials/{trial}"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let t = get_json(&app, &format!("/api/v1/trials/{trial}")).await;
     assert_eq!(t["frame_count"], 3, "filled from the recording");
 
     for f in 0..3 {
@@ -203,13 +202,7 @@ async fn a_photron_pair_in_a_zip_is_stored_and_served() {
         .unwrap();
     problem(past, 404).await;
 
-    let check = json(
-        app.admin(Method::GET, &format!("/api/v1/trials/{trial}/frames"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let check = get_json(&app, &format!("/api/v1/trials/{trial}/frames")).await;
     let c = &check["cameras"][0];
     assert_eq!(
         (
@@ -245,13 +238,7 @@ async fn a_photron_pair_in_a_zip_is_stored_and_served() {
         zip_of(&[("cam2.cih", header.as_bytes()), ("cam2.mraw", &mraw)])
     };
     assert_eq!(put_recording(&app, cam2, earlier, None).await.status(), 201);
-    let check = json(
-        app.admin(Method::GET, &format!("/api/v1/trials/{trial}/frames"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let check = get_json(&app, &format!("/api/v1/trials/{trial}/frames")).await;
     assert_eq!(
         check["cameras"][1]["suggested_offset_frames"], 3.0,
         "{check}"
@@ -652,13 +639,7 @@ async fn phantom_cine_recordings_with_trigger_times() {
     let want: Vec<u8> = frames[4].iter().map(|&v| eight_bit(v, 12)).collect();
     assert_eq!(pixels, want);
 
-    let check = json(
-        app.admin(Method::GET, &format!("/api/v1/trials/{trial}/frames"))
-            .send()
-            .await
-            .unwrap(),
-    )
-    .await;
+    let check = get_json(&app, &format!("/api/v1/trials/{trial}/frames")).await;
     assert_eq!(check["offset_basis"], "trigger-times");
     let rate = r["frame_rate_hz"].as_f64().unwrap();
     let o = check["cameras"][1]["suggested_offset_frames"]
