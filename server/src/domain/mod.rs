@@ -11,6 +11,7 @@
 //! - [`reconstruction`]: a stored reconstruction's result and the templates it was made with;
 //! - [`recording`]: a camera's recording as filmed (.cine, Photron, TIFF stack, video):
 //!   checking and storing an upload, decoding its frames for browsers;
+//! - [`recording_upload`]: a recording sent in resumable chunks, staged until whole;
 //! - [`scoring`]: a reconstruction's accuracy against the trial's expert masks (Table 2,
 //!   Fig 4) and its CSV;
 //! - [`derived`]: files made from a blob and a recipe, kept in the `derived_image` cache;
@@ -40,6 +41,7 @@ pub mod mesosurface;
 pub mod png;
 pub mod reconstruction;
 pub mod recording;
+pub mod recording_upload;
 pub mod scoring;
 pub mod work;
 
@@ -57,6 +59,12 @@ pub enum Error {
     /// wing without the analysis asked for).
     #[error("{0}")]
     Conflict(String),
+    /// The request's body is larger than a limit allows (what and which limit).
+    #[error("{0}")]
+    TooLarge(String),
+    /// The request could not be read (its client's stream broke off).
+    #[error("{0}")]
+    BadRequest(String),
     /// The budget for derived work is full ([`work`]): try again after `retry_after_s`.
     #[error("{reason}")]
     Busy { reason: String, retry_after_s: u64 },

@@ -269,6 +269,32 @@ fn unpack_error(name: &str, e: &std::io::Error) -> Error {
     }
 }
 
+/// Checks a whole uploaded recording ([`prepare`], on a blocking thread) and stores it as
+/// camera `camera_id`'s ([`store`]). A file that fails its checks is not kept for another
+/// try: any resumable upload to the camera ends with it.
+///
+/// # Errors
+/// As [`prepare`] and [`store`].
+pub async fn check_and_store(
+    db: &store::Db,
+    blobs: &Blobs,
+    camera_id: i64,
+    staged: Staged,
+    file_name: &str,
+    user_id: i64,
+    limit: u64,
+) -> Result<store::recordings::Recording> {
+    let (b, name) = (blobs.clone(), file_name.to_string());
+    let prepared = tokio::task::spawn_blocking(move || prepare(staged, &name, &b, limit)).await?;
+    match prepared {
+        Ok(p) => store(db, blobs, camera_id, p, user_id).await,
+        Err(e) => {
+            super::recording_upload::end(db, blobs, camera_id).await?;
+            Err(e)
+        }
+    }
+}
+
 /// Stores a prepared recording as camera `camera_id`'s: its blobs, then one short
 /// transaction that checks the camera has neither a recording nor frame images and that the
 /// sizes agree, records it, fills the trial's `frame_count` when it is 0, and ends any

@@ -156,13 +156,15 @@ impl From<sqlx::Error> for ApiError {
 
 impl From<crate::domain::Error> for ApiError {
     /// The HTTP edge of the domain layer: an invalid field is a 422 naming it, a missing thing
-    /// 404, a clash 409, a stale version 412; database errors map as [`ApiError::from`] a `sqlx::Error` does.
+    /// 404, a clash 409, a body past a limit 413, a broken body 400, a stale version 412; database errors map as [`ApiError::from`] a `sqlx::Error` does.
     fn from(e: crate::domain::Error) -> Self {
         use crate::domain::Error;
         match e {
             Error::Invalid { field, reason } => ApiError::invalid(field, reason),
             Error::NotFound(m) => ApiError::NotFound(m),
             Error::Conflict(m) => ApiError::Conflict(m),
+            Error::TooLarge(m) => ApiError::PayloadTooLarge(m),
+            Error::BadRequest(m) => ApiError::BadRequest(m),
             Error::Busy {
                 reason,
                 retry_after_s,

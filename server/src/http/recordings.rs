@@ -10,17 +10,12 @@
 //! `received_bytes`; the last chunk stores the recording (201). Nothing is stored from a file
 //! that fails its checks (422 naming what is wrong; the staged bytes are dropped).
 
-use std::collections::HashSet;
-use std::sync::{Mutex, OnceLock};
-
 use axum::Json;
 use axum::body::Body;
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use futures_util::StreamExt;
 use serde::Deserialize;
-use tokio::io::AsyncWriteExt;
 use utoipa::IntoParams;
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -31,6 +26,7 @@ use super::error::{ApiError, ApiResult};
 use super::extract::{AdminRole, AppPath, AppQuery, Auth};
 use super::frames::{camera, spool};
 use crate::domain::recording::{self, Staged};
+use crate::domain::recording_upload::{self, ChunkRange};
 use crate::store;
 
 /// The routes of this module.
@@ -49,65 +45,15 @@ struct PutQuery {
     file_name: Option<String>,
 }
 
-/// `Content-Range: bytes {first}-{last}/{total}` of a chunk.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct ChunkRange {
-    first: u64,
-    last: u64,
-    total: u64,
-}
-
-/// Parses a chunk's `Content-Range`; `None` without one.
+/// The chunk's `Content-Range`, if the request has one.
 fn chunk_range(headers: &HeaderMap) -> ApiResult<Option<ChunkRange>> {
-    let Some(v) = headers.get(header::CONTENT_RANGE) else {
-        return Ok(None);
-    };
-    let bad = || {
-        ApiError::invalid(
-            "Content-Range",
-            "must be `bytes {first}-{last}/{total}` with first ≤ last < total",
-        )
-    };
-    let text = v.to_str().map_err(|_| bad())?.trim();
-    let rest = text.strip_prefix("bytes ").ok_or_else(bad)?;
-    let (span, total) = rest.split_once('/').ok_or_else(bad)?;
-    let (first, last) = span.split_once('-').ok_or_else(bad)?;
-    let parse = |s: &str| s.trim().parse::<u64>().map_err(|_| bad());
-    let r = ChunkRange {
-        first: parse(first)?,
-        last: parse(last)?,
-        total: parse(total)?,
-    };
-    if r.first > r.last || r.last >= r.total {
-        return Err(bad());
-    }
-    Ok(Some(r))
-}
-
-/// Cameras with a recording upload being written right now: one writer per camera.
-struct Writing(i64);
-
-impl Writing {
-    fn claim(camera_id: i64) -> ApiResult<Writing> {
-        if busy().lock().expect("not poisoned").insert(camera_id) {
-            Ok(Writing(camera_id))
-        } else {
-            Err(ApiError::Conflict(format!(
-                "another upload to camera {camera_id}'s recording is being received; wait for it"
-            )))
-        }
-    }
-}
-
-impl Drop for Writing {
-    fn drop(&mut self) {
-        busy().lock().expect("not poisoned").remove(&self.0);
-    }
-}
-
-fn busy() -> &'static Mutex<HashSet<i64>> {
-    static BUSY: OnceLock<Mutex<HashSet<i64>>> = OnceLock::new();
-    BUSY.get_or_init(Default::default)
+    headers
+        .get(header::CONTENT_RANGE)
+        .map(|v| {
+            let text = v.to_str().unwrap_or_default();
+            ChunkRange::parse(text).map_err(ApiError::from)
+        })
+        .transpose()
 }
 
 /// Uploads a camera's recording (admins): the whole file as the body, or one chunk of it
@@ -147,210 +93,76 @@ async fn recording_put(
             cam.name
         )));
     }
-    let limit = state.config.recording_limit;
-    let file_name = q.file_name.unwrap_or_default();
-    let user = auth.user.user_id;
+    let (limit, user) = (state.config.recording_limit, auth.user.user_id);
     let staged = match chunk_range(&headers)? {
-        None => {
-            let _writing = Writing::claim(camera_id)?;
-            let up = spool(body, &state.blobs, limit).await?;
-            let size_bytes = up
-                .file
-                .as_file()
-                .metadata()
-                .map_err(anyhow::Error::from)?
-                .len();
-            Staged {
-                file: up.file,
-                sha256: up.sha256,
-                size_bytes,
-            }
-        }
-        Some(range) => match receive_chunk(&state, camera_id, user, range, body).await? {
-            Some(staged) => staged,
-            None => {
-                let dto = upload_dto(&state, camera_id).await?;
-                return Ok((StatusCode::ACCEPTED, Json(dto)).into_response());
-            }
+        None => whole(&state, camera_id, body).await?,
+        Some(range) => match chunk(&state, camera_id, user, range, body).await? {
+            Ok(staged) => staged,
+            Err(progress) => return Ok((StatusCode::ACCEPTED, Json(progress)).into_response()),
         },
     };
-    let blobs = state.blobs.clone();
-    let prepared =
-        tokio::task::spawn_blocking(move || recording::prepare(staged, &file_name, &blobs, limit))
-            .await
-            .map_err(anyhow::Error::from)?;
-    let prepared = match prepared {
-        Ok(p) => p,
-        Err(e) => {
-            // A file that fails its checks is not kept for another try.
-            end_upload(&state, camera_id).await?;
-            return Err(e.into());
-        }
-    };
-    let row = recording::store(&state.db, &state.blobs, camera_id, prepared, user).await?;
+    let file_name = q.file_name.unwrap_or_default();
+    let row = recording::check_and_store(
+        &state.db,
+        &state.blobs,
+        camera_id,
+        staged,
+        &file_name,
+        user,
+        limit,
+    )
+    .await?;
     let warnings = warnings(&state, &cam, &row).await?;
     let url = format!("/api/v1/cameras/{camera_id}/recording");
     Ok(super::created(url, None, RecordingDto::new(row, warnings)))
 }
 
-/// Appends one chunk to the camera's staged upload; the whole file once the last chunk is in.
-async fn receive_chunk(
+/// One chunk of a recording: the whole file once the last is in, else where the upload
+/// stands.
+async fn chunk(
     state: &AppState,
     camera_id: i64,
     user: i64,
     range: ChunkRange,
     body: Body,
-) -> ApiResult<Option<Staged>> {
-    let limit = state.config.recording_limit;
-    if range.total > limit {
-        return Err(ApiError::PayloadTooLarge(format!(
-            "recordings are limited to {limit} bytes (--recording-limit)"
-        )));
-    }
-    let _writing = Writing::claim(camera_id)?;
-    let part = state
-        .blobs
-        .upload_part(camera_id)
-        .map_err(anyhow::Error::from)?;
-    let mut out = if range.first == 0 {
-        let mut tx = state.db.begin_write().await?;
-        store::recordings::start_upload(&mut tx, camera_id, range.total as i64, user).await?;
-        tx.commit().await?;
-        tokio::fs::File::create(&part)
-            .await
-            .map_err(anyhow::Error::from)?
-    } else {
-        let up = store::recordings::upload(state.db.read(), camera_id)
-            .await?
-            .ok_or_else(|| {
-                ApiError::Conflict(format!(
-                    "camera {camera_id} has no upload under way; start at byte 0"
-                ))
-            })?;
-        let received = staged_len(&part).await?;
-        if up.total_bytes as u64 != range.total || received != range.first {
-            return Err(ApiError::Conflict(format!(
-                "the upload stands at byte {received} of {}; send Content-Range: bytes \
-                 {received}-…/{}",
-                up.total_bytes, up.total_bytes
-            )));
-        }
-        tokio::fs::OpenOptions::new()
-            .append(true)
-            .open(&part)
-            .await
-            .map_err(anyhow::Error::from)?
-    };
-    let want = range.last - range.first + 1;
-    let mut got = 0u64;
-    let mut stream = body.into_data_stream();
-    while let Some(chunk) = stream.next().await {
-        let chunk = chunk.map_err(|e| ApiError::BadRequest(format!("reading the body: {e}")))?;
-        got += chunk.len() as u64;
-        if got > want {
-            return Err(ApiError::invalid(
-                "body",
-                format!("longer than its Content-Range ({want} bytes)"),
-            ));
-        }
-        out.write_all(&chunk).await.map_err(anyhow::Error::from)?;
-    }
-    out.flush().await.map_err(anyhow::Error::from)?;
-    out.sync_all().await.map_err(anyhow::Error::from)?;
-    if got < want {
-        return Err(ApiError::invalid(
-            "body",
-            format!(
-                "{got} bytes, shorter than its Content-Range ({want}); resume from byte {}",
-                range.first + got
-            ),
-        ));
-    }
-    let mut tx = state.db.begin_write().await?;
-    store::recordings::touch_upload(&mut tx, camera_id).await?;
-    tx.commit().await?;
-    if range.last + 1 < range.total {
-        return Ok(None);
-    }
-    // The whole file: moved out of the staging name while this request still holds the
-    // camera (a new upload may start there at once), hashed once, and handed on as a
-    // temporary file (deleted if dropped).
-    let tmp = state
-        .blobs
-        .temp_file()
+) -> ApiResult<Result<Staged, RecordingUploadDto>> {
+    let (db, blobs, limit) = (&state.db, &state.blobs, state.config.recording_limit);
+    let stream = body.into_data_stream();
+    Ok(
+        match recording_upload::receive(db, blobs, camera_id, user, range, limit, stream).await? {
+            Some(staged) => Ok(staged),
+            None => Err(upload_dto(
+                recording_upload::progress(db, blobs, camera_id).await?,
+            )),
+        },
+    )
+}
+
+/// A whole recording sent as the body, spooled to a temporary file.
+async fn whole(state: &AppState, camera_id: i64, body: Body) -> ApiResult<Staged> {
+    let _writing = recording_upload::Writing::claim(camera_id)?;
+    let up = spool(body, &state.blobs, state.config.recording_limit).await?;
+    let size_bytes = up
+        .file
+        .as_file()
+        .metadata()
         .map_err(anyhow::Error::from)?
-        .into_temp_path();
-    tokio::fs::rename(&part, &tmp)
-        .await
-        .map_err(anyhow::Error::from)?;
-    let staged = tokio::task::spawn_blocking(move || -> std::io::Result<Staged> {
-        let file = std::fs::File::open(&tmp)?;
-        let size_bytes = file.metadata()?.len();
-        let mut hashing = crate::blobs::HashingWriter::new(std::io::sink());
-        std::io::copy(&mut std::io::BufReader::new(&file), &mut hashing)?;
-        let (_, sha256) = hashing.finish();
-        Ok(Staged {
-            file: tempfile::NamedTempFile::from_parts(file, tmp),
-            sha256,
-            size_bytes,
-        })
+        .len();
+    Ok(Staged {
+        file: up.file,
+        sha256: up.sha256,
+        size_bytes,
     })
-    .await
-    .map_err(anyhow::Error::from)?
-    .map_err(anyhow::Error::from)?;
-    Ok(Some(staged))
 }
 
-/// The length of a staged upload file (0 if missing).
-async fn staged_len(part: &std::path::Path) -> ApiResult<u64> {
-    match tokio::fs::metadata(part).await {
-        Ok(m) => Ok(m.len()),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(0),
-        Err(e) => Err(anyhow::Error::from(e).into()),
+fn upload_dto(p: recording_upload::Progress) -> RecordingUploadDto {
+    RecordingUploadDto {
+        camera_id: p.upload.camera_id,
+        received_bytes: p.received_bytes as i64,
+        total_bytes: p.upload.total_bytes,
+        started_at: timestamp(p.upload.started_at),
+        updated_at: timestamp(p.upload.updated_at),
     }
-}
-
-/// Ends a camera's upload under way, if any, and deletes its staged bytes.
-async fn end_upload(state: &AppState, camera_id: i64) -> ApiResult<bool> {
-    let mut tx = state.db.begin_write().await?;
-    let had = store::recordings::end_upload(&mut tx, camera_id).await?;
-    tx.commit().await?;
-    let part = state
-        .blobs
-        .upload_part(camera_id)
-        .map_err(anyhow::Error::from)?;
-    match tokio::fs::remove_file(&part).await {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            tracing::warn!(path = %part.display(), error = %e, "could not remove a staged upload");
-        }
-        _ => {}
-    }
-    Ok(had)
-}
-
-async fn upload_dto(state: &AppState, camera_id: i64) -> ApiResult<RecordingUploadDto> {
-    let up = store::recordings::upload(state.db.read(), camera_id)
-        .await?
-        .ok_or_else(|| ApiError::NotFound(format!("camera {camera_id} has no upload under way")))?;
-    upload_progress(state, up).await
-}
-
-/// An upload under way with the bytes staged so far.
-async fn upload_progress(
-    state: &AppState,
-    up: store::recordings::Upload,
-) -> ApiResult<RecordingUploadDto> {
-    let part = state
-        .blobs
-        .upload_part(up.camera_id)
-        .map_err(anyhow::Error::from)?;
-    Ok(RecordingUploadDto {
-        camera_id: up.camera_id,
-        received_bytes: staged_len(&part).await? as i64,
-        total_bytes: up.total_bytes,
-        started_at: timestamp(up.started_at),
-        updated_at: timestamp(up.updated_at),
-    })
 }
 
 /// What the stored recording and its camera's trial disagree on.
@@ -412,7 +224,9 @@ async fn trial_recordings(
         .collect();
     let mut uploads = Vec::new();
     for up in store::recordings::uploads_of_trial(state.db.read(), trial_id).await? {
-        uploads.push(upload_progress(&state, up).await?);
+        uploads.push(upload_dto(
+            recording_upload::progress_of(&state.blobs, up).await?,
+        ));
     }
     Ok(Json(TrialRecordingsDto {
         trial_id,
@@ -477,7 +291,8 @@ async fn upload_get(
     AppPath(camera_id): AppPath<i64>,
 ) -> ApiResult<Json<RecordingUploadDto>> {
     camera(&state, camera_id).await?;
-    Ok(Json(upload_dto(&state, camera_id).await?))
+    let p = recording_upload::progress(&state.db, &state.blobs, camera_id).await?;
+    Ok(Json(upload_dto(p)))
 }
 
 /// Abandons a resumable recording upload (admins): its staged bytes are deleted.
@@ -494,39 +309,11 @@ async fn upload_delete(
     AppPath(camera_id): AppPath<i64>,
 ) -> ApiResult<StatusCode> {
     camera(&state, camera_id).await?;
-    let _writing = Writing::claim(camera_id)?;
-    if !end_upload(&state, camera_id).await? {
+    let _writing = recording_upload::Writing::claim(camera_id)?;
+    if !recording_upload::end(&state.db, &state.blobs, camera_id).await? {
         return Err(ApiError::NotFound(format!(
             "camera {camera_id} has no upload under way"
         )));
     }
     Ok(StatusCode::NO_CONTENT)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn range(v: &str) -> ApiResult<Option<ChunkRange>> {
-        let mut h = HeaderMap::new();
-        h.insert(header::CONTENT_RANGE, v.parse().unwrap());
-        chunk_range(&h)
-    }
-
-    #[test]
-    fn content_ranges_are_parsed_and_checked() {
-        assert_eq!(
-            range("bytes 0-99/1000").unwrap(),
-            Some(ChunkRange {
-                first: 0,
-                last: 99,
-                total: 1000
-            })
-        );
-        assert!(range("bytes 100-99/1000").is_err());
-        assert!(range("bytes 0-1000/1000").is_err());
-        assert!(range("bytes 0-9/*").is_err());
-        assert!(range("items 0-9/10").is_err());
-        assert_eq!(chunk_range(&HeaderMap::new()).unwrap(), None);
-    }
 }
