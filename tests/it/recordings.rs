@@ -404,6 +404,9 @@ async fn bad_recordings_are_refused_and_leave_nothing() {
         ),
         (small, photron_zip(3, 3), "camera cam1's are 5×4 px"),
     ];
+    // A chunked upload under way to `cam` outlives the whole files refused meanwhile.
+    let started = put_recording(&app, cam, vec![1; 100], Some("bytes 0-99/1000".into())).await;
+    assert_eq!(started.status(), 202);
     for (camera, body, says) in cases {
         let res = put_recording(&app, camera, body, None).await;
         let p = problem(res, 422).await;
@@ -411,6 +414,8 @@ async fn bad_recordings_are_refused_and_leave_nothing() {
         assert!(text.contains(says), "expected {says:?} in {text}");
         assert_eq!(p["errors"][0]["field"], "body", "{p}");
     }
+    let upload = format!("/api/v1/cameras/{cam}/recording/upload");
+    assert_eq!(get_json(&app, &upload).await["received_bytes"], 100);
     // A chunked upload whose whole fails its check drops its staged bytes too.
     let bytes = b"II*\0 but not a TIFF after all".to_vec();
     let total = bytes.len();

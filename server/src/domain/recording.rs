@@ -269,9 +269,18 @@ fn unpack_error(name: &str, e: &std::io::Error) -> Error {
     }
 }
 
+/// A whole recording as received, waiting to be checked.
+pub struct Received {
+    pub staged: Staged,
+    /// Whether it came in resumable chunks (`recording_upload`) rather than as one body.
+    pub from_chunks: bool,
+    /// The name it was uploaded as, if given.
+    pub file_name: String,
+}
+
 /// Checks a whole uploaded recording ([`prepare`], on a blocking thread) and stores it as
-/// camera `camera_id`'s ([`store`]). A file that fails its checks is not kept for another
-/// try: any resumable upload to the camera ends with it.
+/// camera `camera_id`'s ([`store`]). When it came in resumable chunks, a file that fails its
+/// checks is not kept for another try: its upload ends with it.
 ///
 /// # Errors
 /// As [`prepare`] and [`store`].
@@ -279,17 +288,24 @@ pub async fn check_and_store(
     db: &store::Db,
     blobs: &Blobs,
     camera_id: i64,
-    staged: Staged,
-    file_name: &str,
+    received: Received,
     user_id: i64,
     limit: u64,
 ) -> Result<store::recordings::Recording> {
-    let (b, name) = (blobs.clone(), file_name.to_string());
-    let prepared = tokio::task::spawn_blocking(move || prepare(staged, &name, &b, limit)).await?;
+    let Received {
+        staged,
+        from_chunks,
+        file_name,
+    } = received;
+    let b = blobs.clone();
+    let prepared =
+        tokio::task::spawn_blocking(move || prepare(staged, &file_name, &b, limit)).await?;
     match prepared {
         Ok(p) => store(db, blobs, camera_id, p, user_id).await,
         Err(e) => {
-            super::recording_upload::end(db, blobs, camera_id).await?;
+            if from_chunks {
+                super::recording_upload::end(db, blobs, camera_id).await?;
+            }
             Err(e)
         }
     }

@@ -94,24 +94,21 @@ async fn recording_put(
         )));
     }
     let (limit, user) = (state.config.recording_limit, auth.user.user_id);
-    let staged = match chunk_range(&headers)? {
+    let range = chunk_range(&headers)?;
+    let staged = match range {
         None => whole(&state, camera_id, body).await?,
         Some(range) => match chunk(&state, camera_id, user, range, body).await? {
             Ok(staged) => staged,
             Err(progress) => return Ok((StatusCode::ACCEPTED, Json(progress)).into_response()),
         },
     };
-    let file_name = q.file_name.unwrap_or_default();
-    let row = recording::check_and_store(
-        &state.db,
-        &state.blobs,
-        camera_id,
+    let received = recording::Received {
         staged,
-        &file_name,
-        user,
-        limit,
-    )
-    .await?;
+        from_chunks: range.is_some(),
+        file_name: q.file_name.unwrap_or_default(),
+    };
+    let row = recording::check_and_store(&state.db, &state.blobs, camera_id, received, user, limit)
+        .await?;
     let warnings = warnings(&state, &cam, &row).await?;
     let url = format!("/api/v1/cameras/{camera_id}/recording");
     Ok(super::created(url, None, RecordingDto::new(row, warnings)))
