@@ -158,6 +158,9 @@ fn open_video(_: &Path) -> Result<Box<dyn FrameSource>> {
 /// refused now, not at the first operator's click) and returns the description.
 fn checked(mut source: Box<dyn FrameSource>) -> Result<Description> {
     let d = source.description().clone();
+    if d.frames == 0 {
+        return Err(Error::invalid(FIELD, "the recording holds no frames"));
+    }
     for i in [0, d.frames - 1] {
         source.read_frame(i).map_err(refused)?;
     }
