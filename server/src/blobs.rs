@@ -62,12 +62,16 @@ impl Blobs {
     /// kept: `<data dir>/uploads/recording-<camera_id>.part`, outside `tmp/` so that they
     /// outlast a restart. Creates the directory.
     pub fn upload_part(&self, camera_id: i64) -> std::io::Result<PathBuf> {
-        let dir = self
-            .root
-            .parent()
-            .map_or_else(|| self.root.join(".uploads"), |d| d.join("uploads"));
+        let dir = self.uploads();
         std::fs::create_dir_all(&dir)?;
         Ok(dir.join(format!("recording-{camera_id}.part")))
+    }
+
+    /// `<data dir>/uploads/`, where [`Blobs::upload_part`] stages its files.
+    fn uploads(&self) -> PathBuf {
+        self.root
+            .parent()
+            .map_or_else(|| self.root.join(".uploads"), |d| d.join("uploads"))
     }
 
     /// Moves a finished temporary file whose bytes hash to `sha256` into place (flushed to
@@ -187,10 +191,7 @@ impl Blobs {
         delete: bool,
     ) -> std::io::Result<Swept> {
         let mut out = Swept::default();
-        let Some(dir) = self.root.parent().map(|d| d.join("uploads")) else {
-            return Ok(out);
-        };
-        let Ok(entries) = std::fs::read_dir(&dir) else {
+        let Ok(entries) = std::fs::read_dir(self.uploads()) else {
             return Ok(out);
         };
         for entry in entries {

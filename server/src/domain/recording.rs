@@ -117,17 +117,20 @@ pub fn prepare(upload: Staged, file_name: &str, blobs: &Blobs, limit: u64) -> Re
     if kind == Kind::Zip {
         return prepare_photron_zip(&upload, blobs, limit);
     }
-    let path = upload.file.path().to_owned();
-    let source: Box<dyn FrameSource> = match kind {
-        Kind::Cine => {
-            Box::new(nodus_footage::cine::Cine::new(File::open(&path)?).map_err(refused)?)
-        }
-        Kind::Tiff => Box::new(
-            nodus_footage::tiff_stack::TiffStack::new(BufReader::new(File::open(&path)?))
-                .map_err(refused)?,
-        ),
-        Kind::Zip | Kind::Other => open_video(&path)?,
+    let format = match kind {
+        Kind::Cine => Format::PhantomCine,
+        Kind::Tiff => Format::TiffStack,
+        Kind::Zip | Kind::Other => Format::Video,
     };
+    let source = open_as(format, upload.file.path(), None).map_err(|e| match e {
+        FootageError::UnknownFormat { .. } => Error::invalid(
+            FIELD,
+            "not a recording this server reads: send a Phantom .cine, a multi-page TIFF, or a \
+             zip of a Photron .cih/.cihx with its .mraw (this build reads no video: its \
+             `video` feature is off)",
+        ),
+        e => refused(e),
+    })?;
     let description = checked(source)?;
     Ok(Prepared {
         description,
@@ -137,26 +140,9 @@ pub fn prepare(upload: Staged, file_name: &str, blobs: &Blobs, limit: u64) -> Re
     })
 }
 
-#[cfg(feature = "video")]
-fn open_video(path: &Path) -> Result<Box<dyn FrameSource>> {
-    Ok(Box::new(
-        nodus_footage::video::Video::open(path).map_err(refused)?,
-    ))
-}
-
-#[cfg(not(feature = "video"))]
-fn open_video(_: &Path) -> Result<Box<dyn FrameSource>> {
-    Err(Error::invalid(
-        FIELD,
-        "not a recording this server reads: send a Phantom .cine, a multi-page TIFF, or a zip \
-         of a Photron .cih/.cihx with its .mraw (this build reads no video: its `video` \
-         feature is off)",
-    ))
-}
-
 /// Decodes the first and the last frame (a recording whose frames cannot be decoded is
 /// refused now, not at the first operator's click) and returns the description.
-fn checked(mut source: Box<dyn FrameSource>) -> Result<Description> {
+fn checked(mut source: Box<dyn FrameSource + Send>) -> Result<Description> {
     let d = source.description().clone();
     if d.frames == 0 {
         return Err(Error::invalid(FIELD, "the recording holds no frames"));
@@ -237,9 +223,8 @@ fn prepare_photron_zip(upload: &Staged, blobs: &Blobs, limit: u64) -> Result<Pre
 /// # Errors
 /// As [`prepare`].
 pub fn prepare_photron(header: Vec<u8>, header_name: String, data: Staged) -> Result<Prepared> {
-    let source = nodus_footage::photron::Mraw::new(&header, File::open(data.file.path())?)
-        .map_err(refused)?;
-    let description = checked(Box::new(source))?;
+    let source = open_as(Format::PhotronMraw, data.file.path(), Some(&header)).map_err(refused)?;
+    let description = checked(source)?;
     Ok(Prepared {
         description,
         data,
@@ -631,40 +616,57 @@ fn open_stored(
     blobs: &Blobs,
     rec: &store::recordings::Recording,
 ) -> Result<Box<dyn FrameSource + Send>> {
-    let path = blobs.path(&rec.sha256);
-    let fail = |e: FootageError| {
-        Error::Internal(anyhow::anyhow!(
-            "camera {}'s stored recording: {e}",
-            rec.camera_id
-        ))
-    };
-    Ok(match rec.format.as_str() {
-        f if f == Format::PhotronMraw.name() => {
+    let format = [
+        Format::PhotronMraw,
+        Format::PhantomCine,
+        Format::TiffStack,
+        Format::Video,
+    ]
+    .into_iter()
+    .find(|f| f.name() == rec.format)
+    .ok_or_else(|| Error::internal(format!("unknown recording format {}", rec.format)))?;
+    let header = match format {
+        Format::PhotronMraw => {
             let h = rec
                 .header_sha256
                 .as_deref()
                 .ok_or_else(|| Error::internal("a Photron recording without its header"))?;
-            let header = blobs.get(h)?;
-            Box::new(nodus_footage::photron::Mraw::new(&header, File::open(&path)?).map_err(fail)?)
+            Some(blobs.get(h)?)
         }
-        f if f == Format::PhantomCine.name() => {
-            Box::new(nodus_footage::cine::Cine::new(File::open(&path)?).map_err(fail)?)
-        }
-        f if f == Format::TiffStack.name() => Box::new(
-            nodus_footage::tiff_stack::TiffStack::new(BufReader::new(File::open(&path)?))
-                .map_err(fail)?,
-        ),
-        _ => open_stored_video(&path).map_err(fail)?,
+        _ => None,
+    };
+    open_as(format, &blobs.path(&rec.sha256), header.as_deref()).map_err(|e| {
+        Error::Internal(anyhow::anyhow!(
+            "camera {}'s stored recording: {e}",
+            rec.camera_id
+        ))
+    })
+}
+
+/// Opens the file at `path` as a recording of `format` (Photron's `.mraw` with its header's
+/// bytes), the one place an upload and a stored recording are opened alike. A video in a
+/// build without the `video` feature is [`FootageError::UnknownFormat`].
+fn open_as(
+    format: Format,
+    path: &Path,
+    header: Option<&[u8]>,
+) -> nodus_footage::Result<Box<dyn FrameSource + Send>> {
+    use nodus_footage::{cine::Cine, photron::Mraw, tiff_stack::TiffStack};
+    Ok(match format {
+        Format::PhotronMraw => Box::new(Mraw::new(header.unwrap_or_default(), File::open(path)?)?),
+        Format::PhantomCine => Box::new(Cine::new(File::open(path)?)?),
+        Format::TiffStack => Box::new(TiffStack::new(BufReader::new(File::open(path)?))?),
+        Format::Video => open_video(path)?,
     })
 }
 
 #[cfg(feature = "video")]
-fn open_stored_video(path: &Path) -> nodus_footage::Result<Box<dyn FrameSource + Send>> {
+fn open_video(path: &Path) -> nodus_footage::Result<Box<dyn FrameSource + Send>> {
     Ok(Box::new(nodus_footage::video::Video::open(path)?))
 }
 
 #[cfg(not(feature = "video"))]
-fn open_stored_video(_: &Path) -> nodus_footage::Result<Box<dyn FrameSource + Send>> {
+fn open_video(_: &Path) -> nodus_footage::Result<Box<dyn FrameSource + Send>> {
     Err(FootageError::UnknownFormat {
         detail: "this build reads no video (its `video` feature is off)".into(),
     })
